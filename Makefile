@@ -1,0 +1,44 @@
+# The two commands of the README's quick start. Each does its own set-up on a fresh machine:
+#   make run   - the main job on the shipped default scenario
+#   make test  - lint + the whole test suite (installs Debian's chromium for the browser tests)
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.fleetplan-installed
+SCENARIO ?= arena
+
+.PHONY: run test lint bench install chromium clean
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP): pyproject.toml | $(PY)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+chromium:
+	@if [ ! -x /usr/bin/chromium ]; then \
+		echo "installing Debian's chromium for the browser tests"; \
+		SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+		$$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium >/dev/null; \
+	fi
+
+run: $(STAMP)
+	$(VENV)/bin/fleetplan plan static_maps/$(SCENARIO).json --method independent --out var/plan.json
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+test: $(STAMP) chromium lint
+	$(VENV)/bin/python -m pytest -q
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_dstar.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -1,0 +1,169 @@
+"""The ``fleetplan`` command line (../shared/interfaces.md, "Command line").
+
+Exit status: 0 solved / valid; 1 bad input or an invalid plan (one line on stderr); 2 infeasible or
+timeout (the reason on stderr); 3 an internal error (a bug: one line on stderr, the traceback with
+``--debug``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
+
+EXIT_OK, EXIT_INPUT, EXIT_UNSOLVED, EXIT_INTERNAL = 0, 1, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr and exit status 1 (bad input)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_INPUT, f"fleetplan: error: {message} (see fleetplan {self.prog.split()[-1]} --help)\n")
+
+
+def _build_parser(method_names: Sequence[str]) -> argparse.ArgumentParser:
+    ap = _Parser(prog="fleetplan", description="Multi-robot motion planning (Guo & Parker, extended).")
+    ap.add_argument("--debug", action="store_true", help="log details and show tracebacks of internal errors")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("plan", help="plan a scenario and write the plan JSON")
+    p.add_argument("scenario", nargs="?", help="scenario JSON file")
+    p.add_argument("--map", help="MovingAI .map file (with --scen and --agents)")
+    p.add_argument("--scen", help="MovingAI .scen file")
+    p.add_argument("--agents", type=int, help="use the first K agents of the .scen file")
+    p.add_argument("--method", choices=list(method_names), help="planning method (default: the scenario's)")
+    p.add_argument("--time-limit", type=float, help="seconds (default: the scenario's)")
+    p.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    p.add_argument("--connectivity", type=int, choices=(4, 8), help="4: MAPF mode; 8: the disc model")
+    p.add_argument("--out", help="write the plan JSON here and print a summary instead")
+    p.add_argument("--diagnostics", action="store_true", help="include the planner's diagnostics in the JSON")
+
+    v = sub.add_parser("validate", help="check a plan against a scenario in continuous time")
+    v.add_argument("scenario")
+    v.add_argument("plan")
+    v.set_defaults(func=_cmd_validate)
+    p.set_defaults(func=_cmd_plan)
+
+    m = sub.add_parser("methods", help="list the planning methods, one a line")
+    m.set_defaults(func=lambda args: _cmd_methods(method_names))
+    return ap
+
+
+def _load_scenario(args: argparse.Namespace):
+    from planner import load_movingai_scenario, load_scenario
+
+    if args.map or args.scen:
+        if args.scenario:
+            raise _Usage("give a scenario file or --map/--scen/--agents, not both")
+        if not (args.map and args.scen and args.agents):
+            raise _Usage("--map, --scen and --agents go together")
+        scenario = load_movingai_scenario(args.map, args.scen, args.agents)
+    elif args.scenario:
+        scenario = load_scenario(args.scenario)
+    else:
+        raise _Usage("give a scenario file, or --map FILE.map --scen FILE.scen --agents K")
+    changes = {}
+    if args.connectivity is not None:
+        changes["connectivity"] = args.connectivity
+    return scenario.replace(**changes) if changes else scenario
+
+
+class _Usage(Exception):
+    pass
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from planner import solve
+
+    scenario = _load_scenario(args)
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise _Usage(f"--time-limit must be positive, got {args.time_limit}")
+    result = solve(scenario, method=args.method, time_limit_s=args.time_limit, seed=args.seed)
+    doc = json.dumps(result.to_dict(diagnostics=args.diagnostics), indent=None if args.out is None else 2)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(doc + "\n")
+        print(_summary(scenario, result, args.out))
+    else:
+        print(doc)
+    if not result.solved:
+        print(f"fleetplan: {result.status.value}: {result.reason}", file=sys.stderr)
+        return EXIT_UNSOLVED
+    return EXIT_OK
+
+
+def _summary(scenario, result, out: str) -> str:
+    lines = [f"scenario {scenario.name!r}: {scenario.n_robots} robots, method {result.method}: {result.status.value}"]
+    if result.metrics:
+        m = result.metrics
+        lines.append(
+            f"  Γ {m.performance_index:.2f}  makespan {m.makespan:.2f} s  sum of costs {m.sum_of_costs:.2f} s  "
+            f"idle {m.total_idle_time:.2f} s  planning {m.planning_time_s * 1e3:.0f} ms"
+        )
+        for t in result.trajectories:
+            lines.append(f"  {t.robot_id:>8}: arrives {t.arrival_time:7.2f} s, idle {t.idle_time:6.2f} s")
+    lines.append(f"plan written to {out}")
+    return "\n".join(lines)
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from planner import InputError, PlanResult, PlanViolation, Status, load_scenario, validate_plan
+
+    scenario = load_scenario(args.scenario)
+    try:
+        data = json.loads(Path(args.plan).read_text())
+    except OSError as exc:
+        raise InputError(f"cannot read plan {args.plan}: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{args.plan} is not valid JSON: {exc}") from None
+    plan = PlanResult.from_dict(data)
+    if plan.status is not Status.SOLVED:
+        print(f"fleetplan: invalid: the plan's status is {plan.status.value!r}, not 'solved'", file=sys.stderr)
+        return EXIT_INPUT
+    try:
+        validate_plan(scenario, plan)
+    except PlanViolation as exc:
+        print(f"fleetplan: invalid: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    print(f"valid: {len(plan.trajectories)} robots, safe and complete")
+    return EXIT_OK
+
+
+def _cmd_methods(names: Sequence[str]) -> int:
+    for n in names:
+        print(n)
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from planner import FleetplanError, default_registry
+
+    names = default_registry().names()
+    args = _build_parser(names).parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.debug else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
+    )
+    try:
+        return int(args.func(args))
+    except _Usage as exc:
+        print(f"fleetplan: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except FleetplanError as exc:
+        print(f"fleetplan: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("fleetplan: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: one line, the traceback only on request
+        if args.debug:
+            raise
+        print(f"fleetplan: internal error: {exc.__class__.__name__}: {exc}", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

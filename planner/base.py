@@ -1,0 +1,70 @@
+"""What every planner shares: the solve signature and the per-call context (deadline, progress, cancel,
+executor).
+
+A planner is a callable ``solve(scenario, *, time_limit_s, seed, context=None) -> PlanResult``
+(OMPL-style: a problem definition in, an answer with a status out). It never raises for "cannot": it
+returns a non-solved :class:`~planner.result.PlanResult` with a reason.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from .executor import Executor, SerialExecutor
+from .result import PlanResult
+from .scenario import Scenario
+
+__all__ = ["Cancelled", "Planner", "ProgressFn", "SolveContext"]
+
+#: ``progress(fraction_done in [0, 1], best objective so far or None)``
+ProgressFn = Callable[[float, float | None], None]
+
+
+class Cancelled(Exception):
+    """Raised inside a planner when its context was cancelled; :func:`planner.solve` turns it into a result."""
+
+
+@dataclass
+class SolveContext:
+    """Per-call services for a planner.
+
+    Attributes:
+        deadline: ``time.monotonic()`` value after which the planner must stop (set by :meth:`start`).
+        progress: optional callback, see :data:`ProgressFn`.
+        should_stop: optional callable polled by long searches; True means cancelled.
+        executor: where independent tasks (candidates, priority orders) run.
+    """
+
+    progress: ProgressFn | None = None
+    should_stop: Callable[[], bool] | None = None
+    executor: Executor = field(default_factory=SerialExecutor)
+    deadline: float = float("inf")
+    started: float = 0.0
+
+    def start(self, time_limit_s: float) -> SolveContext:
+        self.started = time.monotonic()
+        self.deadline = self.started + time_limit_s
+        return self
+
+    def time_left(self) -> float:
+        return self.deadline - time.monotonic()
+
+    def expired(self) -> bool:
+        return time.monotonic() >= self.deadline
+
+    def check_cancel(self) -> None:
+        if self.should_stop is not None and self.should_stop():
+            raise Cancelled("planning was cancelled")
+
+    def report(self, fraction: float, best: float | None = None) -> None:
+        if self.progress is not None:
+            self.progress(min(1.0, max(0.0, float(fraction))), best)
+
+
+class Planner(Protocol):
+    def __call__(
+        self, scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveContext | None = None
+    ) -> PlanResult: ...

@@ -1,0 +1,141 @@
+"""The per-robot traversal graph that D* Lite searches: the inflated grid and the f_pp edge costs.
+
+One :class:`CostGrid` per robot clearance (radius + safety margin). It owns a mutable copy of the raw
+occupancy so that a sensed or user-added obstacle is applied with :meth:`CostGrid.set_cells`, which
+re-inflates only the window the change can reach and reports the cells whose status changed (what D* Lite
+must repair). :meth:`CostGrid.to_csgraph` exports exactly the same graph for a scipy baseline.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+from scipy import sparse
+
+from . import _dstar_core as core
+from .maps import GridMap, inflate_occupancy
+from .scenario import Weights
+
+__all__ = ["DIRECTIONS", "CostGrid"]
+
+#: ``(8, 2)`` (drow, dcol) of direction d = 0..7, counter-clockwise from +x in 45° steps.
+DIRECTIONS = np.stack([core.DR, core.DC], axis=1)
+
+FREE, BLOCKED, OUTSIDE = 0, 1, 2
+
+
+class CostGrid:
+    """Inflated occupancy, slope and weights of one robot, in the padded layout of the compiled core.
+
+    Args:
+        grid: the map (occupancy is copied; the GridMap itself is never modified).
+        clearance: robot radius + safety margin (m); cells whose centre is closer than this to an occupied
+            square or to the border are blocked (cost ρ).
+        weights: ρ and α of f_pp.
+        connectivity: 8 (default) or 4.
+    """
+
+    def __init__(
+        self, grid: GridMap, clearance: float, weights: Weights | None = None, *, connectivity: int = 8
+    ) -> None:
+        if connectivity not in (4, 8):
+            raise ValueError(f"connectivity must be 4 or 8, got {connectivity}")
+        w = weights or Weights()
+        self.grid = grid
+        self.clearance = float(clearance)
+        self.resolution = grid.resolution
+        self.rho = w.rho
+        self.alpha = tuple(float(a) for a in w.alpha)
+        self.connectivity = connectivity
+        self.dirs = np.arange(0, 8, 8 // connectivity, dtype=np.int64)
+        h, w_ = grid.shape
+        self.H, self.W = h, w_
+        self.Hp, self.Wp = h + 2, w_ + 2
+        self._occ_padded = np.pad(np.array(grid.occupancy, dtype=bool), 1, constant_values=True)
+        kind = np.full((self.Hp, self.Wp), OUTSIDE, dtype=np.uint8)
+        kind[1:-1, 1:-1] = inflate_occupancy(grid.occupancy, grid.resolution, self.clearance).astype(np.uint8)
+        self.kind = kind.ravel()
+        slope = np.zeros((self.Hp, self.Wp))
+        slope[1:-1, 1:-1] = grid.slope()
+        self.slope = slope.ravel()
+
+    # ------------------------------------------------------------------ indexing
+    def index(self, cells: npt.ArrayLike) -> npt.NDArray[np.int64]:
+        """Padded flat index of (row, col) cells ``(..., 2)``."""
+        rc = np.asarray(cells, dtype=np.int64)
+        return (rc[..., 0] + 1) * self.Wp + (rc[..., 1] + 1)
+
+    def cell(self, index: npt.ArrayLike) -> npt.NDArray[np.int64]:
+        """(row, col) ``(..., 2)`` of padded flat indices."""
+        i = np.asarray(index, dtype=np.int64)
+        return np.stack([i // self.Wp - 1, i % self.Wp - 1], axis=-1)
+
+    @property
+    def blocked(self) -> npt.NDArray[np.bool_]:
+        """``(H, W)`` bool view: the inflated obstacles."""
+        return self.kind.reshape(self.Hp, self.Wp)[1:-1, 1:-1] != FREE
+
+    @property
+    def occupancy(self) -> npt.NDArray[np.bool_]:
+        """``(H, W)`` the current raw occupancy (after :meth:`set_cells`)."""
+        return self._occ_padded[1:-1, 1:-1]
+
+    @property
+    def weights_tuple(self) -> tuple[float, float, float, float]:
+        return (self.rho, *self.alpha)
+
+    # ------------------------------------------------------------------ costs
+    def edge_cost(self, cell: tuple[int, int], d: int, heading: int | None = None) -> float:
+        """f_pp of one move (Python-level, for tests and diagnostics)."""
+        h = core.NO_HEADING if heading is None else int(heading)
+        return float(
+            core.edge_cost(
+                self.kind, self.slope, self.Wp, int(self.index(cell)), int(d), h, self.resolution, self.rho,
+                *self.alpha,
+            )
+        )  # fmt: skip
+
+    def to_csgraph(self, *, headings: bool = False) -> sparse.csr_matrix:
+        """The search graph as a sparse matrix over states (``index · nh + heading``; nh = 9 with headings)."""
+        nh = 9 if headings else 1
+        src, dst, cost = core.collect_edges(
+            self.kind, self.slope, self.Wp, nh, self.dirs, self.resolution, self.rho, *self.alpha
+        )
+        n = self.kind.size * nh
+        return sparse.csr_matrix((cost, (src, dst)), shape=(n, n))
+
+    # ------------------------------------------------------------------ changes
+    def set_cells(self, cells: npt.ArrayLike, occupied: bool | npt.ArrayLike) -> npt.NDArray[np.int64]:
+        """Set raw cells ``(K, 2)`` occupied or free and re-inflate around them.
+
+        Returns the padded indices of cells whose blocked status changed (empty when nothing did).
+        """
+        rc = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        if rc.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        inside = (rc[:, 0] >= 0) & (rc[:, 0] < self.H) & (rc[:, 1] >= 0) & (rc[:, 1] < self.W)
+        if not inside.all():
+            bad = rc[~inside][0]
+            raise ValueError(f"cell {tuple(int(v) for v in bad)} is outside the {self.H}x{self.W} grid")
+        vals = np.broadcast_to(np.asarray(occupied, dtype=bool), (len(rc),))
+        self._occ_padded[rc[:, 0] + 1, rc[:, 1] + 1] = vals
+        # Only cells within the clearance of a changed cell can change status; the EDT needs the
+        # obstacles within the clearance of those, hence two margins.
+        k = math.ceil(self.clearance / self.resolution) + 1
+        lo = rc.min(axis=0) + 1 - k
+        hi = rc.max(axis=0) + 1 + k
+        out_lo = np.maximum(lo, 1)
+        out_hi = np.minimum(hi, [self.Hp - 2, self.Wp - 2])
+        in_lo = np.maximum(out_lo - k, 0)
+        in_hi = np.minimum(out_hi + k, [self.Hp - 1, self.Wp - 1])
+        crop = self._occ_padded[in_lo[0] : in_hi[0] + 1, in_lo[1] : in_hi[1] + 1]
+        infl = inflate_occupancy(crop, self.resolution, self.clearance, border_is_wall=False)
+        a, b = out_lo - in_lo, out_hi - in_lo
+        new = infl[a[0] : b[0] + 1, a[1] : b[1] + 1].astype(np.uint8)
+        kind2d = self.kind.reshape(self.Hp, self.Wp)
+        old = kind2d[out_lo[0] : out_hi[0] + 1, out_lo[1] : out_hi[1] + 1]
+        rr, cc = np.nonzero(new != old)
+        old[rr, cc] = new[rr, cc]
+        return (rr + out_lo[0]) * self.Wp + (cc + out_lo[1])

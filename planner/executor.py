@@ -1,0 +1,85 @@
+"""Where independent planning work runs: the small executor interface of distributed selection.
+
+Guo & Parker's distributed selection has every robot compute its own candidate in parallel and broadcast
+it; hill climbing evaluates many priority orders. Both hand a list of independent, picklable tasks to an
+:class:`Executor` and get the results back in order. Backends: :class:`SerialExecutor` (in-process) and
+:class:`ProcessExecutor` (local worker processes, the default for parallel work). The service adds a Dask
+backend behind the same interface (``app/``), so this library does not depend on Dask.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, Protocol, TypeVar, runtime_checkable
+
+__all__ = ["Executor", "ProcessExecutor", "SerialExecutor", "default_workers"]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+@runtime_checkable
+class Executor(Protocol):
+    """Runs ``fn`` over ``items`` and returns the results in the items' order."""
+
+    def map(self, fn: Callable[[T], R], items: Iterable[T]) -> list[R]: ...
+
+    @property
+    def workers(self) -> int: ...
+
+
+class SerialExecutor:
+    """Everything in the calling thread (tests, tiny problems, and inside worker processes)."""
+
+    workers = 1
+
+    def map(self, fn: Callable[[T], R], items: Iterable[T]) -> list[R]:
+        return [fn(x) for x in items]
+
+    def close(self) -> None:
+        pass
+
+
+def default_workers() -> int:
+    return max(1, min(8, os.cpu_count() or 1))
+
+
+class ProcessExecutor:
+    """A pool of local worker processes (``spawn``: safe beside threads, e.g. in the web service).
+
+    The pool starts lazily on the first :meth:`map` and is reused; :meth:`close` (or a ``with`` block)
+    shuts it down. Single-item batches run in-process: there is nothing to parallelise.
+    """
+
+    def __init__(self, workers: int | None = None, *, start_method: str = "spawn") -> None:
+        self._workers = int(workers or default_workers())
+        if self._workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self._ctx = mp.get_context(start_method)
+        self._pool: cf.ProcessPoolExecutor | None = None
+
+    @property
+    def workers(self) -> int:
+        return self._workers
+
+    def map(self, fn: Callable[[T], R], items: Iterable[T]) -> list[R]:
+        batch: Sequence[T] = list(items)
+        if len(batch) <= 1 or self._workers == 1:
+            return [fn(x) for x in batch]
+        if self._pool is None:
+            self._pool = cf.ProcessPoolExecutor(max_workers=self._workers, mp_context=self._ctx)
+        return list(self._pool.map(fn, batch))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> ProcessExecutor:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

@@ -1,0 +1,16 @@
+"""The list of shipped planners, registered explicitly (see :func:`planner.registry.default_registry`)."""
+
+from __future__ import annotations
+
+from . import independent
+from .registry import MethodInfo, Registry
+
+
+def register_all(reg: Registry) -> None:
+    reg.add(
+        MethodInfo(
+            "independent",
+            independent.solve,
+            "each robot drives its own D* Lite path at full speed; solved only if the paths never collide",
+        )
+    )

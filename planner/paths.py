@@ -1,0 +1,102 @@
+"""Per-robot path planning for a whole scenario (step 1 of the decoupled method) and timed polylines.
+
+Every multi-robot planner starts here: one :class:`~planner.dstar.DStarLite` per robot on its own inflated
+:class:`~planner.costgrid.CostGrid` (radius + safety margin), f_pp weights from the scenario.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .costgrid import CostGrid
+from .dstar import DStarLite, GridPath, with_endpoints
+from .errors import NoPathError
+from .result import Trajectory
+from .scenario import Robot, Scenario
+
+__all__ = ["RobotPath", "constant_speed_trajectory", "make_dstar", "plan_paths", "polyline_arclength"]
+
+
+@dataclass(frozen=True, eq=False)
+class RobotPath:
+    """A robot's planned path.
+
+    Attributes:
+        robot: the robot.
+        grid_path: D* Lite's cell path.
+        points: ``(M, 2)`` world polyline from the exact start to the exact goal (m).
+        arclength: ``(M,)`` cumulative arc length at each point (m); ``arclength[-1]`` is the length.
+    """
+
+    robot: Robot
+    grid_path: GridPath
+    points: npt.NDArray[np.float64]
+    arclength: npt.NDArray[np.float64]
+
+    @property
+    def length(self) -> float:
+        return float(self.arclength[-1])
+
+    def point_at(self, s: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """``(..., 2)`` world point at arc length ``s`` (clamped to [0, length])."""
+        ss = np.clip(np.asarray(s, dtype=np.float64), 0.0, self.length)
+        return np.stack(
+            [
+                np.interp(ss, self.arclength, self.points[:, 0]),
+                np.interp(ss, self.arclength, self.points[:, 1]),
+            ],
+            axis=-1,
+        )
+
+
+def polyline_arclength(points: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    seg = np.hypot(*np.diff(points, axis=0).T) if len(points) > 1 else np.zeros(0)
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def make_dstar(scenario: Scenario, robot: Robot, *, costs: CostGrid | None = None) -> DStarLite:
+    """A D* Lite instance for one robot of the scenario (a fresh CostGrid unless one is given)."""
+    g = scenario.grid
+    cg = costs or CostGrid(g, scenario.clearance(robot), scenario.weights, connectivity=scenario.connectivity)
+    start = tuple(int(v) for v in g.world_to_cell(robot.start))
+    goal = tuple(int(v) for v in g.world_to_cell(robot.goal))
+    return DStarLite(cg, start, goal)
+
+
+def robot_path(robot: Robot, grid_path: GridPath) -> RobotPath:
+    pts = with_endpoints(grid_path, robot.start, robot.goal)
+    return RobotPath(robot, grid_path, pts, polyline_arclength(pts))
+
+
+def plan_paths(scenario: Scenario) -> list[RobotPath]:
+    """D* Lite paths of all robots, in scenario order.
+
+    Raises:
+        NoPathError: naming the first robot that has no collision-free path.
+    """
+    out = []
+    shared: dict[float, CostGrid] = {}
+    for robot in scenario.robots:
+        clear = scenario.clearance(robot)
+        if clear not in shared:
+            shared[clear] = CostGrid(scenario.grid, clear, scenario.weights, connectivity=scenario.connectivity)
+        try:
+            gp = make_dstar(scenario, robot, costs=shared[clear]).plan()
+        except NoPathError as exc:
+            raise NoPathError(f"robot {robot.id!r}: {exc}", robot=robot.id) from None
+        out.append(robot_path(robot, gp))
+    return out
+
+
+def constant_speed_trajectory(robot: Robot, points: npt.ArrayLike, t0: float = 0.0) -> Trajectory:
+    """The robot drives the polyline at its cruise speed, starting at ``t0`` (resting at the start before)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    s = polyline_arclength(pts)
+    t = t0 + s / robot.speed
+    samples = np.column_stack([t, pts])
+    if t0 > 0:
+        samples = np.vstack([[0.0, *pts[0]], samples])
+    return Trajectory(robot.id, robot.radius, robot.speed, samples)

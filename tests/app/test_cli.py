@@ -1,0 +1,126 @@
+"""The fleetplan CLI per ../shared/interfaces.md: outputs and exit codes (0 solved, 1 bad input,
+2 infeasible or timeout)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from app.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+SHARED = ROOT.parent / "shared" / "movingai"
+
+
+def _scenario(tmp_path: Path, robots, rows=("......", "......", "......")) -> Path:
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps({"name": "t", "map": {"rows": list(rows)}, "robots": robots}))
+    return p
+
+
+def test_methods_lists_the_registry(capsys):
+    assert main(["methods"]) == 0
+    names = capsys.readouterr().out.split()
+    assert "independent" in names
+
+
+def test_plan_writes_the_plan_json_and_validate_accepts_it(tmp_path, capsys):
+    s = _scenario(tmp_path, [{"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5]}])
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(s), "--method", "independent", "--out", str(out)]) == 0
+    plan = json.loads(out.read_text())
+    assert plan["status"] == "solved" and plan["method"] == "independent" and plan["reason"] is None
+    assert set(plan["metrics"]) == {
+        "performance_index",
+        "makespan",
+        "sum_of_costs",
+        "total_idle_time",
+        "planning_time_s",
+    }
+    r = plan["robots"][0]
+    assert r["id"] == "a" and r["trajectory"][0] == [0.0, 0.5, 0.5] and r["trajectory"][-1][1:] == [5.5, 0.5]
+    capsys.readouterr()
+    assert main(["validate", str(s), str(out)]) == 0
+    # tamper: twice as fast as the robot can drive
+    plan["robots"][0]["trajectory"] = [[t / 2, x, y] for t, x, y in plan["robots"][0]["trajectory"]]
+    out.write_text(json.dumps(plan))
+    assert main(["validate", str(s), str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "too fast" in err[0] and "a" in err[0]
+
+
+def test_plan_prints_json_to_stdout_without_out(tmp_path, capsys):
+    s = _scenario(tmp_path, [{"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5]}])
+    assert main(["plan", str(s), "--method", "independent"]) == 0
+    assert json.loads(capsys.readouterr().out)["status"] == "solved"
+
+
+def test_infeasible_exits_2_with_the_reason_on_stderr(tmp_path, capsys):
+    s = _scenario(
+        tmp_path,
+        [
+            {"id": "a", "start": [0.5, 1.5], "goal": [5.5, 1.5]},
+            {"id": "b", "start": [5.5, 1.5], "goal": [0.5, 1.5]},
+        ],
+    )
+    assert main(["plan", str(s), "--method", "independent"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fleetplan: infeasible:") and "collide" in err
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["plan", "missing.json"], "cannot read scenario"),
+        (["plan"], "give a scenario file"),
+        (["plan", "--map", "x.map"], "go together"),
+        (["plan", "X", "--method", "nope"], "invalid choice"),
+        (["plan", "X", "--time-limit", "abc"], "invalid float"),
+        (["bogus"], "invalid choice"),
+        (["validate", "only-one.json"], "required"),
+    ],
+)
+def test_bad_input_is_one_line_on_stderr_and_exit_1(argv, words, capsys):
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse exits through _Parser.error
+        code = exc.code
+    assert code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) >= 1 and words in err[-1]
+
+
+def test_scenario_errors_name_the_robot(tmp_path, capsys):
+    s = _scenario(tmp_path, [{"id": "r7", "start": [9.5, 0.5], "goal": [5.5, 0.5]}])
+    assert main(["plan", str(s)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "robots[0].start" in err and "outside the map" in err
+
+
+def test_movingai_flags_load_a_benchmark_instance(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    code = main(
+        [
+            "plan", "--map", str(SHARED / "random-32-32-10.map"), "--scen",
+            str(SHARED / "random-32-32-10-random-1.scen"), "--agents", "1", "--method", "independent",
+            "--out", str(out),
+        ]
+    )  # fmt: skip
+    assert code == 0
+    assert json.loads(out.read_text())["robots"][0]["trajectory"][0] == [0.0, 11.5, 6.5]
+
+
+def test_the_console_script_runs_as_a_process(tmp_path):
+    s = _scenario(tmp_path, [{"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5]}])
+    proc = subprocess.run(
+        [sys.executable, "-m", "app.cli", "plan", str(s), "--method", "independent"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["status"] == "solved"

@@ -1,0 +1,54 @@
+"""solve(): method lookup, limits, and the validator gate on every solved plan."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner import InputError, MethodInfo, PlanResult, Registry, Status, Trajectory, default_registry, solve
+
+from .helpers import scenario
+
+
+def _two_robots():
+    return scenario(["....", "....", "...."], [("a", (0, 1), (3, 1)), ("b", (3, 1), (0, 1))])
+
+
+def test_unknown_method_is_an_input_error_naming_the_choices():
+    with pytest.raises(InputError, match="unknown method 'nope'") as err:
+        solve(_two_robots(), method="nope")
+    assert err.value.field == "method" and "independent" in str(err.value)
+
+
+def test_an_unsafe_plan_is_never_reported_as_solved():
+    def reckless(s, *, time_limit_s, seed, context=None):
+        trajs = [Trajectory(r.id, r.radius, r.speed, np.array([[0.0, *r.start], [3.0, *r.goal]])) for r in s.robots]
+        return PlanResult.success(s, "reckless", trajs)
+
+    reg = Registry()
+    reg.add(MethodInfo("reckless", reckless, "drives through the other robot"))
+    result = solve(_two_robots(), method="reckless", registry=reg)
+    assert result.status is Status.INFEASIBLE
+    assert "failed validation" in result.reason and "discs overlap" in result.reason
+    assert result.trajectories == ()
+
+
+def test_robot_limit_and_time_limit_are_checked():
+    reg = Registry()
+    reg.add(MethodInfo("one", default_registry().get("independent").planner, "one robot only", max_robots=1))
+    with pytest.raises(InputError, match="at most 1 robots") as err:
+        solve(_two_robots(), method="one", registry=reg)
+    assert err.value.field == "robots"
+    with pytest.raises(InputError, match="positive"):
+        solve(_two_robots(), method="independent", time_limit_s=0)
+
+
+def test_independent_reports_the_collision_it_cannot_avoid():
+    r = solve(_two_robots(), method="independent")
+    assert r.status is Status.INFEASIBLE and "a and b" in r.reason
+    ok = solve(
+        scenario(["....", "....", "...."], [("a", (0, 0), (3, 0)), ("b", (0, 2), (3, 2))]),
+        method="independent",
+    )
+    assert ok.solved and ok.metrics.makespan == pytest.approx(3.0) and ok.metrics.total_idle_time == 0
+    assert ok.metrics.planning_time_s > 0

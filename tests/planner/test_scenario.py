@@ -1,0 +1,136 @@
+"""Scenario JSON: the shipped scenarios, the round trip, defaults, and errors that name robot and field."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from planner import (
+    InputError,
+    ScenarioError,
+    Weights,
+    load_movingai_scenario,
+    load_scenario,
+    save_scenario,
+    scenario_from_dict,
+    scenario_to_dict,
+)
+
+STATIC = Path(__file__).resolve().parents[2] / "static_maps"
+SHARED = Path(__file__).resolve().parents[3] / "shared" / "movingai"
+
+BASE = {
+    "name": "t",
+    "map": {"rows": ["......", "..@@..", "......"]},
+    "robots": [
+        {"id": "r1", "start": [0.5, 0.5], "goal": [5.5, 2.5]},
+        {"id": "r2", "start": [5.5, 0.5], "goal": [0.5, 2.5], "radius": 0.3, "speed": 0.5},
+    ],
+}
+
+
+@pytest.mark.parametrize("path", sorted(STATIC.glob("*.json")), ids=lambda p: p.stem)
+def test_shipped_scenarios_load_and_round_trip(path, tmp_path):
+    s = load_scenario(path)
+    assert s.n_robots >= 1
+    save_scenario(s, tmp_path / path.name)
+    again = scenario_from_dict(json.loads((tmp_path / path.name).read_text()), base_dir=STATIC)
+    assert scenario_to_dict(again) == scenario_to_dict(s)
+
+
+def test_the_required_static_maps_are_shipped():
+    names = {p.stem for p in STATIC.glob("*.json")}
+    assert {"office", "warehouse", "arena", "crossing", "hills"} <= names
+    hills = load_scenario(STATIC / "hills.json")
+    assert hills.grid.heightmap is not None and hills.weights.alpha[1] > 0
+    assert load_scenario(STATIC / "crossing.json").n_robots == 3
+
+
+def test_defaults_follow_the_interface():
+    s = scenario_from_dict(BASE)
+    r1, r2 = s.robots
+    assert r1.radius == pytest.approx(0.35) and r1.speed == 1.0
+    assert (r2.radius, r2.speed) == (0.3, 0.5)
+    assert s.weights == Weights() and s.safety_margin == 0.05 and s.method == "auto"
+    assert s.time_limit_s == 10.0 and s.seed == 0 and s.connectivity == 8
+    half = scenario_from_dict(
+        {
+            **BASE,
+            "map": {"rows": BASE["map"]["rows"], "resolution": 2.0},
+            "robots": [{"id": "a", "start": [1, 1], "goal": [11, 5]}],
+        }
+    )
+    assert half.robots[0].radius == pytest.approx(0.7)
+
+
+def _with(path: str, value):
+    d = copy.deepcopy(BASE)
+    keys = path.split(".")
+    tgt = d
+    for k in keys[:-1]:
+        tgt = tgt[int(k)] if k.isdigit() else tgt[k]
+    last = keys[-1]
+    if value is _DELETE:
+        del tgt[last]
+    else:
+        tgt[int(last) if last.isdigit() else last] = value
+    return d
+
+
+_DELETE = object()
+
+
+@pytest.mark.parametrize(
+    "data, field, robot, words",
+    [
+        (_with("robots.0.start", [9.5, 0.5]), "robots[0].start", "r1", "outside the map"),
+        (_with("robots.1.goal", [2.5, 1.5]), "robots[1].goal", "r2", "inside an obstacle"),
+        (_with("robots.1.goal", [1.7, 1.5]), "robots[1].goal", "r2", "inflated obstacle"),
+        (_with("robots.1.start", [0.9, 0.5]), "robots[1].start", "r2", "share a start"),
+        (_with("robots.1.goal", [5.5, 2.5]), "robots[1].goal", "r2", "share a goal"),
+        (_with("robots.0.start", [math.nan, 0.5]), "robots[0].start", "r1", "finite"),
+        (_with("robots.0.radius", -1), "robots[0].radius", "r1", "positive"),
+        (_with("robots.0.speed", math.inf), "robots[0].speed", "r1", "finite"),
+        (_with("robots.1.id", "r1"), "robots[1].id", "r1", "duplicate"),
+        (_with("robots.0.start", _DELETE), "robots[0].start", "r1", "missing"),
+        (_with("robots", []), "robots", None, "at least one robot"),
+        (_with("robots", "r1"), "robots", None, "list"),
+        (_with("weights", {"alpha": [1, 0]}), "weights.alpha", None, "3 numbers"),
+        (_with("weights", {"beta": [1, -1, 0]}), "weights.beta", None, ">= 0"),
+        (_with("time_limit_s", 0), "time_limit_s", None, "positive"),
+        (_with("connectivity", 6), "connectivity", None, "4 or 8"),
+        (_with("seed", 1.5), "seed", None, "integer"),
+        (_with("map", _DELETE), "map", None, "missing"),
+        (_with("colour", "red"), None, None, "unknown key"),
+    ],
+)
+def test_errors_name_the_robot_and_the_field(data, field, robot, words):
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(data)
+    assert err.value.field == field
+    assert err.value.robot == robot
+    assert words in str(err.value)
+
+
+def test_a_robot_too_close_to_a_wall_for_its_radius_is_rejected():
+    data = _with("robots.0.radius", 0.6)  # start cell touches the border: 0.5 m < 0.65 m clearance
+    with pytest.raises(ScenarioError, match="inflated obstacle"):
+        scenario_from_dict(data)
+
+
+def test_load_scenario_reports_bad_files_in_one_line(tmp_path):
+    with pytest.raises(InputError, match="cannot read"):
+        load_scenario(tmp_path / "none.json")
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(InputError, match="not valid JSON"):
+        load_scenario(tmp_path / "bad.json")
+
+
+def test_movingai_instances_load_as_mapf_scenarios():
+    s = load_movingai_scenario(SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen", 8)
+    assert s.n_robots == 8 and s.connectivity == 4 and s.safety_margin == 0.0
+    assert s.robots[0].start == (11.5, 6.5) and s.robots[0].goal == (7.5, 18.5)
