@@ -56,6 +56,18 @@ class Registry:
                 f"unknown method {name!r}; available: {', '.join(self._methods)}", field="method"
             ) from None
 
+    def check(self, scenario: Scenario, method: str | None = None) -> MethodInfo:
+        """The method that would plan ``scenario`` (default: the scenario's own), after checking that it can
+        take it; raises :class:`~planner.errors.InputError` otherwise. Callers that queue work (the service)
+        use this to answer bad requests at once."""
+        info = self.get(method or scenario.method)
+        if info.max_robots is not None and scenario.n_robots > info.max_robots:
+            raise InputError(
+                f"method {info.name!r} takes at most {info.max_robots} robots, the scenario has {scenario.n_robots}",
+                field="robots",
+            )
+        return info
+
     def __iter__(self) -> Iterator[MethodInfo]:
         return iter(self._methods.values())
 
@@ -87,13 +99,8 @@ def solve(
     "cannot plan" is a non-solved result, never an exception.
     """
     reg = registry or default_registry()
-    name = method or scenario.method
-    info = reg.get(name)
-    if info.max_robots is not None and scenario.n_robots > info.max_robots:
-        raise InputError(
-            f"method {name!r} takes at most {info.max_robots} robots, the scenario has {scenario.n_robots}",
-            field="robots",
-        )
+    info = reg.check(scenario, method)
+    name = info.name
     limit = scenario.time_limit_s if time_limit_s is None else float(time_limit_s)
     if not limit > 0:
         raise InputError(f"must be positive, got {limit}", field="time_limit_s")
