@@ -84,7 +84,8 @@ class Trajectory:
         dt = np.diff(self.times)
         length = np.hypot(*np.diff(self.xy, axis=0).T)
         before = self.times[1:] <= t_arr + 1e-12
-        lost = np.maximum(dt - length / self.speed, 0.0)
+        lost = dt - length / self.speed
+        lost = np.where(lost > 1e-9 * np.maximum(dt, 1.0), lost, 0.0)  # rounding, not halting
         return float(lost[before].sum())
 
     @property

@@ -1,0 +1,39 @@
+"""Service settings (pydantic-settings; environment variables with the prefix ``FLEETPLAN_``).
+
+Built explicitly by the caller (``Settings()`` reads the environment at that moment); never at import.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+__all__ = ["Settings"]
+
+
+class Settings(BaseSettings):
+    """Every knob of ``fleetplan serve``; e.g. ``FLEETPLAN_WORKERS=4``, ``FLEETPLAN_DB_PATH=/data/s.sqlite3``."""
+
+    model_config = SettingsConfigDict(env_prefix="FLEETPLAN_", extra="ignore")
+
+    host: str = Field("127.0.0.1", description="interface the REST API binds to")
+    port: int = Field(8000, ge=0, le=65535, description="REST API port")
+    viz_port: int = Field(8080, ge=0, le=65535, description="viser 3D scene port (0 picks a free one)")
+    viz: bool = Field(True, description="start the viser scene beside the API")
+    default_scenario: str = Field("crossing", description="shipped scenario the scene opens with")
+    db_path: Path = Field(Path("var/fleetplan.sqlite3"), description="SQLite file of saved scenarios")
+    map_dirs: list[Path] = Field(default_factory=list, description="extra folders to look up map files in")
+
+    workers: int = Field(2, ge=1, le=64, description="planning worker processes")
+    queue_size: int = Field(8, ge=0, le=10_000, description="jobs that may wait for a worker")
+    candidate_workers: int = Field(1, ge=1, le=64, description="processes per job for candidates (1: in the job)")
+    job_history: int = Field(500, ge=1, description="finished jobs kept for GET /api/plans/{id}")
+
+    max_cells: int = Field(1_048_576, ge=1, description="largest map (cells) a request may plan on")
+    max_robots: int = Field(512, ge=1, description="most robots in one request")
+    max_time_limit_s: float = Field(60.0, gt=0, description="cap on a request's time_limit_s")
+    retry_after_s: int = Field(2, ge=1, description="Retry-After of a 429/503 when the queue is full")
+
+    dask_scheduler: str | None = Field(None, description="tcp://host:8786 to run jobs and candidates on Dask")

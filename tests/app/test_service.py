@@ -1,0 +1,110 @@
+"""The planning service: jobs on worker processes, progress, cancel, time limits, queue limits."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from app.service import JobState, PlanningService, QueueFull, UnknownJob
+from app.settings import Settings
+from planner import GridMap, InputError, Robot, Scenario, Status, load_scenario, validate_plan
+
+from .slow_methods import make_registry
+
+
+@pytest.fixture(scope="module")
+def service():
+    svc = PlanningService(Settings(workers=2, queue_size=2, max_robots=20), make_registry=make_registry)
+    with svc:
+        yield svc
+
+
+@pytest.fixture(scope="module")
+def arena():
+    return load_scenario("static_maps/arena.json")
+
+
+def _wait_state(svc, job_id, states, timeout=10.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        v = svc.get(job_id).view()
+        if v.state in states:
+            return v
+        time.sleep(0.01)
+    raise AssertionError(f"job stuck in {svc.get(job_id).state}")
+
+
+def test_a_job_plans_in_a_worker_and_its_plan_passes_the_validator(service, arena):
+    view = service.solve(arena, "independent")
+    assert view.state is JobState.DONE and view.progress == 1.0
+    assert view.result.status is Status.SOLVED
+    validate_plan(arena, view.result)
+    assert view.started is not None and view.finished >= view.started
+
+
+def test_progress_rises_and_the_time_limit_stops_the_job(service, arena):
+    seen = []
+    job = service.submit(arena, "patient", time_limit_s=0.6, listener=lambda v: seen.append(v.progress))
+    assert job.wait(timeout=10)
+    v = job.view()
+    assert v.state is JobState.DONE and v.result.status is Status.TIMEOUT
+    assert len(seen) >= 3 and seen == sorted(seen) and v.best == 42.0
+    assert v.finished - v.started <= 0.6 * 1.1 + 0.2
+
+
+def test_cancel_a_running_job(service, arena):
+    job = service.submit(arena, "patient", time_limit_s=30)
+    _wait_state(service, job.id, {JobState.RUNNING})
+    time.sleep(0.2)
+    service.cancel(job.id)
+    assert job.wait(timeout=5)
+    assert job.view().state is JobState.CANCELLED
+
+
+def test_a_planner_that_ignores_its_limit_is_killed_and_the_worker_replaced(service, arena):
+    job = service.submit(arena, "stubborn", time_limit_s=0.5)
+    assert job.wait(timeout=10)
+    v = job.view()
+    assert v.state is JobState.DONE and v.result.status is Status.TIMEOUT
+    assert "time limit" in v.result.reason
+    assert service.solve(arena, "independent").state is JobState.DONE  # the pool still works
+
+
+def test_a_crashing_planner_fails_the_job_not_the_service(service, arena):
+    v = service.solve(arena, "crashing")
+    assert v.state is JobState.FAILED and "ZeroDivisionError" in v.error
+    assert service.solve(arena, "independent").result.solved
+
+
+def test_queue_limit(service, arena):
+    jobs = [service.submit(arena, "patient", time_limit_s=5) for _ in range(4)]  # 2 running + 2 queued
+    with pytest.raises(QueueFull) as err:
+        service.submit(arena, "patient", time_limit_s=5)
+    assert err.value.retry_after > 0
+    queued = [j for j in jobs if j.view().state is JobState.QUEUED]
+    assert queued
+    assert service.cancel(queued[0].id).state is JobState.CANCELLED
+    for j in jobs:
+        service.cancel(j.id)
+    for j in jobs:
+        assert j.wait(timeout=5)
+
+
+def test_requests_over_the_limits_are_input_errors(service, arena):
+    with pytest.raises(InputError, match="unknown method"):
+        service.submit(arena, "nope")
+    with pytest.raises(InputError, match="at most 20") as err:
+        service.check(_many_robots(21), "independent")
+    assert err.value.field == "robots"
+    service.check(_many_robots(20), "independent")
+    name, limit = service.check(arena, "independent", time_limit_s=1e9)
+    assert name == "independent" and limit == service.settings.max_time_limit_s
+    with pytest.raises(UnknownJob):
+        service.get("nope")
+
+
+def _many_robots(n: int) -> Scenario:
+    robots = tuple(Robot(f"r{i}", (0.5 + i, 0.5), (0.5 + i, 9.5), 0.3) for i in range(n))
+    return Scenario("many", GridMap(np.zeros((10, n), dtype=bool)), robots)
