@@ -26,7 +26,7 @@ import threading
 import time
 import uuid
 from collections import OrderedDict, deque
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -92,6 +92,7 @@ class Job:
     scenario: Scenario
     method: str
     time_limit_s: float
+    paths: Mapping[str, Any] | None = None
     created: float = field(default_factory=time.time)
     state: JobState = JobState.QUEUED
     progress: float = 0.0
@@ -165,7 +166,7 @@ def _worker_main(
             continue
         if task is None:
             break
-        job_id, scenario, method, limit = task
+        job_id, scenario, method, limit, paths = task
         cancel.value = 0
         results.put(("started", job_id, time.time()))
         last = [0.0]
@@ -176,7 +177,7 @@ def _worker_main(
                 last[0] = now
                 results.put(("progress", job_id, fraction, best))
 
-        ctx = SolveContext(progress=progress, should_stop=lambda: cancel.value == 1, executor=executor)
+        ctx = SolveContext(progress=progress, should_stop=lambda: cancel.value == 1, executor=executor, paths=paths)
         try:
             result = solve(scenario, method=method, time_limit_s=limit, context=ctx, registry=registry)
             results.put(("done", job_id, result))
@@ -237,7 +238,7 @@ class ProcessPool:
     def launch(self, slot: int, job: Job) -> None:
         s = self._slots[slot]
         s["busy"] = True
-        s["tasks"].put((job.id, job.scenario, job.method, job.time_limit_s))
+        s["tasks"].put((job.id, job.scenario, job.method, job.time_limit_s, job.paths))
 
     def release(self, slot: int) -> None:
         self._slots[slot]["busy"] = False
@@ -360,12 +361,17 @@ class PlanningService:
         *,
         time_limit_s: float | None = None,
         listener: Callable[[JobView], None] | None = None,
+        paths: Mapping[str, Any] | None = None,
     ) -> Job:
-        """Queue a planning job. Raises InputError (bad request) or QueueFull (try later)."""
+        """Queue a planning job. Raises InputError (bad request) or QueueFull (try later).
+
+        ``listener(view)`` is called (in the supervisor thread: keep it short) on progress and at the end;
+        ``paths`` are path hints for planners that keep fixed paths (see ``SolveContext.paths``).
+        """
         name, limit = self.check(scenario, method, time_limit_s)
         if self._thread is None:
             raise RuntimeError("the planning service is not started")
-        job = Job(f"{next(self._ids):06d}-{uuid.uuid4().hex[:8]}", scenario, name, limit)
+        job = Job(f"{next(self._ids):06d}-{uuid.uuid4().hex[:8]}", scenario, name, limit, paths)
         if listener is not None:
             job._listeners.append(listener)
         with self._lock:

@@ -9,9 +9,12 @@ returns a non-solved :class:`~planner.result.PlanResult` with a reason.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
 
 from .executor import Executor, SerialExecutor
 from .result import PlanResult
@@ -36,11 +39,15 @@ class SolveContext:
         progress: optional callback, see :data:`ProgressFn`.
         should_stop: optional callable polled by long searches; True means cancelled.
         executor: where independent tasks (candidates, priority orders) run.
+        paths: optional path hints, robot id → ``(M, 2)`` world polyline from its start to its goal (e.g. the
+            visualiser's incrementally repaired D* Lite paths); planners that keep fixed paths use them
+            instead of planning from scratch (see :func:`planner.paths.plan_paths`).
     """
 
     progress: ProgressFn | None = None
     should_stop: Callable[[], bool] | None = None
     executor: Executor = field(default_factory=SerialExecutor)
+    paths: Mapping[str, npt.NDArray[np.float64]] | None = None
     deadline: float = float("inf")
     started: float = 0.0
 

@@ -21,7 +21,7 @@ METHOD = "independent"
 
 def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveContext | None = None) -> PlanResult:
     try:
-        paths = plan_paths(scenario)
+        paths = plan_paths(scenario, given=context.paths if context else None)
     except NoPathError as exc:
         return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
     trajs = [constant_speed_trajectory(p.robot, p.points) for p in paths]

@@ -6,6 +6,9 @@ Every multi-robot planner starts here: one :class:`~planner.dstar.DStarLite` per
 
 from __future__ import annotations
 
+import logging
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +20,8 @@ from .errors import NoPathError
 from .result import Trajectory
 from .scenario import Robot, Scenario
 
+log = logging.getLogger(__name__)
+
 __all__ = ["RobotPath", "constant_speed_trajectory", "make_dstar", "plan_paths", "polyline_arclength"]
 
 
@@ -26,13 +31,13 @@ class RobotPath:
 
     Attributes:
         robot: the robot.
-        grid_path: D* Lite's cell path.
+        grid_path: D* Lite's cell path (None for a path given by the caller).
         points: ``(M, 2)`` world polyline from the exact start to the exact goal (m).
         arclength: ``(M,)`` cumulative arc length at each point (m); ``arclength[-1]`` is the length.
     """
 
     robot: Robot
-    grid_path: GridPath
+    grid_path: GridPath | None
     points: npt.NDArray[np.float64]
     arclength: npt.NDArray[np.float64]
 
@@ -71,15 +76,26 @@ def robot_path(robot: Robot, grid_path: GridPath) -> RobotPath:
     return RobotPath(robot, grid_path, pts, polyline_arclength(pts))
 
 
-def plan_paths(scenario: Scenario) -> list[RobotPath]:
+def plan_paths(scenario: Scenario, given: Mapping[str, npt.ArrayLike] | None = None) -> list[RobotPath]:
     """D* Lite paths of all robots, in scenario order.
+
+    ``given`` maps robot ids to polylines to use instead (path hints, e.g. incrementally repaired paths); a hint
+    that does not run from the robot's start to its goal is ignored and the robot is planned afresh.
 
     Raises:
         NoPathError: naming the first robot that has no collision-free path.
     """
     out = []
     shared: dict[float, CostGrid] = {}
+    tol = 1e-6 * max(1.0, scenario.grid.resolution)
     for robot in scenario.robots:
+        hint = None if given is None else given.get(robot.id)
+        if hint is not None:
+            pts = np.asarray(hint, dtype=np.float64).reshape(-1, 2)
+            if math.dist(pts[0], robot.start) <= tol and math.dist(pts[-1], robot.goal) <= tol:
+                out.append(RobotPath(robot, None, pts, polyline_arclength(pts)))
+                continue
+            log.warning("path hint of robot %s does not join its start and goal; planning afresh", robot.id)
         clear = scenario.clearance(robot)
         if clear not in shared:
             shared[clear] = CostGrid(scenario.grid, clear, scenario.weights, connectivity=scenario.connectivity)

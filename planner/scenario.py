@@ -83,6 +83,10 @@ class Scenario:
 
     ``connectivity`` 8 is the continuous disc model on the 8-connected grid; 4 is MAPF mode (4-connected
     unit moves, unit time per step). ``map_spec`` is how the map was given, kept for saving.
+
+    ``hidden_obstacles`` are (row, col) cells that are occupied in reality but not in the robots' map (Guo &
+    Parker's map-discrepancy assumption): planners ignore them; a simulation (the visualiser) reveals one when a
+    robot comes within ``sensor_range`` metres of it, and the robots replan.
     """
 
     name: str
@@ -95,9 +99,14 @@ class Scenario:
     seed: int = 0
     connectivity: int = 8
     map_spec: Mapping[str, Any] | None = None
+    hidden_obstacles: tuple[tuple[int, int], ...] = ()
+    sensor_range: float = 2.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "robots", tuple(self.robots))
+        object.__setattr__(
+            self, "hidden_obstacles", tuple(sorted({(int(r), int(c)) for r, c in self.hidden_obstacles}))
+        )
         if self.map_spec is None:
             object.__setattr__(self, "map_spec", _inline_spec(self.grid))
         self.check()
@@ -157,7 +166,27 @@ class Scenario:
                 p = getattr(r, key)
                 if len(p) != 2 or not all(math.isfinite(v) for v in p):
                     raise ScenarioError(f"must be a finite (x, y) pair, got {p!r}", field=f"{where}.{key}", robot=r.id)
+        if not (math.isfinite(self.sensor_range) and self.sensor_range > 0):
+            raise ScenarioError(f"must be a positive finite distance, got {self.sensor_range}", field="sensor_range")
         self._check_placements()
+        self._check_hidden()
+
+    def _check_hidden(self) -> None:
+        if not self.hidden_obstacles:
+            return
+        cells = np.array(self.hidden_obstacles, dtype=np.int64)
+        inside = self.grid.in_bounds(cells)
+        if not inside.all():
+            k = int(np.flatnonzero(~inside)[0])
+            raise ScenarioError(f"cell {self.hidden_obstacles[k]} is outside the map", field=f"hidden_obstacles[{k}]")
+        starts = {tuple(self.grid.world_to_cell(r.start).tolist()): r.id for r in self.robots}
+        for k, cell in enumerate(self.hidden_obstacles):
+            if cell in starts:
+                raise ScenarioError(
+                    f"cell {cell} holds the start of robot {starts[cell]!r}",
+                    field=f"hidden_obstacles[{k}]",
+                    robot=starts[cell],
+                )
 
     def _check_placements(self) -> None:
         g = self.grid
@@ -232,6 +261,8 @@ _TOP_KEYS = {
     "weights",
     "safety_margin",
     "connectivity",
+    "hidden_obstacles",
+    "sensor_range",
 }
 _ROBOT_KEYS = {"id", "start", "goal", "radius", "speed"}
 
@@ -269,13 +300,15 @@ def scenario_from_dict(data: Any, *, base_dir: Path | None = None, map_dirs: Seq
         seed=_integer(data, "seed", 0),
         connectivity=_integer(data, "connectivity", 8),
         map_spec=dict(data["map"]),
+        hidden_obstacles=_hidden_from_list(data.get("hidden_obstacles", []), grid),
+        sensor_range=_number(data, "sensor_range", 2.0, "sensor_range"),
     )
 
 
 def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     """Scenario → its JSON object (inverse of :func:`scenario_from_dict`)."""
     w = s.weights
-    return {
+    out = {
         "name": s.name,
         "map": dict(s.map_spec or _inline_spec(s.grid)),
         "robots": [
@@ -289,6 +322,10 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "safety_margin": s.safety_margin,
         "connectivity": s.connectivity,
     }
+    if s.hidden_obstacles:
+        out["hidden_obstacles"] = s.grid.cell_center(np.array(s.hidden_obstacles)).tolist()
+        out["sensor_range"] = s.sensor_range
+    return out
 
 
 def load_scenario(path: str | Path, *, map_dirs: Sequence[Path] | None = None) -> Scenario:
@@ -391,6 +428,24 @@ def _robot_from_dict(d: Any, i: int, resolution: float) -> Robot:
         radius=_number(d, "radius", DEFAULT_RADIUS_FRACTION * resolution, f"{where}.radius", robot=rid),
         speed=_number(d, "speed", DEFAULT_SPEED, f"{where}.speed", robot=rid),
     )
+
+
+def _hidden_from_list(items: Any, grid: GridMap) -> tuple[tuple[int, int], ...]:
+    """World points [[x, y], ...] → the (row, col) cells containing them."""
+    if not isinstance(items, list):
+        raise ScenarioError("must be a list of [x, y] points", field="hidden_obstacles")
+    cells = []
+    for k, v in enumerate(items):
+        if (
+            not isinstance(v, list | tuple)
+            or len(v) != 2
+            or not all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+        ):
+            raise ScenarioError(f"must be a finite [x, y] point, got {v!r}", field=f"hidden_obstacles[{k}]")
+        if not grid.contains(np.asarray(v, dtype=np.float64)):
+            raise ScenarioError(f"{list(v)} is outside the map", field=f"hidden_obstacles[{k}]")
+        cells.append(tuple(int(c) for c in grid.world_to_cell(np.asarray(v, dtype=np.float64))))
+    return tuple(cells)
 
 
 def _weights_from_dict(d: Any) -> Weights:

@@ -85,6 +85,9 @@ def office() -> None:
                 {"id": "cleaner", "start": c(22, 24), "goal": c(30, 6), "radius": 0.35, "speed": 0.6},
                 {"id": "guide", "start": c(2, 16), "goal": c(45, 15), "radius": 0.3},
             ],
+            # A trolley left in the corridor, not on the robots' map: found by sensing during playback.
+            "hidden_obstacles": [c(col, row) for col in (20, 21) for row in (14, 15)],
+            "sensor_range": 2.0,
             "method": "auto",
             "time_limit_s": 10.0,
             "seed": 0,

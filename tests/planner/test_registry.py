@@ -52,3 +52,16 @@ def test_independent_reports_the_collision_it_cannot_avoid():
     )
     assert ok.solved and ok.metrics.makespan == pytest.approx(3.0) and ok.metrics.total_idle_time == 0
     assert ok.metrics.planning_time_s > 0
+
+
+def test_path_hints_replace_planning_for_fixed_path_methods():
+    from planner import SolveContext
+
+    s = scenario(["....", "....", "...."], [("a", (0, 0), (3, 0))])
+    detour = np.array([[0.5, 0.5], [0.5, 2.5], [3.5, 2.5], [3.5, 0.5]])
+    r = solve(s, method="independent", context=SolveContext(paths={"a": detour}))
+    assert r.solved and r.metrics.makespan == pytest.approx(7.0)
+    np.testing.assert_allclose(r.trajectories[0].xy, detour)
+    wrong = np.array([[1.5, 0.5], [3.5, 0.5]])  # does not start at the robot's start: ignored
+    r = solve(s, method="independent", context=SolveContext(paths={"a": wrong}))
+    assert r.solved and r.metrics.makespan == pytest.approx(3.0)

@@ -134,3 +134,18 @@ def test_movingai_instances_load_as_mapf_scenarios():
     s = load_movingai_scenario(SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen", 8)
     assert s.n_robots == 8 and s.connectivity == 4 and s.safety_margin == 0.0
     assert s.robots[0].start == (11.5, 6.5) and s.robots[0].goal == (7.5, 18.5)
+
+
+def test_hidden_obstacles_and_sensor_range_round_trip():
+    office = load_scenario(STATIC / "office.json")
+    assert len(office.hidden_obstacles) == 4 and office.sensor_range == 2.0
+    assert not any(office.grid.occupancy[c] for c in office.hidden_obstacles)  # not on the robots' map
+    again = scenario_from_dict(scenario_to_dict(office), base_dir=STATIC)
+    assert again.hidden_obstacles == office.hidden_obstacles
+    with pytest.raises(ScenarioError, match="holds the start of robot 'r1'") as err:
+        scenario_from_dict({**BASE, "hidden_obstacles": [[0.6, 0.4]]})
+    assert err.value.field == "hidden_obstacles[0]" and err.value.robot == "r1"
+    with pytest.raises(ScenarioError, match="outside the map"):
+        scenario_from_dict({**BASE, "hidden_obstacles": [[60.0, 0.4]]})
+    with pytest.raises(ScenarioError, match="positive"):
+        scenario_from_dict({**BASE, "sensor_range": 0})
