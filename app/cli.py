@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
+from . import bench
+
 EXIT_OK, EXIT_INPUT, EXIT_UNSOLVED, EXIT_INTERNAL = 0, 1, 2, 3
 
 
@@ -47,6 +49,10 @@ def _build_parser(method_names: Sequence[str]) -> argparse.ArgumentParser:
     v.add_argument("plan")
     v.set_defaults(func=_cmd_validate)
     p.set_defaults(func=_cmd_plan)
+
+    b = sub.add_parser("bench", help="compare methods on maps x robot counts x seeds (CSV, table, plots)")
+    bench.add_arguments(b, method_names)
+    b.set_defaults(func=lambda args: bench.run(args, method_names))
 
     m = sub.add_parser("methods", help="list the planning methods, one a line")
     m.set_defaults(func=lambda args: _cmd_methods(method_names))

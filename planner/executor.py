@@ -12,7 +12,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing as mp
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, Protocol, TypeVar, runtime_checkable
 
 __all__ = ["Executor", "ProcessExecutor", "SerialExecutor", "default_workers"]
@@ -27,6 +27,10 @@ class Executor(Protocol):
 
     def map(self, fn: Callable[[T], R], items: Iterable[T]) -> list[R]: ...
 
+    def imap_unordered(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[int, R]]:
+        """``(index, result)`` pairs as they finish (for progress reporting)."""
+        ...
+
     @property
     def workers(self) -> int: ...
 
@@ -38,6 +42,10 @@ class SerialExecutor:
 
     def map(self, fn: Callable[[T], R], items: Iterable[T]) -> list[R]:
         return [fn(x) for x in items]
+
+    def imap_unordered(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[int, R]]:
+        for i, x in enumerate(items):
+            yield i, fn(x)
 
     def close(self) -> None:
         pass
@@ -69,9 +77,27 @@ class ProcessExecutor:
         batch: Sequence[T] = list(items)
         if len(batch) <= 1 or self._workers == 1:
             return [fn(x) for x in batch]
+        return list(self._ensure_pool().map(fn, batch))
+
+    def imap_unordered(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[int, R]]:
+        batch = list(items)
+        if self._workers == 1:
+            for i, x in enumerate(batch):
+                yield i, fn(x)
+            return
+        pool = self._ensure_pool()
+        futures = {pool.submit(fn, x): i for i, x in enumerate(batch)}
+        try:
+            for fut in cf.as_completed(futures):
+                yield futures[fut], fut.result()
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+    def _ensure_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
             self._pool = cf.ProcessPoolExecutor(max_workers=self._workers, mp_context=self._ctx)
-        return list(self._pool.map(fn, batch))
+        return self._pool
 
     def close(self) -> None:
         if self._pool is not None:
