@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from .executor import Executor, SerialExecutor
+from .executor import DefaultExecutor, Executor
 from .result import PlanResult
 from .scenario import Scenario
 
@@ -35,12 +35,13 @@ class SolveContext:
         deadline: ``time.monotonic()`` value after which the planner must stop (set by :meth:`start`).
         progress: optional callback, see :data:`ProgressFn`.
         should_stop: optional callable polled by long searches; True means cancelled.
-        executor: where independent tasks (candidates, priority orders) run.
+        executor: where independent tasks (candidates, priority orders) run; the default
+            (:class:`~planner.executor.DefaultExecutor`, in-process) lets a planner choose.
     """
 
     progress: ProgressFn | None = None
     should_stop: Callable[[], bool] | None = None
-    executor: Executor = field(default_factory=SerialExecutor)
+    executor: Executor = field(default_factory=DefaultExecutor)
     deadline: float = float("inf")
     started: float = 0.0
 

@@ -15,7 +15,7 @@ import os
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any, Protocol, TypeVar, runtime_checkable
 
-__all__ = ["Executor", "ProcessExecutor", "SerialExecutor", "default_workers"]
+__all__ = ["DefaultExecutor", "Executor", "ProcessExecutor", "SerialExecutor", "default_workers"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -41,6 +41,11 @@ class SerialExecutor:
 
     def close(self) -> None:
         pass
+
+
+class DefaultExecutor(SerialExecutor):
+    """The executor of a :class:`~planner.base.SolveContext` nobody chose one for: runs in-process, and
+    tells a planner that it may pick a parallel backend itself when the work is big enough to pay for it."""
 
 
 def default_workers() -> int:
@@ -73,9 +78,11 @@ class ProcessExecutor:
             self._pool = cf.ProcessPoolExecutor(max_workers=self._workers, mp_context=self._ctx)
         return list(self._pool.map(fn, batch))
 
-    def close(self) -> None:
+    def close(self, *, wait: bool = True) -> None:
+        """Shut the pool down; ``wait=False`` returns at once and lets the idle workers exit in the
+        background (their shutdown takes about half a second)."""
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool.shutdown(wait=wait, cancel_futures=True)
             self._pool = None
 
     def __enter__(self) -> ProcessExecutor:

@@ -124,3 +124,40 @@ def test_the_console_script_runs_as_a_process(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["status"] == "solved"
+
+
+def test_coordination_solves_a_crossing_and_the_plan_validates(tmp_path, capsys):
+    s = _scenario(
+        tmp_path,
+        [
+            {"id": "a", "start": [0.5, 1.5], "goal": [5.5, 1.5]},
+            {"id": "b", "start": [2.5, 0.5], "goal": [2.5, 2.5]},
+        ],
+    )
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(s), "--method", "coordination", "--out", str(out), "--diagnostics"]) == 0
+    plan = json.loads(out.read_text())
+    assert plan["status"] == "solved" and plan["method"] == "coordination"
+    assert plan["metrics"]["total_idle_time"] > 0  # one of them waits for the other
+    assert plan["diagnostics"]["coordination"]["selected"] in ("a", "b")
+    capsys.readouterr()
+    assert main(["validate", str(s), str(out)]) == 0
+
+
+def test_coordination_corridor_swap_exits_2_with_the_reason(tmp_path, capsys):
+    s = _scenario(
+        tmp_path,
+        [
+            {"id": "a", "start": [0.5, 1.5], "goal": [5.5, 1.5]},
+            {"id": "b", "start": [5.5, 1.5], "goal": [0.5, 1.5]},
+        ],
+        rows=("@@@@@@", "......", "@@@@@@"),
+    )
+    assert main(["plan", str(s), "--method", "coordination"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fleetplan: infeasible: deadlock: robots 'a' and 'b'") and "near (3.00, 1.50)" in err
+
+
+def test_methods_lists_coordination(capsys):
+    assert main(["methods"]) == 0
+    assert "coordination" in capsys.readouterr().out.split()
