@@ -64,7 +64,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 METHOD = "coordination"
-MAX_ROBOTS = 8
+MAX_ROBOTS = 10
 _GAMMA_TIE = 1e-9  # relative: candidates this close in Γ are tied (the lower robot index wins)
 
 
@@ -377,7 +377,7 @@ class CoordinationSearch:
         (``time.monotonic()``) passes or the node limit is hit. ``should_stop()`` True raises
         :class:`~planner.base.Cancelled`."""
         t0 = time.perf_counter()
-        budget = 2_000
+        budget = max(4, 150_000 >> self.problem.n_robots)  # ~2^N successors an expansion: a first slice of ~50 ms
         code = core.CONTINUE if self._queued else core.EXHAUSTED
         while code in (core.CONTINUE, core.GROW):
             if time.monotonic() >= deadline:

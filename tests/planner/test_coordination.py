@@ -295,7 +295,7 @@ def test_coordination_is_registered_with_its_robot_limit():
     from planner import default_registry
 
     info = default_registry().get("coordination")
-    assert info.max_robots == co.MAX_ROBOTS == 8
+    assert info.max_robots == co.MAX_ROBOTS == 10
 
 
 # ---------------------------------------------------------------------------------------------- diagnostics
