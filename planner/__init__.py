@@ -12,10 +12,12 @@ Problem in, answer out::
 """
 
 from .base import Cancelled, SolveContext
+from .collision import CollisionRegions, Lattice, PairRegion
+from .coordination import CoordinationOptions, CoordinationProblem
 from .costgrid import CostGrid
 from .dstar import DStarLite, GridPath, plan_path
 from .errors import FleetplanError, InputError, MapFormatError, NoPathError, PlanViolation, ScenarioError
-from .executor import Executor, ProcessExecutor, SerialExecutor
+from .executor import DefaultExecutor, Executor, ProcessExecutor, SerialExecutor
 from .mapio import (
     grid_from_rows,
     load_heightmap,
@@ -44,17 +46,23 @@ from .validate import find_violations, validate_plan
 
 __all__ = [
     "Cancelled",
+    "CollisionRegions",
+    "CoordinationOptions",
+    "CoordinationProblem",
     "CostGrid",
     "DStarLite",
+    "DefaultExecutor",
     "Executor",
     "FleetplanError",
     "GridMap",
     "GridPath",
     "InputError",
+    "Lattice",
     "MapFormatError",
     "MethodInfo",
     "Metrics",
     "NoPathError",
+    "PairRegion",
     "PlanResult",
     "PlanViolation",
     "ProcessExecutor",

@@ -11,7 +11,11 @@ continuous time. A schedule is a monotone lattice path from the origin to (K_1..
 
 d the step's N-dimensional Euclidean length (m), t_idle the halted robots not yet at their goal × Δt, p the
 time the search's owner halts while another robot moves (its yield penalty); collision regions (ρ) are
-impassable. The search is A* over lazily generated nodes (:mod:`planner._coordination_core`).
+impassable. The search is A* over lazily generated nodes (:mod:`planner._coordination_core`) with an
+admissible, consistent heuristic (straight line or collision-free relaxation for d, plus exact pairwise
+idle bounds). It is anytime (:func:`search_schedule`): a weighted A* finds a schedule in milliseconds,
+then the optimal A*, bounded by it, improves it to the optimum or proves it optimal; a deadline that
+cuts the proof short leaves the best schedule with a proven lower bound.
 
 Distributed selection: robot i computes the candidate with its own yield penalty; the candidates run
 through an :class:`~planner.executor.Executor` (in-process, or local worker processes when the work pays
@@ -74,7 +78,7 @@ class CoordinationOptions:
 
     Attributes:
         step: sampling step Δs (m) of the fastest robot; None: half the smallest radius.
-        max_nodes: node limit of one candidate's search (memory ≈ (44 + 4·N) bytes a node).
+        max_nodes: node limit of one candidate's search (memory ≈ 44 + 2·N bytes a node).
         workers: worker processes when the planner picks its own executor; None: the cores (≤ 8).
         process_startup_s: measured start-up of local worker processes (spawn, imports, numba cache).
         process_reserve_s: time kept before the deadline for collecting the candidates of worker processes.
@@ -184,16 +188,7 @@ def _deadlock_reason(problem: CoordinationProblem, r: PairRegion) -> str:
     if r.contains(ki, kj):
         d = float(np.hypot(*(p_i[-1] - p_j[-1])))
         return f"robots {a!r} and {b!r} have goals {d:.3g} m apart; the coordination diagram needs {need}"
-    reach = core.forward_reach(int(r.lo[0]), int(r.lo[1]), r.mask)
-    ca, cb = np.nonzero(reach)
-    wall = set()
-    for da, db in ((1, 0), (0, 1), (1, 1)):
-        na, nb = ca + da, cb + db
-        ok = (na <= ki) & (nb <= kj)
-        for x, y in zip(na[ok].tolist(), nb[ok].tolist(), strict=True):
-            if r.contains(x, y):
-                wall.add((x, y))
-    wa, wb = np.array(sorted(wall)).T
+    wa, wb = _blocking_cells(r, ki, kj)
     where = 0.5 * (p_i[wa] + p_j[wb]).mean(axis=0)
     si, sj = lat.arcs[r.i][wa], lat.arcs[r.j][wb]
     rest = []
@@ -207,6 +202,20 @@ def _deadlock_reason(problem: CoordinationProblem, r: PairRegion) -> str:
         f"({where[0]:.2f}, {where[1]:.2f}) ({a!r} at {si.min():.2f}-{si.max():.2f} m of its path, {b!r} at "
         f"{sj.min():.2f}-{sj.max():.2f} m): every order of passing collides{tail}"
     )
+
+
+def _blocking_cells(r: PairRegion, ki: int, kj: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """The region cells next to the part of the pair's diagram reachable from (0, 0): the wall that
+    cuts the origin off from the goal."""
+    ca, cb = np.nonzero(core.forward_reach(int(r.lo[0]), int(r.lo[1]), r.mask))
+    a = np.concatenate([ca + 1, ca, ca + 1])
+    b = np.concatenate([cb, cb + 1, cb + 1])
+    h, w = r.mask.shape
+    ra, rb = a - r.lo[0], b - r.lo[1]
+    ok = (a <= ki) & (b <= kj) & (ra >= 0) & (ra < h) & (rb >= 0) & (rb < w)
+    ok[ok] = r.mask[ra[ok], rb[ok]]
+    cells = np.unique(np.stack([a[ok], b[ok]], axis=1), axis=0)
+    return cells[:, 0], cells[:, 1]
 
 
 # ---------------------------------------------------------------------------------------------- search
@@ -310,7 +319,8 @@ class CoordinationSearch:
 
     def _alloc(self, cap: int) -> None:
         n = self.problem.n_robots
-        self._coords = np.empty((cap, n), dtype=np.int32)
+        small = int(self._k.max(initial=0)) < np.iinfo(np.int16).max  # halves the node store's cache footprint
+        self._coords = np.empty((cap, n), dtype=np.int16 if small else np.int32)
         self._g = np.empty(cap)
         self._parent = np.empty(cap, dtype=np.int32)
         self._pos = np.full(cap, -1, dtype=np.int32)
