@@ -80,14 +80,15 @@ class CoordinationOptions:
         step: sampling step Δs (m) of the fastest robot; None: half the smallest radius.
         max_nodes: node limit of one candidate's search (memory ≈ 44 + 2·N bytes a node).
         workers: worker processes when the planner picks its own executor; None: the cores (≤ 8).
-        process_startup_s: measured start-up of local worker processes (spawn, imports, numba cache).
+        process_startup_s: start-up of fresh local worker processes until their first candidate runs (spawn,
+            imports, loading the numba cache): measured 2.5-3.5 s on a busy 2-core machine.
         process_reserve_s: time kept before the deadline for collecting the candidates of worker processes.
     """
 
     step: float | None = None
     max_nodes: int = 10_000_000
     workers: int | None = None
-    process_startup_s: float = 1.3
+    process_startup_s: float = 3.0
     process_reserve_s: float = 0.3
 
 
@@ -691,12 +692,8 @@ def _run_default(owners: list[int], task, ctx: SolveContext, opts: CoordinationO
     rest = owners[1:]
     if not rest:
         return [first], "in-process"
-    # Worker processes pay when the in-process time saved exceeds their start-up and shutdown.
-    serial = first.result.time_s * len(rest)
-    overhead = opts.process_startup_s + opts.process_reserve_s
-    rounds = -(-len(rest) // workers)
-    if workers > 1 and serial * (1 - 1 / workers) > overhead and ctx.time_left() > 2 * overhead:
-        cap = (ctx.time_left() - overhead) / rounds
+    if workers > 1 and _processes_pay(first.result.time_s, len(rest), workers, ctx.time_left(), opts):
+        cap = (ctx.time_left() - opts.process_startup_s - opts.process_reserve_s) / -(-len(rest) // workers)
         ex = ProcessExecutor(workers)
         try:
             others = ex.map(run_candidate, [task(o, cap, False) for o in rest])
@@ -707,6 +704,16 @@ def _run_default(owners: list[int], task, ctx: SolveContext, opts: CoordinationO
     for k, o in enumerate(rest):
         others.append(run_candidate(task(o, ctx.time_left() / (len(rest) - k), True)))
     return [first, *others], "in-process"
+
+
+def _processes_pay(per_candidate: float, n: int, workers: int, time_left: float, opts: CoordinationOptions) -> bool:
+    """Whether ``n`` candidates of ~``per_candidate`` seconds each end sooner (or, when time is short, get
+    more time each) in fresh worker processes than in-process."""
+    overhead = opts.process_startup_s + opts.process_reserve_s
+    rounds = -(-n // workers)
+    if per_candidate * n <= time_left:  # in-process finishes them all
+        return overhead + rounds * per_candidate < n * per_candidate
+    return (time_left - overhead) / rounds > time_left / n
 
 
 # ---------------------------------------------------------------------------------------------- planner

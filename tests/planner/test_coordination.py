@@ -325,3 +325,12 @@ def test_regions_object_is_reachable_from_the_problem():
     # exact 2-D idle cost from the origin: b halts 5 steps (β2·0.2 each), or a (with a's penalty) 5 at 0.4
     (_, table), *_ = problem.pair_costs(0)
     assert table[0, 0] == pytest.approx(1.0)
+
+
+def test_worker_processes_are_used_only_when_they_pay_for_their_start_up():
+    opts = co.CoordinationOptions(process_startup_s=3.0, process_reserve_s=0.3)
+    assert not co._processes_pay(0.01, 5, 2, 10.0, opts)  # quick: in-process ends long before workers start
+    assert co._processes_pay(2.0, 6, 2, 20.0, opts)  # 3.3 + 3·2 s < 6·2 s
+    assert not co._processes_pay(2.0, 3, 2, 20.0, opts)  # 3.3 + 2·2 s > 3·2 s
+    assert co._processes_pay(5.0, 9, 2, 20.0, opts)  # time-bound: (20 − 3.3) / 5 s each beats 20 / 9 s
+    assert not co._processes_pay(5.0, 3, 2, 6.7, opts)  # time-bound: (6.7 − 3.3) / 2 s each loses to 6.7 / 3 s
