@@ -654,8 +654,8 @@ def run_candidates(
     """Every robot's candidate, in robot order, and a note of where they ran.
 
     A caller's executor runs them all, each with a fair share of the time. With the default executor,
-    robot 0's candidate runs in-process first and measures the work: the others follow in-process when
-    they are predicted to be quick, else in local worker processes (whose start-up costs about a second).
+    robot 0's candidate runs in-process first and measures the work: the others follow in fresh local
+    worker processes only when that pays for their start-up (:func:`_processes_pay`), else in-process.
     Without a yield penalty (β3 = 0) all candidates are the same search, which then runs once.
     """
     n = problem.n_robots
@@ -682,6 +682,10 @@ def run_candidates(
         found = [Candidate(replace(found[0].result, owner=o), found[0].performance_index, found[0].trajectories)
                  for o in range(n)]  # fmt: skip
         where += " (one search: without a yield penalty every candidate is the same)"
+    for c in found:
+        r = c.result
+        log.debug("candidate %d: %s, cost %.6g (>= %.6g), Γ %s, %d expanded, %.3f s, %s", r.owner, r.status.value,
+                  r.cost, r.lower_bound, c.performance_index, r.expanded, r.time_s, where)  # fmt: skip
     return found, where
 
 
