@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
-from .executor import Executor, SerialExecutor
+from .executor import DefaultExecutor, Executor
 from .result import PlanResult
 from .scenario import Scenario
 
@@ -38,7 +38,8 @@ class SolveContext:
         deadline: ``time.monotonic()`` value after which the planner must stop (set by :meth:`start`).
         progress: optional callback, see :data:`ProgressFn`.
         should_stop: optional callable polled by long searches; True means cancelled.
-        executor: where independent tasks (candidates, priority orders) run.
+        executor: where independent tasks (candidates, priority orders) run; the default
+            (:class:`~planner.executor.DefaultExecutor`, in-process) lets a planner choose.
         paths: optional path hints, robot id → ``(M, 2)`` world polyline from its start to its goal (e.g. the
             visualiser's incrementally repaired D* Lite paths); planners that keep fixed paths use them
             instead of planning from scratch (see :func:`planner.paths.plan_paths`).
@@ -46,7 +47,7 @@ class SolveContext:
 
     progress: ProgressFn | None = None
     should_stop: Callable[[], bool] | None = None
-    executor: Executor = field(default_factory=SerialExecutor)
+    executor: Executor = field(default_factory=DefaultExecutor)
     paths: Mapping[str, npt.NDArray[np.float64]] | None = None
     deadline: float = float("inf")
     started: float = 0.0
