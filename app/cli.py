@@ -50,6 +50,20 @@ def _build_parser(method_names: Sequence[str]) -> argparse.ArgumentParser:
 
     m = sub.add_parser("methods", help="list the planning methods, one a line")
     m.set_defaults(func=lambda args: _cmd_methods(method_names))
+
+    s = sub.add_parser(
+        "serve",
+        help="run the REST API (and the 3D scene); settings also from FLEETPLAN_* variables",
+        description="Serve the REST API under /api (OpenAPI at /docs) and the viser 3D scene. Flags override "
+        "the FLEETPLAN_* environment variables (see app/settings.py).",
+    )
+    s.add_argument("--host", help="interface to bind (default 127.0.0.1)")
+    s.add_argument("--port", type=int, help="REST API port (default 8000; 0 picks a free one)")
+    s.add_argument("--viz-port", type=int, help="3D scene port (default 8080)")
+    s.add_argument("--scenario", help="shipped scenario the scene opens with (default crossing)")
+    s.add_argument("--workers", type=int, help="planning jobs run at once (worker processes or Dask slots)")
+    s.add_argument("--dask-scheduler", metavar="ADDRESS", help="run jobs on a Dask cluster, e.g. tcp://host:8786")
+    s.set_defaults(func=_cmd_serve)
     return ap
 
 
@@ -130,6 +144,73 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         print(f"fleetplan: invalid: {exc}", file=sys.stderr)
         return EXIT_INPUT
     print(f"valid: {len(plan.trajectories)} robots, safe and complete")
+    return EXIT_OK
+
+
+def _scene_factory(settings):
+    """The visualiser's scene factory for ``serve`` (``app.viz``), or None while there is none."""
+    return None
+
+
+def _serve_settings(args: argparse.Namespace):
+    from pydantic import ValidationError
+
+    from .settings import Settings
+
+    flags = {
+        "host": args.host,
+        "port": args.port,
+        "viz_port": args.viz_port,
+        "default_scenario": args.scenario,
+        "workers": args.workers,
+        "dask_scheduler": args.dask_scheduler,
+    }
+    try:
+        return Settings(**{k: v for k, v in flags.items() if v is not None})
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(p) for p in err["loc"]) or "settings"
+        raise _Usage(f"{where}: {err['msg']}") from None
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    import socket
+
+    import uvicorn
+
+    from .api import create_app
+    from .catalog import MapCatalog, catalog_dirs
+
+    settings = _serve_settings(args)
+    scenarios = MapCatalog(catalog_dirs(settings.map_dirs)).scenario_names()
+    if settings.default_scenario not in scenarios:
+        raise _Usage(f"unknown scenario {settings.default_scenario!r}; shipped: {', '.join(scenarios)}")
+    family = socket.AF_INET6 if ":" in settings.host else socket.AF_INET
+    try:
+        sock = socket.create_server((settings.host, settings.port), family=family)
+    except OSError as exc:
+        raise _Usage(f"cannot listen on {settings.host}:{settings.port}: {exc.strerror or exc}") from None
+    port = sock.getsockname()[1]
+    host = f"[{settings.host}]" if family == socket.AF_INET6 else settings.host
+    factory = _scene_factory(settings)
+
+    def announce_scene(service, settings_):
+        scene = factory(service, settings_)
+        print(f"fleetplan: 3D scene on {scene.url}", flush=True)
+        return scene
+
+    class Server(uvicorn.Server):
+        async def startup(self, sockets=None) -> None:
+            await super().startup(sockets)
+            if self.started:
+                where = "a Dask cluster at " + settings.dask_scheduler if settings.dask_scheduler else "local processes"
+                print(f"fleetplan: REST API on http://{host}:{port}/api (docs: http://{host}:{port}/docs); "
+                      f"scenario {settings.default_scenario!r}; {settings.workers} planning workers on {where}",
+                      flush=True)  # fmt: skip
+
+    app = create_app(settings, scene_factory=announce_scene if factory is not None else None)
+    level = "info" if args.debug else "warning"
+    Server(uvicorn.Config(app, log_level=level, lifespan="on")).run(sockets=[sock])
     return EXIT_OK
 
 

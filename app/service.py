@@ -34,7 +34,18 @@ from planner import FleetplanError, InputError, PlanResult, Registry, Scenario, 
 
 from .settings import Settings
 
-__all__ = ["Job", "JobState", "JobView", "PlanningService", "ProcessPool", "QueueFull", "UnknownJob"]
+__all__ = [
+    "FINAL",
+    "Job",
+    "JobState",
+    "JobView",
+    "PlanningService",
+    "Pool",
+    "ProcessPool",
+    "QueueFull",
+    "ServiceUnavailable",
+    "UnknownJob",
+]
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +73,14 @@ class QueueFull(FleetplanError):
         self.retry_after = retry_after
 
 
+class ServiceUnavailable(FleetplanError):
+    """The service cannot take work now (not started, or stopping); try again after ``retry_after`` seconds."""
+
+    def __init__(self, message: str, *, retry_after: float) -> None:
+        super().__init__(message)
+        self.retry_after = retry_after
+
+
 class UnknownJob(FleetplanError, KeyError):
     def __str__(self) -> str:
         return f"no planning job {self.args[0]!r}"
@@ -82,6 +101,7 @@ class JobView:
     created: float
     started: float | None
     finished: float | None
+    time_limit_s: float = 0.0  # the capped limit the job runs under
 
 
 @dataclass(eq=False)
@@ -118,11 +138,21 @@ class Job:
             self.created,
             self.started,
             self.finished,
+            self.time_limit_s,
         )
 
     def wait(self, timeout: float | None = None) -> bool:
         """Block until the job is final (True) or the timeout passes (False)."""
         return self._done.wait(timeout)
+
+    def add_listener(self, fn: Callable[[JobView], None]) -> None:
+        """Call ``fn(view)`` (in the supervisor thread) on every later progress or final event. A job that is
+        already final sends no more events: check :attr:`final` after adding."""
+        self._listeners.append(fn)
+
+    def remove_listener(self, fn: Callable[[JobView], None]) -> None:
+        with contextlib.suppress(ValueError):
+            self._listeners.remove(fn)
 
     @property
     def final(self) -> bool:
@@ -192,12 +222,20 @@ def _worker_main(
 
 
 class Pool(Protocol):
-    """What the service needs from a backend that runs jobs."""
+    """What the service needs from a backend that runs jobs (:class:`ProcessPool`, ``app.dask_backend.DaskPool``).
+
+    A slot runs one job at a time. Messages are tuples ``("started", job_id, wall_time)``, ``("progress", job_id,
+    fraction, best)``, ``("done", job_id, PlanResult)`` and ``("failed", job_id, message)``. The service calls
+    ``release(slot)`` after a job's final message and ``kill(slot)`` (which must leave the slot idle and usable)
+    for a job that overran its limit, ignored a cancel, or whose slot is no longer ``alive``.
+    """
 
     capacity: int
 
     def idle_slot(self) -> int | None: ...
     def launch(self, slot: int, job: Job) -> None: ...
+    def release(self, slot: int) -> None: ...
+    def alive(self, slot: int) -> bool: ...
     def request_cancel(self, slot: int) -> None: ...
     def kill(self, slot: int) -> None: ...
     def messages(self, timeout: float) -> list[tuple]: ...
@@ -293,7 +331,7 @@ class PlanningService:
         self._make_registry = make_registry
         self.registry = make_registry()
         self._pool_arg = pool
-        self._pool: Any = None
+        self._pool: Pool | None = None
         self._lock = threading.RLock()
         self._jobs: OrderedDict[str, Job] = OrderedDict()
         self._queue: deque[Job] = deque()
@@ -306,6 +344,7 @@ class PlanningService:
     # ------------------------------------------------------------------ life
     def start(self) -> PlanningService:
         if self._thread is None:
+            self._stop.clear()  # a stopped service can be started again
             s = self.settings
             self._pool = self._pool_arg or ProcessPool(
                 s.workers, candidate_workers=s.candidate_workers, make_registry=self._make_registry
@@ -320,13 +359,16 @@ class PlanningService:
             self._thread.join(timeout=5)
             self._thread = None
         with self._lock:
-            for job in list(self._queue) + list(self._running.values()):
+            events = [
                 self._finish(job, JobState.CANCELLED, error="the service stopped")
+                for job in list(self._queue) + list(self._running.values())
+            ]
             self._queue.clear()
             self._running.clear()
-        if self._pool is not None:
-            self._pool.close()
-            self._pool = None
+            pool, self._pool = self._pool, None
+        self._notify(events)  # waiters (e.g. synchronous API requests) learn at once
+        if pool is not None:
+            pool.close()
 
     def __enter__(self) -> PlanningService:
         return self.start()
@@ -369,12 +411,12 @@ class PlanningService:
         ``paths`` are path hints for planners that keep fixed paths (see ``SolveContext.paths``).
         """
         name, limit = self.check(scenario, method, time_limit_s)
-        if self._thread is None:
-            raise RuntimeError("the planning service is not started")
         job = Job(f"{next(self._ids):06d}-{uuid.uuid4().hex[:8]}", scenario, name, limit, paths)
         if listener is not None:
             job._listeners.append(listener)
         with self._lock:
+            if self._pool is None or self._stop.is_set():
+                raise ServiceUnavailable("the planning service is not running", retry_after=self.settings.retry_after_s)
             idle = len(self._running) < self._pool.capacity
             if not idle and len(self._queue) >= self.settings.queue_size:
                 raise QueueFull(

@@ -35,5 +35,8 @@ class Settings(BaseSettings):
     max_robots: int = Field(512, ge=1, description="most robots in one request")
     max_time_limit_s: float = Field(60.0, gt=0, description="cap on a request's time_limit_s")
     retry_after_s: int = Field(2, ge=1, description="Retry-After of a 429/503 when the queue is full")
+    sync_wait_slack_s: float = Field(
+        5.0, ge=0, description="POST /api/plan waits at most 1.1 × the capped time limit plus this (queueing)"
+    )
 
     dask_scheduler: str | None = Field(None, description="tcp://host:8786 to run jobs and candidates on Dask")

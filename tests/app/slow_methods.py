@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import time
 
-from planner import MethodInfo, PlanResult, Registry, Status, default_registry
+from planner import MethodInfo, PlanResult, Registry, Status, default_registry, independent
 
 
 def patient(scenario, *, time_limit_s, seed, context=None):
@@ -27,9 +28,22 @@ def crashing(scenario, *, time_limit_s, seed, context=None):
     raise ZeroDivisionError("planner bug")
 
 
+def whoami(i: int) -> int:
+    return os.getpid()
+
+
+def fanout(scenario, *, time_limit_s, seed, context=None):
+    """``independent``, after evaluating four "candidates" on the context's executor (which process ran each)."""
+    pids = context.executor.map(whoami, range(4))
+    result = independent.solve(scenario, time_limit_s=time_limit_s, seed=seed, context=context)
+    return result.with_diagnostics(candidate_pids=pids, executor=type(context.executor).__name__)
+
+
 def make_registry() -> Registry:
     reg = default_registry()
     reg.add(MethodInfo("patient", patient, "waits for its deadline"))
     reg.add(MethodInfo("stubborn", stubborn, "never returns"))
     reg.add(MethodInfo("crashing", crashing, "raises"))
+    reg.add(MethodInfo("capped", independent.solve, "independent, for at most 2 robots", max_robots=2))
+    reg.add(MethodInfo("fanout", fanout, "independent after candidates on the executor"))
     return reg

@@ -1,0 +1,125 @@
+"""The REST API's app factory: :func:`create_app` builds the FastAPI app, its routers and error handlers.
+
+The lifespan opens the saved-scenario store (SQLite), scans the map catalog, starts the
+:class:`~app.service.PlanningService` (local worker processes, or a Dask cluster when ``dask_scheduler`` is
+set) unless one is given, and starts the visualiser's scene if a ``scene_factory`` is given; it closes them
+in reverse order on shutdown. Nothing is built at import.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator, Callable
+from contextlib import asynccontextmanager
+from typing import Any, Protocol
+
+from fastapi import FastAPI, Request
+from fastapi.responses import RedirectResponse
+from starlette.concurrency import run_in_threadpool
+
+from planner import Registry, default_registry
+
+from ..catalog import MapCatalog, catalog_dirs
+from ..service import PlanningService
+from ..settings import Settings
+from ..store import ScenarioStore
+from .errors import install_handlers
+from .routers import health, maps, methods, plan, plans, scenarios
+
+__all__ = ["Scene", "SceneFactory", "create_app"]
+
+log = logging.getLogger(__name__)
+
+API_VERSION = "1.0.0"
+DESCRIPTION = """Multi-robot motion planning as a service (fleetplan).
+
+Scenario and plan JSON follow fleetplan's interface contract: positions in metres in the world frame, times in
+seconds. Small problems plan synchronously (`POST /api/plan`); larger ones run as jobs (`POST /api/plans`, then
+poll `GET /api/plans/{id}`). Bad input is a `422` whose `detail[].loc` names the field (and `robot` the robot);
+a full queue is a `429` with `Retry-After`.
+"""
+
+
+class Scene(Protocol):
+    """What the visualiser's scene gives the API: where it is, and how to stop it."""
+
+    url: str
+
+    def close(self) -> None: ...
+
+
+SceneFactory = Callable[[PlanningService, Settings], Scene]
+
+
+def _start_service(settings: Settings, make_registry: Callable[[], Registry]) -> PlanningService:
+    pool = None
+    if settings.dask_scheduler:
+        from ..dask_backend import DaskPool  # optional dependency: only when asked for
+
+        pool = DaskPool.connect(settings.dask_scheduler, settings.workers, make_registry=make_registry)
+    return PlanningService(settings, make_registry=make_registry, pool=pool).start()
+
+
+def create_app(
+    settings: Settings | None = None,
+    *,
+    service: PlanningService | None = None,
+    scene_factory: SceneFactory | None = None,
+    make_registry: Callable[[], Registry] = default_registry,
+) -> FastAPI:
+    """The REST API. ``service``: an already started PlanningService to use (the caller stops it); otherwise
+    the app starts its own from ``settings`` and ``make_registry``. ``scene_factory(service, settings)``
+    starts the 3D scene (``GET /`` then redirects there).
+
+    Planning limits are the service's settings; ``settings`` (default: the given service's, else from the
+    environment) also sets the database path, the map folders and the synchronous wait.
+    """
+    if settings is None:
+        settings = service.settings if service is not None else Settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        store = ScenarioStore(settings.db_path)
+        svc = service
+        scene: Scene | None = None
+        try:
+            app.state.settings = settings
+            app.state.store = store
+            app.state.catalog = await run_in_threadpool(MapCatalog, catalog_dirs(settings.map_dirs))
+            if svc is None:
+                svc = await run_in_threadpool(_start_service, settings, make_registry)
+            app.state.service = svc
+            scene = scene_factory(svc, settings) if scene_factory is not None else None
+            app.state.scene = scene
+            yield
+        finally:
+            if scene is not None:
+                scene.close()
+            if service is None and svc is not None:
+                await run_in_threadpool(svc.stop)
+            store.close()
+
+    app = FastAPI(
+        title="fleetplan",
+        version=API_VERSION,
+        description=DESCRIPTION,
+        lifespan=lifespan,
+        openapi_tags=[
+            {"name": "plan", "description": "plan synchronously"},
+            {"name": "plans", "description": "planning jobs: queue, poll, cancel"},
+            {"name": "scenarios", "description": "scenarios saved on the server"},
+            {"name": "maps", "description": "the shipped maps and scenarios"},
+            {"name": "methods", "description": "the planning methods"},
+            {"name": "health", "description": "liveness and load"},
+        ],
+    )
+    install_handlers(app)
+    for module in (health, methods, maps, plan, plans, scenarios):
+        app.include_router(module.router, prefix="/api")
+
+    @app.get("/", include_in_schema=False)
+    def root(request: Request) -> Any:
+        scene = getattr(request.app.state, "scene", None)
+        return RedirectResponse(scene.url if scene is not None else "/docs", status_code=307)
+
+    return app

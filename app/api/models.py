@@ -1,0 +1,247 @@
+"""Request and response models of the REST API: the shapes of ../shared/interfaces.md, for OpenAPI.
+
+These models describe and type-check the JSON at the edge (strict types: a number is a JSON number, NaN and
+infinities are refused); they do not decide what a valid scenario is. ``app/api/convert.py`` hands the checked
+JSON to :func:`planner.scenario_from_dict`, which owns the defaults and the semantic checks (inside the map, not
+in an obstacle, unique ids, ...), so the scenario contract lives in one place. Defaults shown here document
+that function's defaults (a test keeps them equal).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, Strict
+
+__all__ = [
+    "CatalogEntryOut",
+    "CatalogItemOut",
+    "HealthOut",
+    "JobCreatedOut",
+    "JobOut",
+    "JobSummaryOut",
+    "MapIn",
+    "MessageOut",
+    "MethodOut",
+    "PlanOut",
+    "RobotIn",
+    "SavedScenarioOut",
+    "SavedScenarioSummaryOut",
+    "ScenarioIn",
+    "WeightsIn",
+]
+
+Num = Annotated[float, Strict()]  # a JSON number (an integer is fine); not a string, not a boolean
+Point = Annotated[list[Num], Field(min_length=2, max_length=2, description="world [x, y] in m")]
+_STRICT = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
+
+TINY_SCENARIO: dict[str, Any] = {
+    "name": "swap",
+    "map": {"rows": ["......", "..@@..", "......"], "resolution": 1.0},
+    "robots": [
+        {"id": "r1", "start": [0.5, 0.5], "goal": [5.5, 2.5], "radius": 0.35, "speed": 1.0},
+        {"id": "r2", "start": [5.5, 0.5], "goal": [0.5, 2.5]},
+    ],
+    "method": "independent",
+    "time_limit_s": 5.0,
+    "seed": 0,
+}
+FILE_SCENARIO: dict[str, Any] = {
+    "name": "crossing",
+    "map": {"path": "indoor.map", "resolution": 0.5},
+    "robots": [
+        {"id": "r1", "start": [1.25, 4.75], "goal": [13.75, 5.25], "radius": 0.3},
+        {"id": "r2", "start": [7.25, 1.25], "goal": [7.75, 8.75], "radius": 0.3, "speed": 0.8},
+    ],
+    "method": "independent",
+}
+
+
+# ---------------------------------------------------------------------------------------------- requests
+class MapIn(BaseModel):
+    """Exactly one of ``path`` (a shipped map file, see ``GET /api/maps``) or ``rows`` (inline ASCII, MovingAI
+    characters: ``.`` free, ``@`` obstacle; ``rows[r]`` is grid row r)."""
+
+    model_config = ConfigDict(**_STRICT, json_schema_extra={"examples": [TINY_SCENARIO["map"], FILE_SCENARIO["map"]]})
+
+    path: str | None = Field(None, description="map file name: .map, ROS .yaml, or a .npy terrain")
+    rows: list[str] | None = Field(None, description="inline rows of MovingAI characters")
+    resolution: Num = Field(1.0, gt=0, description="m per cell (ROS maps: from the .yaml)")
+    origin: Point | None = Field(None, description="world [x, y] of the corner of cell (0, 0); default [0, 0]")
+    heightmap: str | list[list[Num]] | None = Field(None, description="a .npy file, or inline rows of heights (m)")
+    height_scale: Num = Field(1.0, gt=0, description="m per unit of a PNG heightmap")
+    max_slope: Num | None = Field(None, gt=0, description="rad: steeper cells become obstacles")
+
+
+class RobotIn(BaseModel):
+    """A disc robot. ``radius`` defaults to 0.35 · the map resolution."""
+
+    model_config = _STRICT
+
+    id: str = Field(min_length=1, examples=["r1"])
+    start: Point
+    goal: Point
+    radius: Num | None = Field(None, gt=0, description="m (default 0.35 · resolution)")
+    speed: Num = Field(1.0, gt=0, description="cruise speed, m/s")
+
+
+class WeightsIn(BaseModel):
+    """Cost weights: f_pp = ρ + α·(d, s, t), f_vp = ρ + β·(d, t_idle, p), Γ = γ1·max T + γ2·Σ I."""
+
+    model_config = _STRICT
+
+    rho: Num = Field(1e6, gt=0)
+    alpha: Annotated[list[Num], Field(min_length=3, max_length=3)] = [1.0, 0.0, 0.0]
+    beta: Annotated[list[Num], Field(min_length=3, max_length=3)] = [1.0, 1.0, 1.0]
+    gamma: Annotated[list[Num], Field(min_length=2, max_length=2)] = [1.0, 1.0]
+
+
+class ScenarioIn(BaseModel):
+    """Scenario JSON (../shared/interfaces.md): the body of planning requests and saved scenarios."""
+
+    model_config = ConfigDict(**_STRICT, json_schema_extra={"examples": [TINY_SCENARIO, FILE_SCENARIO]})
+
+    name: str = "scenario"
+    map: MapIn
+    robots: list[RobotIn] = Field(min_length=1)
+    method: str = Field("auto", description="a name from GET /api/methods")
+    time_limit_s: Num = Field(10.0, gt=0, description="s; the server caps it (max_time_limit_s)")
+    seed: Annotated[int, Strict()] = Field(0, ge=0, le=2**63 - 1)
+    weights: WeightsIn | None = None
+    safety_margin: Num = Field(0.05, ge=0, description="m kept on top of every radius")
+    connectivity: Literal[4, 8] = Field(8, description="8: the disc model; 4: MAPF mode")
+    hidden_obstacles: list[Point] | None = Field(None, description="occupied in reality, not in the robots' map")
+    sensor_range: Num = Field(2.0, gt=0, description="m at which a hidden obstacle is seen")
+
+
+# ---------------------------------------------------------------------------------------------- responses
+class MessageOut(BaseModel):
+    detail: str
+
+
+class HealthOut(BaseModel):
+    status: Literal["ok"] = "ok"
+    workers: int = Field(description="job slots of the worker pool")
+    running: int
+    queued: int
+
+
+class MethodOut(BaseModel):
+    name: str
+    description: str
+    max_robots: int | None = Field(description="most robots the method takes (null: no limit)")
+
+
+class CatalogEntryOut(BaseModel):
+    name: str = Field(examples=["crossing"])
+    kind: Literal["scenario", "map", "terrain"]
+    file: str
+    size: list[int] = Field(description="[rows, cols] of the grid")
+    resolution: float
+    robots: int | None = None
+    description: str = ""
+
+
+class CatalogItemOut(CatalogEntryOut):
+    scenario: dict[str, Any] | None = Field(None, description="a scenario's JSON (kind scenario)")
+    map: dict[str, Any] | None = Field(None, description="the map object to use in a scenario")
+    rows: list[str] | None = Field(None, description="the occupancy as MovingAI rows (kind map)")
+    origin: list[float] | None = None
+    obstacle_cells: int | None = None
+    height_range: list[float] | None = Field(None, description="[min, max] height in m (kind terrain)")
+
+
+class MetricsOut(BaseModel):
+    performance_index: float
+    makespan: float
+    sum_of_costs: float
+    total_idle_time: float
+    planning_time_s: float
+
+
+class RobotPlanOut(BaseModel):
+    id: str
+    radius: float
+    speed: float
+    arrival_time: float
+    idle_time: float
+    trajectory: list[list[float]] = Field(description="[[t, x, y], ...], t strictly increasing from 0")
+
+
+class PlanOut(BaseModel):
+    """Plan JSON (../shared/interfaces.md)."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "status": "solved",
+                    "method": "independent",
+                    "reason": None,
+                    "metrics": {
+                        "performance_index": 5.0,
+                        "makespan": 5.0,
+                        "sum_of_costs": 9.5,
+                        "total_idle_time": 0.0,
+                        "planning_time_s": 0.004,
+                    },
+                    "robots": [
+                        {
+                            "id": "r1",
+                            "radius": 0.35,
+                            "speed": 1.0,
+                            "arrival_time": 5.0,
+                            "idle_time": 0.0,
+                            "trajectory": [[0.0, 0.5, 0.5], [5.0, 5.5, 0.5]],
+                        }
+                    ],
+                },
+                {"status": "infeasible", "method": "independent", "reason": "robots r1 and r2 collide at t=2.5 s"},
+            ]
+        }
+    )
+
+    status: Literal["solved", "infeasible", "timeout"]
+    method: str
+    reason: str | None = None
+    metrics: MetricsOut | None = None
+    robots: list[RobotPlanOut] | None = None
+    diagnostics: dict[str, Any] | None = Field(None, description="the planner's diagnostics (?diagnostics=true)")
+
+
+JobStatus = Literal["queued", "running", "done", "failed", "cancelled"]
+
+
+class JobCreatedOut(BaseModel):
+    id: str
+    status: JobStatus
+
+
+class JobSummaryOut(BaseModel):
+    id: str
+    status: JobStatus
+    progress: float = Field(ge=0, le=1)
+    method: str
+    scenario: str = Field(description="the scenario's name")
+    time_limit_s: float = Field(description="the time limit the job runs under (capped by the server)")
+    created: float = Field(description="Unix time (s)")
+    started: float | None = None
+    finished: float | None = None
+
+
+class JobOut(JobSummaryOut):
+    best: float | None = Field(None, description="best objective so far (planners that report one)")
+    plan: PlanOut | None = Field(None, description="the plan JSON once done")
+    error: str | None = Field(None, description="what went wrong once failed or cancelled")
+
+
+class SavedScenarioSummaryOut(BaseModel):
+    id: str
+    name: str
+    robots: int
+    created: float = Field(description="Unix time (s)")
+    updated: float
+
+
+class SavedScenarioOut(SavedScenarioSummaryOut):
+    scenario: dict[str, Any] = Field(description="the scenario JSON, in canonical form (defaults filled in)")

@@ -1,0 +1,58 @@
+"""``POST /api/plan``: plan a scenario and answer with the plan JSON, synchronously.
+
+The request becomes a job on the same bounded pool and queue as ``POST /api/plans``; the handler awaits it
+(never blocking the event loop) for at most the capped time limit × 1.1 plus ``sync_wait_slack_s``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from typing import Any
+
+from fastapi import APIRouter
+from fastapi.responses import JSONResponse
+from starlette.concurrency import run_in_threadpool
+
+from ...service import OVERRUN, JobState, ServiceUnavailable
+from ..convert import plan_to_dict, scenario_from_request
+from ..deps import CatalogDep, ServiceDep, SettingsDep
+from ..jobs import wait_final
+from ..models import PlanOut, ScenarioIn
+from .plans import BUSY
+
+router = APIRouter(tags=["plan"])
+log = logging.getLogger(__name__)
+
+
+@router.post(
+    "/plan",
+    operation_id="plan",
+    response_model=PlanOut,
+    response_model_exclude_none=True,
+    responses={**BUSY, 500: {"description": "the planner failed (a bug)"}},
+    summary="Plan a scenario and return the plan (small problems)",
+)
+async def plan(
+    body: ScenarioIn, service: ServiceDep, settings: SettingsDep, catalog: CatalogDep, diagnostics: bool = False
+) -> Any:
+    """The plan JSON, whatever its status (`solved`, `infeasible` or `timeout`): a plan that cannot be made is
+    an answer, not an error. The scenario's `time_limit_s` bounds the planning, capped by the server."""
+    scenario = await run_in_threadpool(scenario_from_request, body, service.settings, catalog.dirs)
+    job = await run_in_threadpool(service.submit, scenario)
+    try:
+        finished = await wait_final(job, job.time_limit_s * OVERRUN + settings.sync_wait_slack_s)
+    finally:
+        if not job.final:  # the wait timed out, or the client went away
+            with contextlib.suppress(Exception):
+                await asyncio.shield(run_in_threadpool(service.cancel, job.id))
+    view = job.view()
+    if not finished or view.state is JobState.CANCELLED:
+        raise ServiceUnavailable(
+            "no worker finished the plan in time (the queue is busy)", retry_after=settings.retry_after_s
+        )
+    if view.state is JobState.FAILED or view.result is None:
+        log.error("planning job %s failed: %s", view.id, view.error)
+        return JSONResponse({"detail": view.error or "internal error"}, status_code=500)
+    return plan_to_dict(view.result, diagnostics=diagnostics)

@@ -1,0 +1,72 @@
+"""``/api/plans``: planning jobs. ``POST`` queues one (202), ``GET /{id}`` polls it (status, progress, plan),
+``DELETE /{id}`` cancels it; ``GET`` lists the jobs the service remembers (``job_history``)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Response
+from starlette.concurrency import run_in_threadpool
+
+from ...service import CANCEL_GRACE_S
+from ..convert import job_to_dict, scenario_from_request
+from ..deps import CatalogDep, ServiceDep
+from ..jobs import wait_final
+from ..models import JobCreatedOut, JobOut, JobSummaryOut, MessageOut, ScenarioIn
+
+router = APIRouter(tags=["plans"])
+
+_RETRY = {"Retry-After": {"description": "seconds to wait before trying again", "schema": {"type": "integer"}}}
+BUSY: dict[int | str, dict[str, Any]] = {
+    429: {"model": MessageOut, "description": "too much work queued", "headers": _RETRY},
+    503: {"model": MessageOut, "description": "the service cannot plan now", "headers": _RETRY},
+}
+NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": MessageOut, "description": "no such job"}}
+
+
+@router.post(
+    "/plans",
+    status_code=202,
+    operation_id="submit_plan_job",
+    response_model=JobCreatedOut,
+    responses=BUSY,
+    summary="Queue a planning job",
+)
+def submit(body: ScenarioIn, response: Response, service: ServiceDep, catalog: CatalogDep) -> dict[str, Any]:
+    """A job id to poll with `GET /api/plans/{id}` (also in the `Location` header)."""
+    job = service.submit(scenario_from_request(body, service.settings, catalog.dirs))
+    response.headers["Location"] = f"/api/plans/{job.id}"
+    return {"id": job.id, "status": job.view().state.value}
+
+
+@router.get("/plans", operation_id="list_plan_jobs", response_model=list[JobSummaryOut], summary="Known jobs")
+def list_jobs(service: ServiceDep) -> list[dict[str, Any]]:
+    return [job_to_dict(v, plan=False) for v in service.jobs()]
+
+
+@router.get(
+    "/plans/{job_id}",
+    operation_id="get_plan_job",
+    response_model=JobOut,
+    response_model_exclude_none=True,
+    responses=NOT_FOUND,
+    summary="A job's status, progress and (once done) plan",
+)
+def get_job(job_id: str, service: ServiceDep, diagnostics: bool = False) -> dict[str, Any]:
+    return job_to_dict(service.get(job_id).view(), diagnostics=diagnostics)
+
+
+@router.delete(
+    "/plans/{job_id}",
+    operation_id="cancel_plan_job",
+    response_model=JobOut,
+    response_model_exclude_none=True,
+    responses=NOT_FOUND,
+    summary="Cancel a queued or running job",
+)
+async def cancel_job(job_id: str, service: ServiceDep) -> dict[str, Any]:
+    """The job after the cancel: `cancelled` once it stopped (a finished job stays as it was)."""
+    job = await run_in_threadpool(service.get, job_id)
+    await run_in_threadpool(service.cancel, job_id)
+    await wait_final(job, CANCEL_GRACE_S + 1.0)  # a running job stops by itself or is killed after the grace
+    return job_to_dict(job.view())

@@ -1,0 +1,80 @@
+"""POST /api/plan: synchronous planning through the service's pool; plans pass the validator."""
+
+from __future__ import annotations
+
+import time
+
+from fastapi.testclient import TestClient
+
+from app.api import create_app
+from planner import PlanResult, scenario_from_dict, validate_plan
+
+from .conftest import idle, tiny
+
+
+def test_a_plan_is_the_plan_json_and_passes_the_validator(client):
+    body = tiny()
+    r = client.post("/api/plan", json=body)
+    assert r.status_code == 200
+    plan = r.json()
+    assert plan["status"] == "solved" and plan["method"] == "independent" and "reason" not in plan
+    assert plan["robots"][0]["trajectory"][0] == [0.0, 0.5, 0.5] and plan["robots"][0]["trajectory"][-1][1:] == [
+        5.5,
+        0.5,
+    ]
+    assert plan["metrics"]["makespan"] == 5.0 and "diagnostics" not in plan
+    validate_plan(scenario_from_dict(body), PlanResult.from_dict(plan))
+
+
+def test_diagnostics_on_request(client):
+    plan = client.post("/api/plan", params={"diagnostics": True}, json=tiny()).json()
+    assert plan["diagnostics"] == {"path_lengths": [5.0]}
+
+
+def test_cannot_plan_is_an_answer_not_an_error(client):
+    swap = tiny(
+        map={"rows": ["......"]},
+        robots=[
+            {"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5]},
+            {"id": "b", "start": [5.5, 0.5], "goal": [0.5, 0.5]},
+        ],
+    )
+    r = client.post("/api/plan", json=swap)
+    assert r.status_code == 200
+    assert r.json()["status"] == "infeasible" and "collide" in r.json()["reason"] and "robots" not in r.json()
+
+
+def test_the_server_caps_the_time_limit(client, service):
+    """patient works until its deadline: the job runs under the server's cap (5 s), not the asked 1e9 s."""
+    r = client.post("/api/plans", json=tiny("patient", time_limit_s=1e9))
+    job = client.get(f"/api/plans/{r.json()['id']}").json()
+    assert job["time_limit_s"] == service.settings.max_time_limit_s == 5.0
+    client.delete(f"/api/plans/{job['id']}")
+
+
+def test_a_planner_crash_is_a_500_with_the_reason(client):
+    r = client.post("/api/plan", json=tiny("crashing"))
+    assert r.status_code == 500 and "ZeroDivisionError" in r.json()["detail"]
+    assert client.post("/api/plan", json=tiny()).status_code == 200  # the pool survived
+
+
+def test_a_full_queue_is_429_with_retry_after(client):
+    jobs = [client.post("/api/plans", json=tiny("patient")).json()["id"] for _ in range(4)]  # 2 run, 2 wait
+    r = client.post("/api/plan", json=tiny())
+    assert r.status_code == 429 and r.headers["Retry-After"] == "3" and "waiting" in r.json()["detail"]
+    for job_id in jobs:
+        client.delete(f"/api/plans/{job_id}")
+
+
+def test_a_request_that_waits_in_the_queue_too_long_is_503_and_its_job_is_cancelled(settings, service):
+    app = create_app(settings.model_copy(update={"sync_wait_slack_s": 0.0}), service=service)
+    with TestClient(app) as client:
+        busy = [client.post("/api/plans", json=tiny("patient")).json()["id"] for _ in range(2)]
+        r = client.post("/api/plan", json=tiny(time_limit_s=0.2))
+        assert r.status_code == 503 and r.headers["Retry-After"] == "3" and "in time" in r.json()["detail"]
+        waited = [v for v in service.jobs() if v.id not in busy][-1]
+        time.sleep(0.05)
+        assert service.get(waited.id).view().state.value == "cancelled"
+        for job_id in busy:
+            client.delete(f"/api/plans/{job_id}")
+    idle(service)
