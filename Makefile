@@ -1,12 +1,12 @@
 # The two commands of the README's quick start. Each does its own set-up on a fresh machine:
-#   make run   - the main job on the shipped default scenario
+#   make run   - the service (REST API + 3D scene) on the shipped default scenario; prints the URL(s)
 #   make test  - lint + the whole test suite (installs Debian's chromium for the browser tests)
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.fleetplan-installed
-SCENARIO ?= arena
+SCENARIO ?= crossing
 
 .PHONY: run test lint bench install chromium clean
 
@@ -15,7 +15,7 @@ $(PY):
 
 $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -e '.[dev,dask]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -28,7 +28,7 @@ chromium:
 	fi
 
 run: $(STAMP)
-	$(VENV)/bin/fleetplan plan static_maps/$(SCENARIO).json --method independent --out var/plan.json
+	$(VENV)/bin/fleetplan serve --scenario $(SCENARIO)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -173,9 +173,28 @@ def _serve_settings(args: argparse.Namespace):
         raise _Usage(f"{where}: {err['msg']}") from None
 
 
-def _cmd_serve(args: argparse.Namespace) -> int:
+def _listen(host: str, port: int):
+    """The API's listening socket, bound here so that a taken port is one line on stderr and port 0 is known."""
     import socket
 
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    try:
+        return socket.create_server((host, port), family=family)
+    except OSError as exc:
+        raise _Usage(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+
+
+def _banner(settings, port: int) -> str:
+    host = f"[{settings.host}]" if ":" in settings.host else settings.host
+    n = settings.workers
+    where = f"a Dask cluster at {settings.dask_scheduler}" if settings.dask_scheduler else "local processes"
+    return (
+        f"fleetplan: REST API on http://{host}:{port}/api (docs: http://{host}:{port}/docs); "
+        f"scenario {settings.default_scenario!r}; {n} planning worker{'s' if n != 1 else ''} on {where}"
+    )
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from .api import create_app
@@ -185,16 +204,11 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     scenarios = MapCatalog(catalog_dirs(settings.map_dirs)).scenario_names()
     if settings.default_scenario not in scenarios:
         raise _Usage(f"unknown scenario {settings.default_scenario!r}; shipped: {', '.join(scenarios)}")
-    family = socket.AF_INET6 if ":" in settings.host else socket.AF_INET
-    try:
-        sock = socket.create_server((settings.host, settings.port), family=family)
-    except OSError as exc:
-        raise _Usage(f"cannot listen on {settings.host}:{settings.port}: {exc.strerror or exc}") from None
-    port = sock.getsockname()[1]
-    host = f"[{settings.host}]" if family == socket.AF_INET6 else settings.host
+    sock = _listen(settings.host, settings.port)
+    banner = _banner(settings, sock.getsockname()[1])
     factory = _scene_factory(settings)
 
-    def announce_scene(service, settings_):
+    def announced_scene(service, settings_):
         scene = factory(service, settings_)
         print(f"fleetplan: 3D scene on {scene.url}", flush=True)
         return scene
@@ -202,15 +216,11 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     class Server(uvicorn.Server):
         async def startup(self, sockets=None) -> None:
             await super().startup(sockets)
-            if self.started:
-                where = "a Dask cluster at " + settings.dask_scheduler if settings.dask_scheduler else "local processes"
-                print(f"fleetplan: REST API on http://{host}:{port}/api (docs: http://{host}:{port}/docs); "
-                      f"scenario {settings.default_scenario!r}; {settings.workers} planning workers on {where}",
-                      flush=True)  # fmt: skip
+            if self.started:  # the URL is printed once it answers
+                print(banner, flush=True)
 
-    app = create_app(settings, scene_factory=announce_scene if factory is not None else None)
-    level = "info" if args.debug else "warning"
-    Server(uvicorn.Config(app, log_level=level, lifespan="on")).run(sockets=[sock])
+    app = create_app(settings, scene_factory=announced_scene if factory is not None else None)
+    Server(uvicorn.Config(app, log_level="info" if args.debug else "warning", lifespan="on")).run(sockets=[sock])
     return EXIT_OK
 
 

@@ -103,6 +103,10 @@ class JobView:
     finished: float | None
     time_limit_s: float = 0.0  # the capped limit the job runs under
 
+    @property
+    def final(self) -> bool:
+        return self.state in FINAL
+
 
 @dataclass(eq=False)
 class Job:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -124,3 +125,56 @@ def test_the_console_script_runs_as_a_process(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["status"] == "solved"
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["serve", "--scenario", "atlantis"], "unknown scenario 'atlantis'; shipped: arena-9, arena, crossing"),
+        (["serve", "--port", "70000"], "port: Input should be less than or equal to 65535"),
+        (["serve", "--workers", "0"], "workers: Input should be greater than or equal to 1"),
+    ],
+)
+def test_serve_refuses_bad_settings_with_one_line(argv, words, capsys):
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0]
+
+
+def test_serve_refuses_a_port_in_use(capsys):
+    import socket
+
+    with socket.create_server(("127.0.0.1", 0)) as taken:
+        assert main(["serve", "--port", str(taken.getsockname()[1])]) == 1
+    assert "cannot listen on 127.0.0.1:" in capsys.readouterr().err
+
+
+def test_serve_runs_the_api_prints_its_url_and_stops_on_ctrl_c(tmp_path):
+    import signal
+    import threading
+
+    import httpx
+
+    env = {**os.environ, "FLEETPLAN_DB_PATH": str(tmp_path / "s.sqlite3")}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--port", "0", "--workers", "1", "--scenario", "arena"],
+        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        first: list[str] = []
+        reader = threading.Thread(target=lambda: first.append(proc.stdout.readline()), daemon=True)
+        reader.start()
+        reader.join(timeout=60)
+        assert first and first[0].startswith("fleetplan: REST API on http://127.0.0.1:"), first
+        assert "scenario 'arena'" in first[0] and "1 planning worker on local processes" in first[0]
+        base = first[0].split(" on ", 1)[1].split("/api", 1)[0]
+        assert httpx.get(f"{base}/api/health", timeout=10).json()["status"] == "ok"
+        body = {"map": {"rows": ["....."]}, "robots": [{"id": "a", "start": [0.5, 0.5], "goal": [4.5, 0.5]}]}
+        plan = httpx.post(f"{base}/api/plan", json={**body, "method": "independent"}, timeout=30)
+        assert plan.status_code == 200 and plan.json()["status"] == "solved"
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) in (0, 130)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

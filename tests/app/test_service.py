@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from app.service import JobState, PlanningService, QueueFull, UnknownJob
+from app.service import JobState, PlanningService, QueueFull, ServiceUnavailable, UnknownJob
 from app.settings import Settings
 from planner import GridMap, InputError, Robot, Scenario, Status, load_scenario, validate_plan
 
@@ -108,3 +108,36 @@ def test_requests_over_the_limits_are_input_errors(service, arena):
 def _many_robots(n: int) -> Scenario:
     robots = tuple(Robot(f"r{i}", (0.5 + i, 0.5), (0.5 + i, 9.5), 0.3) for i in range(n))
     return Scenario("many", GridMap(np.zeros((10, n), dtype=bool)), robots)
+
+
+def test_listeners_added_later_hear_the_end_and_views_carry_the_capped_limit(service, arena):
+    job = service.submit(arena, "patient", time_limit_s=1e9)
+    assert job.view().time_limit_s == service.settings.max_time_limit_s
+    ends = []
+    job.add_listener(lambda v: ends.append(v.state) if v.final else None)
+    _wait_state(service, job.id, {JobState.RUNNING})
+    service.cancel(job.id)
+    assert job.wait(timeout=5)
+    time.sleep(0.1)  # listeners run after the state changes, in the supervisor thread
+    assert ends == [JobState.CANCELLED]
+    removed = []
+    job2 = service.submit(arena, "independent")
+    job2.add_listener(removed.append)
+    job2.remove_listener(removed.append)
+    job2.remove_listener(removed.append)  # removing twice is harmless
+    assert job2.wait(timeout=10) and removed == []
+
+
+def test_stop_tells_waiters_and_a_stopped_service_refuses_work_until_started_again(arena):
+    svc = PlanningService(Settings(workers=1, queue_size=1), make_registry=make_registry).start()
+    heard = []
+    running = svc.submit(arena, "patient", time_limit_s=30, listener=lambda v: heard.append(v.state))
+    queued = svc.submit(arena, "patient", time_limit_s=30, listener=lambda v: heard.append(v.state))
+    svc.stop()
+    assert running.view().state is queued.view().state is JobState.CANCELLED
+    assert heard.count(JobState.CANCELLED) == 2 and svc.load["workers"] == 0
+    with pytest.raises(ServiceUnavailable) as err:
+        svc.submit(arena, "independent")
+    assert err.value.retry_after > 0
+    with svc.start():
+        assert svc.solve(arena, "independent").result.solved

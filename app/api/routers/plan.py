@@ -7,7 +7,6 @@ The request becomes a job on the same bounded pool and queue as ``POST /api/plan
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 from typing import Any
 
@@ -30,7 +29,7 @@ log = logging.getLogger(__name__)
     "/plan",
     operation_id="plan",
     response_model=PlanOut,
-    response_model_exclude_none=True,
+    response_model_exclude_unset=True,
     responses={**BUSY, 500: {"description": "the planner failed (a bug)"}},
     summary="Plan a scenario and return the plan (small problems)",
 )
@@ -44,9 +43,8 @@ async def plan(
     try:
         finished = await wait_final(job, job.time_limit_s * OVERRUN + settings.sync_wait_slack_s)
     finally:
-        if not job.final:  # the wait timed out, or the client went away
-            with contextlib.suppress(Exception):
-                await asyncio.shield(run_in_threadpool(service.cancel, job.id))
+        if not job.final:  # the wait timed out, or the client went away: nobody wants the plan any more
+            asyncio.get_running_loop().run_in_executor(None, service.cancel, job.id)
     view = job.view()
     if not finished or view.state is JobState.CANCELLED:
         raise ServiceUnavailable(

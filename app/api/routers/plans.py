@@ -48,7 +48,7 @@ def list_jobs(service: ServiceDep) -> list[dict[str, Any]]:
     "/plans/{job_id}",
     operation_id="get_plan_job",
     response_model=JobOut,
-    response_model_exclude_none=True,
+    response_model_exclude_unset=True,
     responses=NOT_FOUND,
     summary="A job's status, progress and (once done) plan",
 )
@@ -60,7 +60,7 @@ def get_job(job_id: str, service: ServiceDep, diagnostics: bool = False) -> dict
     "/plans/{job_id}",
     operation_id="cancel_plan_job",
     response_model=JobOut,
-    response_model_exclude_none=True,
+    response_model_exclude_unset=True,
     responses=NOT_FOUND,
     summary="Cancel a queued or running job",
 )

@@ -7,7 +7,7 @@ import time
 from fastapi.testclient import TestClient
 
 from app.api import create_app
-from planner import PlanResult, scenario_from_dict, validate_plan
+from planner import PlanResult, scenario_from_dict, solve, validate_plan
 
 from .conftest import idle, tiny
 
@@ -17,13 +17,30 @@ def test_a_plan_is_the_plan_json_and_passes_the_validator(client):
     r = client.post("/api/plan", json=body)
     assert r.status_code == 200
     plan = r.json()
-    assert plan["status"] == "solved" and plan["method"] == "independent" and "reason" not in plan
+    assert plan["status"] == "solved" and plan["method"] == "independent" and plan["reason"] is None
     assert plan["robots"][0]["trajectory"][0] == [0.0, 0.5, 0.5] and plan["robots"][0]["trajectory"][-1][1:] == [
         5.5,
         0.5,
     ]
     assert plan["metrics"]["makespan"] == 5.0 and "diagnostics" not in plan
     validate_plan(scenario_from_dict(body), PlanResult.from_dict(plan))
+
+
+def test_the_plan_json_is_the_cli_s(client):
+    """The same object `fleetplan plan` writes (PlanResult.to_dict), feasible or not."""
+    swap = tiny(
+        map={"rows": ["......"]},
+        robots=[
+            {"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5]},
+            {"id": "b", "start": [5.5, 0.5], "goal": [0.5, 0.5]},
+        ],
+    )
+    for body in (tiny(), swap):
+        api = client.post("/api/plan", json=body).json()
+        lib = solve(scenario_from_dict(body)).to_dict()
+        for d in (api, lib):
+            d.get("metrics", {}).pop("planning_time_s", None)
+        assert api == lib
 
 
 def test_diagnostics_on_request(client):

@@ -29,7 +29,7 @@ def test_a_job_is_queued_polled_and_its_plan_passes_the_validator(client):
     assert r.json()["status"] in ("queued", "running") and r.headers["Location"] == f"/api/plans/{job_id}"
     job = _poll(client, job_id)[-1]
     assert job["status"] == "done" and job["progress"] == 1.0 and job["method"] == "independent"
-    assert job["scenario"] == "tiny" and job["started"] <= job["finished"] and "error" not in job
+    assert job["scenario"] == "tiny" and job["started"] <= job["finished"] and job["error"] is None
     validate_plan(scenario_from_dict(body), PlanResult.from_dict(job["plan"]))
     assert job_id in [j["id"] for j in client.get("/api/plans").json()]
 
@@ -76,7 +76,7 @@ def test_a_full_queue_is_429_with_retry_after(client):
 
 def test_a_crashing_job_fails_with_the_reason(client):
     job = _poll(client, client.post("/api/plans", json=tiny("crashing")).json()["id"])[-1]
-    assert job["status"] == "failed" and "ZeroDivisionError" in job["error"] and "plan" not in job
+    assert job["status"] == "failed" and "ZeroDivisionError" in job["error"] and job["plan"] is None
 
 
 def test_unknown_jobs_are_404(client):
