@@ -173,13 +173,27 @@ def _serve_settings(args: argparse.Namespace):
         raise _Usage(f"{where}: {err['msg']}") from None
 
 
-def _listen(host: str, port: int):
-    """The API's listening socket, bound here so that a taken port is one line on stderr and port 0 is known."""
+def listen_socket(host: str, port: int):
+    """A listening TCP socket for uvicorn (``port`` 0 picks a free one). Made with ``IPPROTO_TCP`` so that
+    asyncio sets ``TCP_NODELAY`` on its connections (``socket.create_server``'s protocol 0 does not, and every
+    keep-alive response then waits ~40 ms for a delayed ACK)."""
     import socket
 
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
     try:
-        return socket.create_server((host, port), family=family)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host, port))
+        sock.listen(2048)
+    except OSError:
+        sock.close()
+        raise
+    return sock
+
+
+def _listen(host: str, port: int):
+    try:
+        return listen_socket(host, port)
     except OSError as exc:
         raise _Usage(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
 

@@ -60,11 +60,10 @@ def _clean(error: Mapping[str, Any], body: Any) -> dict[str, Any]:
     """A pydantic error made JSON-safe: no echo of large inputs, no non-finite numbers, no exception objects."""
     out: dict[str, Any] = {"loc": list(error.get("loc", ())), "msg": str(error.get("msg", "")), "type": error["type"]}
     value = error.get("input")
-    if value is None or isinstance(value, bool | int | str) or (isinstance(value, float) and math.isfinite(value)):
-        if not (isinstance(value, str) and len(value) > 200):
-            out["input"] = value
     if isinstance(value, float) and not math.isfinite(value):
-        out["input"] = str(value)
+        out["input"] = str(value)  # JSON has no NaN
+    elif value is None or isinstance(value, int | float) or (isinstance(value, str) and len(value) <= 200):
+        out["input"] = value  # scalars only: a whole body is not echoed back
     if "ctx" in error:
         out["ctx"] = {k: v if isinstance(v, int | float | str) else str(v) for k, v in error["ctx"].items()}
     robot = _robot_at(body, out["loc"])

@@ -4,7 +4,6 @@ the whole session, apps built on it around a fresh SQLite file, and a live uvico
 from __future__ import annotations
 
 import contextlib
-import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -14,6 +13,7 @@ import uvicorn
 from fastapi.testclient import TestClient
 
 from app.api import create_app
+from app.cli import listen_socket
 from app.service import PlanningService
 from app.settings import Settings
 
@@ -59,7 +59,7 @@ def idle(service: PlanningService, timeout: float = 10.0) -> None:
 @contextlib.contextmanager
 def live_server(app) -> Iterator[str]:
     """``app`` served by uvicorn in a thread on 127.0.0.1 (a free port); yields the base URL."""
-    sock = socket.create_server(("127.0.0.1", 0))
+    sock = listen_socket("127.0.0.1", 0)
     server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on"))
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
