@@ -8,6 +8,7 @@ timeout (the reason on stderr); 3 an internal error (a bug: one line on stderr, 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import logging
 import sys
@@ -215,6 +216,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     from .catalog import MapCatalog, catalog_dirs
 
     settings = _serve_settings(args)
+    if settings.dask_scheduler and importlib.util.find_spec("distributed") is None:
+        raise _Usage("--dask-scheduler needs Dask: pip install 'fleetplan[dask]'")
     scenarios = MapCatalog(catalog_dirs(settings.map_dirs)).scenario_names()
     if settings.default_scenario not in scenarios:
         raise _Usage(f"unknown scenario {settings.default_scenario!r}; shipped: {', '.join(scenarios)}")
@@ -234,7 +237,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
                 print(banner, flush=True)
 
     app = create_app(settings, scene_factory=announced_scene if factory is not None else None)
-    Server(uvicorn.Config(app, log_level="info" if args.debug else "warning", lifespan="on")).run(sockets=[sock])
+    server = Server(uvicorn.Config(app, log_level="info" if args.debug else "warning", lifespan="on"))
+    try:
+        server.run(sockets=[sock])
+    except SystemExit as exc:  # uvicorn's exit when the lifespan failed (e.g. no Dask scheduler there)
+        if exc.code == uvicorn.config.STARTUP_FAILURE:
+            raise _Usage("the service did not start (uvicorn logged why above)") from None
+        raise
     return EXIT_OK
 
 

@@ -44,6 +44,7 @@ T = TypeVar("T")
 R = TypeVar("R")
 CANCEL_POLL_S = 0.1  # a cancel check is a round trip to the scheduler: at most this often
 RESTART_TIMEOUT_S = 30.0
+CONNECT_TIMEOUT_S = 10.0
 
 
 # ---------------------------------------------------------------------------------------------- executor
@@ -164,7 +165,7 @@ class DaskPool:
         # Load the compiled planners on every worker now, not inside the first job's time limit.
         self._warm = [
             client.submit(_warm_worker, make_registry, workers=[w], allow_other_workers=False, pure=False)
-            for w in client.scheduler_info(n_workers=-1)["workers"]
+            for w in client.nthreads()
         ]
 
     @classmethod
@@ -174,7 +175,8 @@ class DaskPool:
         """A pool on the scheduler at ``address`` (e.g. ``tcp://host:8786``), with its own client."""
         from distributed import Client
 
-        return cls(Client(address, set_as_default=False), capacity, make_registry=make_registry, owns_client=True)
+        client = Client(address, set_as_default=False, timeout=CONNECT_TIMEOUT_S)
+        return cls(client, capacity, make_registry=make_registry, owns_client=True)
 
     # ------------------------------------------------------------------ the Pool protocol
     def idle_slot(self) -> int | None:

@@ -10,7 +10,8 @@ killing the worker), and is stopped at its time limit: planners stop themselves 
 kills a worker that overruns it by 10 % and starts a fresh one. Finished jobs keep their
 :class:`~planner.result.PlanResult` (with diagnostics) for ``GET /api/plans/{id}``.
 
-The pool is an object with five methods (:class:`ProcessPool`); a Dask backend implements the same ones.
+The pool is pluggable (the :class:`Pool` protocol): :class:`ProcessPool` here, ``app.dask_backend.DaskPool`` on
+a Dask cluster.
 """
 
 from __future__ import annotations

@@ -178,3 +178,21 @@ def test_serve_runs_the_api_prints_its_url_and_stops_on_ctrl_c(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_serve_exits_1_when_the_service_cannot_start(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("FLEETPLAN_DB_PATH", str(tmp_path))  # a folder: SQLite cannot open it
+    assert main(["serve", "--port", "0"]) == 1
+    assert "the service did not start" in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_the_listening_socket_gets_tcp_nodelay_connections():
+    """asyncio sets TCP_NODELAY only on IPPROTO_TCP sockets; without it keep-alive answers wait ~40 ms."""
+    import socket
+
+    from app.cli import listen_socket
+
+    with listen_socket("127.0.0.1", 0) as sock, socket.create_connection(sock.getsockname()) as peer:
+        conn, _ = sock.accept()
+        with conn:
+            assert conn.proto == socket.IPPROTO_TCP and peer.proto == socket.IPPROTO_TCP
