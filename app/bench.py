@@ -356,7 +356,7 @@ def _executor(args: Any) -> Executor:
     if args.dask_scheduler:
         from .dask_backend import DaskExecutor
 
-        return DaskExecutor(args.dask_scheduler)
+        return DaskExecutor.connect(args.dask_scheduler)
     return ProcessExecutor(args.workers)
 
 

@@ -8,6 +8,7 @@ timeout (the reason on stderr); 3 an internal error (a bug: one line on stderr, 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import logging
 import sys
@@ -56,6 +57,20 @@ def _build_parser(method_names: Sequence[str]) -> argparse.ArgumentParser:
 
     m = sub.add_parser("methods", help="list the planning methods, one a line")
     m.set_defaults(func=lambda args: _cmd_methods(method_names))
+
+    s = sub.add_parser(
+        "serve",
+        help="run the REST API (and the 3D scene); settings also from FLEETPLAN_* variables",
+        description="Serve the REST API under /api (OpenAPI at /docs) and the viser 3D scene. Flags override "
+        "the FLEETPLAN_* environment variables (see app/settings.py).",
+    )
+    s.add_argument("--host", help="interface to bind (default 127.0.0.1)")
+    s.add_argument("--port", type=int, help="REST API port (default 8000; 0 picks a free one)")
+    s.add_argument("--viz-port", type=int, help="3D scene port (default 8080)")
+    s.add_argument("--scenario", help="shipped scenario the scene opens with (default crossing)")
+    s.add_argument("--workers", type=int, help="planning jobs run at once (worker processes or Dask slots)")
+    s.add_argument("--dask-scheduler", metavar="ADDRESS", help="run jobs on a Dask cluster, e.g. tcp://host:8786")
+    s.set_defaults(func=_cmd_serve)
     return ap
 
 
@@ -136,6 +151,105 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         print(f"fleetplan: invalid: {exc}", file=sys.stderr)
         return EXIT_INPUT
     print(f"valid: {len(plan.trajectories)} robots, safe and complete")
+    return EXIT_OK
+
+
+def _scene_factory(settings):
+    """The visualiser's scene factory for ``serve`` (``app.viz``), or None while there is none."""
+    return None
+
+
+def _serve_settings(args: argparse.Namespace):
+    from pydantic import ValidationError
+
+    from .settings import Settings
+
+    flags = {
+        "host": args.host,
+        "port": args.port,
+        "viz_port": args.viz_port,
+        "default_scenario": args.scenario,
+        "workers": args.workers,
+        "dask_scheduler": args.dask_scheduler,
+    }
+    try:
+        return Settings(**{k: v for k, v in flags.items() if v is not None})
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(p) for p in err["loc"]) or "settings"
+        raise _Usage(f"{where}: {err['msg']}") from None
+
+
+def listen_socket(host: str, port: int):
+    """A listening TCP socket for uvicorn (``port`` 0 picks a free one). Made with ``IPPROTO_TCP`` so that
+    asyncio sets ``TCP_NODELAY`` on its connections (``socket.create_server``'s protocol 0 does not, and every
+    keep-alive response then waits ~40 ms for a delayed ACK)."""
+    import socket
+
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host, port))
+        sock.listen(2048)
+    except OSError:
+        sock.close()
+        raise
+    return sock
+
+
+def _listen(host: str, port: int):
+    try:
+        return listen_socket(host, port)
+    except OSError as exc:
+        raise _Usage(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+
+
+def _banner(settings, port: int) -> str:
+    host = f"[{settings.host}]" if ":" in settings.host else settings.host
+    n = settings.workers
+    where = f"a Dask cluster at {settings.dask_scheduler}" if settings.dask_scheduler else "local processes"
+    return (
+        f"fleetplan: REST API on http://{host}:{port}/api (docs: http://{host}:{port}/docs); "
+        f"scenario {settings.default_scenario!r}; {n} planning worker{'s' if n != 1 else ''} on {where}"
+    )
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from .api import create_app
+    from .catalog import MapCatalog, catalog_dirs
+
+    settings = _serve_settings(args)
+    if settings.dask_scheduler and importlib.util.find_spec("distributed") is None:
+        raise _Usage("--dask-scheduler needs Dask: pip install 'fleetplan[dask]'")
+    scenarios = MapCatalog(catalog_dirs(settings.map_dirs)).scenario_names()
+    if settings.default_scenario not in scenarios:
+        raise _Usage(f"unknown scenario {settings.default_scenario!r}; shipped: {', '.join(scenarios)}")
+    sock = _listen(settings.host, settings.port)
+    banner = _banner(settings, sock.getsockname()[1])
+    factory = _scene_factory(settings)
+
+    def announced_scene(service, settings_):
+        scene = factory(service, settings_)
+        print(f"fleetplan: 3D scene on {scene.url}", flush=True)
+        return scene
+
+    class Server(uvicorn.Server):
+        async def startup(self, sockets=None) -> None:
+            await super().startup(sockets)
+            if self.started:  # the URL is printed once it answers
+                print(banner, flush=True)
+
+    app = create_app(settings, scene_factory=announced_scene if factory is not None else None)
+    server = Server(uvicorn.Config(app, log_level="info" if args.debug else "warning", lifespan="on"))
+    try:
+        server.run(sockets=[sock])
+    except SystemExit as exc:  # uvicorn's exit when the lifespan failed (e.g. no Dask scheduler there)
+        if exc.code == uvicorn.config.STARTUP_FAILURE:
+            raise _Usage("the service did not start (uvicorn logged why above)") from None
+        raise
     return EXIT_OK
 
 
