@@ -141,3 +141,12 @@ def test_stop_tells_waiters_and_a_stopped_service_refuses_work_until_started_aga
     assert err.value.retry_after > 0
     with svc.start():
         assert svc.solve(arena, "independent").result.solved
+
+
+def test_coordination_asked_for_more_robots_than_its_limit_is_an_input_error():
+    limit = PlanningService(Settings()).registry.get("coordination").max_robots
+    svc = PlanningService(Settings(max_robots=limit + 5))  # not started: checks need no workers
+    with pytest.raises(InputError, match=f"'coordination' takes at most {limit} robots") as err:
+        svc.check(_many_robots(limit + 1), "coordination")
+    assert err.value.field == "robots"
+    assert svc.check(_many_robots(limit), "coordination")[0] == "coordination"
