@@ -88,3 +88,14 @@ def test_bad_bench_arguments_exit_1(tmp_path, extra, words, capsys):
     argv = ["bench", "--out", str(tmp_path), "--no-progress", "--workers", "1", "--methods", "independent", *extra]
     assert main(argv) == 1
     assert words in capsys.readouterr().err
+
+
+def test_the_sweep_runs_on_a_dask_cluster_with_the_same_rows(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    base = ["bench", "--methods", "independent", "--maps", "arena", "--robots", "2", "--seeds", "0,1",
+            "--no-progress"]  # fmt: skip
+    assert main([*base, "--out", str(tmp_path / "local"), "--workers", "1"]) == 0
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as c:
+        assert main([*base, "--out", str(tmp_path / "dask"), "--dask-scheduler", c.scheduler_address]) == 0
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "planning_time_s"} for r in rows]  # noqa: E731
+    assert strip(_rows(tmp_path / "dask" / "results.csv")) == strip(_rows(tmp_path / "local" / "results.csv"))
