@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from . import independent
+from . import independent, prioritized, priority_search
 from .registry import MethodInfo, Registry
 
 
@@ -12,5 +12,19 @@ def register_all(reg: Registry) -> None:
             "independent",
             independent.solve,
             "each robot drives its own D* Lite path at full speed; solved only if the paths never collide",
+        )
+    )
+    reg.add(
+        MethodInfo(
+            "prioritized",
+            prioritized.solve,
+            "robots plan one by one in space-time (longest path first), avoiding the higher-priority robots",
+        )
+    )
+    reg.add(
+        MethodInfo(
+            "hill-climbing",
+            priority_search.solve,
+            "prioritized planning with a seeded hill-climbing search over priority orders (anytime, objective Γ)",
         )
     )

@@ -192,7 +192,30 @@ def hills() -> None:
     )
 
 
+def corridor_bay() -> None:
+    """A one-lane corridor with a single side bay (1 m cells): two robots swap ends. Fixed paths admit no
+    schedule; a robot has to duck into the bay to let the other pass."""
+    occ = np.ones((4, 12), dtype=bool)
+    occ[1, 1:11] = False
+    occ[2, 2] = False  # the bay
+    write_movingai_map(occ, OUT / "corridor-bay.map")
+    _save(
+        "corridor-bay",
+        {
+            "name": "corridor-bay",
+            "map": {"path": "corridor-bay.map"},
+            "robots": [
+                {"id": "west", "start": [1.5, 1.5], "goal": [9.5, 1.5], "radius": 0.35, "speed": 1.0},
+                {"id": "east", "start": [10.5, 1.5], "goal": [1.5, 1.5], "radius": 0.35, "speed": 1.0},
+            ],
+            "method": "auto",
+            "time_limit_s": 10.0,
+            "seed": 0,
+        },
+    )
+
+
 if __name__ == "__main__":
     OUT.mkdir(exist_ok=True)
-    for make in (indoor, office, warehouse, arena, hills):
+    for make in (indoor, office, warehouse, arena, hills, corridor_bay):
         make()

@@ -1,0 +1,598 @@
+"""Prioritized planning with private obstacles in space-time (method ``prioritized``).
+
+Robots plan one at a time in a priority order (Erdmann & Lozano-Pérez 1987): each robot searches the
+time-expanded grid (x, y, t) with waits (Silver 2005, "Cooperative pathfinding") for its earliest arrival,
+treating the trajectories of all higher-priority robots as moving obstacles — including waiting at their
+starts before they move and resting at their goals forever after they arrive. A robot may only finish when
+its goal stays free from its arrival on. The search is A* with an exact backward-Dijkstra heuristic per
+robot; the compiled core is :mod:`planner._spacetime_core`, whose docstring gives the two exact collision
+models (MAPF vertex/swap conflicts, and continuous disc distance r_i + r_j + margin).
+
+Time lattice. All robots share one step τ; every action takes whole steps and never exceeds the robot's
+speed, so every trajectory bends only on the lattice and each step is a pair of linear motions: the
+collision test is exact in continuous time, as the validator's. τ = res / (v_max · q) with the smallest q
+(steps per cell) that loses at most 2 % speed on straight and diagonal moves of every robot (q = 1 for
+MAPF mode, 7 for one speed on the 8-connected grid).
+
+The fixed order of method ``prioritized`` is longest shortest-path (in time) first, ties by scenario order;
+:mod:`planner.priority_search` searches over orders.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+from . import _spacetime_core as core
+from .base import SolveContext
+from .costgrid import CostGrid
+from .errors import NoPathError
+from .result import PlanResult, Status, Trajectory
+from .scenario import Scenario
+
+__all__ = ["LatticePath", "OrderResult", "PrioritizedPlanner", "solve"]
+
+log = logging.getLogger(__name__)
+
+METHOD = "prioritized"
+MAPF, DISC = "mapf", "disc"
+DEFAULT_MAX_EXPANSIONS = 2_000_000  # per robot: about a second of search
+MAX_STEPS_PER_CELL = 10
+SPEED_LOSS = 0.02  # accepted slow-down of a move from rounding its duration up to whole steps
+_STEP_EPS = 1e-9
+_FAILURE_TEXT = {
+    core.NO_PATH: "no collision-free path in space-time around the higher-priority robots",
+    core.GOAL_NEVER_FREE: "its goal is never free: a higher-priority robot rests too close to it for good",
+    core.LIMIT: "the search hit its limit of {limit} expansions",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class LatticePath:
+    """One robot's space-time path: the end points of its actions.
+
+    Attributes:
+        nodes: ``(A,)`` int64 graph nodes (padded cells; ``ncp`` / ``ncp + 1`` the exact start / goal).
+        steps: ``(A,)`` int64 lattice steps, from 0 to the arrival step.
+        length: metres driven.
+    """
+
+    nodes: npt.NDArray[np.int64]
+    steps: npt.NDArray[np.int64]
+    length: float
+
+    @property
+    def arrival(self) -> int:
+        return int(self.steps[-1])
+
+
+@dataclass(frozen=True, eq=False)
+class OrderResult:
+    """The outcome of planning the robots in one priority order.
+
+    Attributes:
+        order: robot indices (scenario order), highest priority first.
+        paths: per robot in scenario order, its path or None when it could not plan (or was not reached).
+        failures: ``(robot index, status)`` of the robots that could not plan, in planning order.
+        expansions: A* expansions spent.
+        complete: False when the deadline stopped the evaluation early.
+        pruned: True when it stopped early because it could not beat a given bound (see
+            :meth:`PrioritizedPlanner.plan_order`); the robots not reached have no path.
+    """
+
+    order: tuple[int, ...]
+    paths: tuple[LatticePath | None, ...]
+    failures: tuple[tuple[int, int], ...]
+    expansions: int
+    complete: bool = True
+    pruned: bool = False
+
+    @property
+    def unplanned(self) -> int:
+        return sum(p is None for p in self.paths)
+
+    @property
+    def feasible(self) -> bool:
+        return self.complete and self.unplanned == 0
+
+
+@dataclass(frozen=True)
+class _Robot:
+    """A robot on the lattice: its grid, the steps of each move, and its start and goal nodes."""
+
+    clearance: float
+    msteps: npt.NDArray[np.int64]  # (8,) steps of a move in direction d
+    start_node: int
+    start_cell: int
+    m0: int
+    goal_cell: int
+    goal_node: int
+    mg: int
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    radius: float
+    speed: float
+
+
+def _steps(distance: float, speed: float, tau: float) -> int:
+    if distance <= 0:
+        return 0
+    return max(1, math.ceil(distance / (speed * tau) - _STEP_EPS))
+
+
+def choose_time_step(scenario: Scenario, steps_per_cell: int | None = None) -> tuple[float, int]:
+    """(τ in s, q steps per cell at the top speed): the coarsest lattice whose rounding slows no move of
+    any robot by more than 2 % (or the least lossy q up to 10)."""
+    res = scenario.grid.resolution
+    vmax = max(r.speed for r in scenario.robots)
+    moves = [res] + ([res * math.sqrt(2.0)] if scenario.connectivity == 8 else [])
+    speeds = sorted({r.speed for r in scenario.robots})
+
+    def loss(q: int) -> float:
+        tau = res / (vmax * q)
+        return max(_steps(d, v, tau) * tau * v / d - 1.0 for v in speeds for d in moves)
+
+    if steps_per_cell is not None:
+        if isinstance(steps_per_cell, bool) or not isinstance(steps_per_cell, int) or steps_per_cell < 1:
+            raise ValueError(f"steps_per_cell must be a positive integer, got {steps_per_cell!r}")
+        q = steps_per_cell
+    else:
+        losses = [loss(q) for q in range(1, MAX_STEPS_PER_CELL + 1)]
+        ok = [q for q, x in enumerate(losses, start=1) if x <= SPEED_LOSS]
+        q = ok[0] if ok else int(np.argmin(losses)) + 1
+    return res / (vmax * q), q
+
+
+def pair_margin(scenario: Scenario) -> float:
+    """The safety margin kept between robots: the scenario's, reduced where two starts or two goals are
+    already closer than r_i + r_j + margin (the plan could not keep it there)."""
+    m = scenario.safety_margin
+    radii = np.array([r.radius for r in scenario.robots])
+    for key in ("start", "goal"):
+        pts = np.array([getattr(r, key) for r in scenario.robots], dtype=np.float64)
+        pairs = cKDTree(pts).query_pairs(2 * radii.max() + m, output_type="ndarray")
+        if len(pairs):
+            d = np.hypot(*(pts[pairs[:, 0]] - pts[pairs[:, 1]]).T) - radii[pairs[:, 0]] - radii[pairs[:, 1]]
+            m = min(m, float(max(d.min(), 0.0)))
+    return m
+
+
+class _Reservations:
+    """The private obstacles of the robot being planned: the arrays the compiled core searches against."""
+
+    def __init__(self, planner: PrioritizedPlanner, expected_steps: int) -> None:
+        n = planner.n_robots
+        self._p = planner
+        cap = 1 << max(10, int(2 * expected_steps).bit_length())
+        self.hkeys = np.full(cap, core.EMPTY, dtype=np.int64)
+        self.hvals = np.empty(cap, dtype=np.int64)
+        self.hcount = 0
+        self.ent_robot = np.empty(max(16, expected_steps), dtype=np.int64)
+        self.ent_next = np.empty_like(self.ent_robot)
+        self.n_ent = 0
+        self.rest_head = np.full(planner._n_buckets, -1, dtype=np.int64)
+        self.rest_robot = np.empty(n, dtype=np.int64)
+        self.rest_next = np.empty(n, dtype=np.int64)
+        self.n_rest = 0
+        self.tpos = np.empty((max(16, expected_steps + n), 2))
+        self.n_pos = 0
+        self.toff = np.zeros(n, dtype=np.int64)
+        self.tK = np.zeros(n, dtype=np.int64)
+        self.trad = np.array([r.radius for r in planner.scenario.robots], dtype=np.float64)
+        self.t_static = 0
+
+    def add(self, j: int, pos: npt.NDArray[np.float64], at: npt.NDArray[np.int64]) -> None:
+        """Reserve robot ``j``'s trajectory: positions ``(K+1, 2)`` and nodes ``(K+1,)`` at every step."""
+        k = len(pos) - 1
+        if 2 * (self.hcount + k + 1) > self.hkeys.size:
+            cap = 1 << int(4 * (self.hcount + k + 1)).bit_length()
+            self.hkeys, self.hvals = core.hrehash(self.hkeys, self.hvals, cap)
+        if self.n_ent + k > self.ent_robot.size:
+            size = 2 * (self.n_ent + k)
+            self.ent_robot = np.resize(self.ent_robot, size)
+            self.ent_next = np.resize(self.ent_next, size)
+        if self.n_pos + k + 1 > len(self.tpos):
+            self.tpos = np.resize(self.tpos, (2 * (self.n_pos + k + 1), 2))
+        self.tpos[self.n_pos : self.n_pos + k + 1] = pos
+        self.toff[j] = self.n_pos
+        self.tK[j] = k
+        self.n_pos += k + 1
+        p = self._p
+        if p.mode == MAPF:
+            self.hcount += core.register_mapf(
+                j, at, self.hkeys, self.hvals, self.rest_head, self.rest_robot, self.rest_next, self.n_rest,
+                p._n_buckets,
+            )  # fmt: skip
+        else:
+            self.hcount += core.register_disc(
+                j, pos, self.hkeys, self.hvals, self.ent_robot, self.ent_next, self.n_ent, self.rest_head,
+                self.rest_robot, self.rest_next, self.n_rest, p._n_buckets, *p._bucket_grid,
+            )  # fmt: skip
+            self.n_ent += k
+        self.n_rest += 1
+        self.t_static = max(self.t_static, k)
+
+    def arrays(self) -> tuple:
+        return (
+            self.hkeys, self.hvals, self.ent_robot, self.ent_next, self.rest_head, self.rest_robot,
+            self.rest_next, self.tpos, self.toff, self.tK, self.trad,
+        )  # fmt: skip
+
+    def params(self) -> tuple:
+        nbx, nby, bs, bo_x, bo_y = self._p._bucket_grid
+        return (self._p._n_buckets, nbx, nby, bs, bo_x, bo_y, self._p._reach, self._p.margin, self.t_static)
+
+
+class _Bounder:
+    """A running lower bound of Γ or the sum of costs while robots are planned one by one (no robot can
+    arrive before its shortest time alone, and idle time only grows)."""
+
+    def __init__(self, planner: PrioritizedPlanner, bound: tuple[str, float]) -> None:
+        self.kind, self.value = bound
+        if self.kind not in ("gamma", "soc"):
+            raise ValueError(f"objective must be 'gamma' or 'soc', got {self.kind!r}")
+        self._p = planner
+        tau = planner.time_step
+        self.rest = float(planner.lower_bounds.sum()) * tau
+        self.soc = 0.0
+        self.makespan = float(planner.lower_bounds.max()) * tau
+        self.idle = 0.0
+
+    def add(self, i: int, path: LatticePath) -> bool:
+        """Account robot ``i``'s path; True when the objective can no longer drop below the bound."""
+        p = self._p
+        t = path.arrival * p.time_step
+        self.rest -= float(p.lower_bounds[i]) * p.time_step
+        self.soc += t
+        self.makespan = max(self.makespan, t)
+        self.idle += max(t - path.length / p.scenario.robots[i].speed, 0.0)
+        if self.kind == "soc":
+            return self.soc + self.rest >= self.value - 1e-9
+        return p.scenario.weights.performance_index(self.makespan, self.idle) >= self.value - 1e-9
+
+
+class PrioritizedPlanner:
+    """The lattice, per-robot grids and heuristics of one scenario: plans priority orders.
+
+    An explicit precomputation object (build once, evaluate many orders). Its heuristic tables are not
+    pickled: a worker process rebuilds them on demand, which is cheaper than shipping them.
+
+    Args:
+        scenario: the problem.
+        steps_per_cell: lattice steps per cell at the top speed (default: chosen, see
+            :func:`choose_time_step`).
+        max_expansions: A* expansions allowed per robot.
+        collision_model: ``"mapf"`` or ``"disc"``; default: ``"mapf"`` exactly when it is exact (MAPF mode:
+            4-connected unit moves at cell centres, r_i + r_j + margin <= res/√2), else ``"disc"``.
+
+    Raises:
+        NoPathError: a robot has no collision-free path to its goal even alone.
+        ValueError: ``collision_model="mapf"`` where vertex and swap conflicts are not exact.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        steps_per_cell: int | None = None,
+        max_expansions: int = DEFAULT_MAX_EXPANSIONS,
+        collision_model: str | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.n_robots = scenario.n_robots
+        self.max_expansions = int(max_expansions)
+        self.time_step, self.steps_per_cell = choose_time_step(scenario, steps_per_cell)
+        self.margin = pair_margin(scenario)
+        g = scenario.grid
+        self._kinds: dict[float, npt.NDArray[np.uint8]] = {}
+        self._robots = [self._make_robot(r) for r in scenario.robots]
+        self._wp, self._ncp = g.shape[1] + 2, (g.shape[0] + 2) * (g.shape[1] + 2)
+        self._dirs = np.arange(0, 8, 8 // scenario.connectivity, dtype=np.int64)
+        self._origin = (float(g.origin[0]), float(g.origin[1]), g.resolution)
+        exact = self._mapf_exact()
+        if collision_model not in (None, MAPF, DISC):
+            raise ValueError(f"collision_model must be {MAPF!r} or {DISC!r}, got {collision_model!r}")
+        if collision_model == MAPF and not exact:
+            raise ValueError("vertex and swap conflicts are not exact for this scenario: use the disc model")
+        self.mode = collision_model or (MAPF if exact else DISC)
+        r_max = max(r.radius for r in scenario.robots)
+        v_max = max(r.speed for r in scenario.robots)
+        self._reach = 2 * r_max + self.margin + v_max * self.time_step
+        if self.mode == MAPF:
+            self._n_buckets = self._ncp
+            self._bucket_grid = (1, 1, 1.0, 0.0, 0.0)
+        else:
+            bs = 2 * self._reach
+            (x0, y0), (x1, y1) = g.extent
+            nbx, nby = max(1, math.ceil((x1 - x0) / bs)), max(1, math.ceil((y1 - y0) / bs))
+            self._n_buckets = nbx * nby
+            self._bucket_grid = (nbx, nby, bs, float(x0), float(y0))
+        self._h: dict[int, npt.NDArray[np.int64]] = {}
+        self.lower_bounds = np.array([self._heuristic(i)[self._robots[i].start_node] for i in range(self.n_robots)])
+        for i in np.flatnonzero(self.lower_bounds >= core.INF_STEPS):
+            rid = scenario.robots[i].id
+            raise NoPathError(f"robot {rid!r} has no collision-free path to its goal", robot=rid)
+
+    # ------------------------------------------------------------------ set-up
+    def _grid(self, clearance: float) -> CostGrid:
+        s = self.scenario
+        return CostGrid(s.grid, clearance, s.weights, connectivity=s.connectivity)
+
+    def _kind(self, clearance: float) -> npt.NDArray[np.uint8]:
+        if clearance not in self._kinds:
+            self._kinds[clearance] = self._grid(clearance).kind
+        return self._kinds[clearance]
+
+    def _make_robot(self, robot) -> _Robot:
+        s, g = self.scenario, self.scenario.grid
+        tau, res = self.time_step, g.resolution
+        clear = s.clearance(robot)
+        self._kind(clear)
+        wp, ncp = g.shape[1] + 2, (g.shape[0] + 2) * (g.shape[1] + 2)
+        msteps = np.array([_steps(res * (math.sqrt(2.0) if d & 1 else 1.0), robot.speed, tau) for d in range(8)])
+        ends = []
+        for p, virtual in ((robot.start, ncp), (robot.goal, ncp + 1)):
+            rc = g.world_to_cell(np.asarray(p, dtype=np.float64))
+            cell = int((rc[0] + 1) * wp + rc[1] + 1)
+            off = float(np.hypot(*(np.asarray(p) - g.cell_center(rc))))
+            m = _steps(off, robot.speed, tau) if off > 1e-9 * res else 0
+            ends.append((cell, virtual if m else cell, m))
+        (sc, sn, m0), (gc, gn, mg) = ends
+        start = tuple(float(v) for v in robot.start)
+        goal = tuple(float(v) for v in robot.goal)
+        return _Robot(clear, msteps, sn, sc, m0, gc, gn, mg, start, goal, robot.radius, robot.speed)
+
+    def _mapf_exact(self) -> bool:
+        """Vertex and swap conflicts are exactly the disc model's collisions (see the core's docstring)."""
+        s = self.scenario
+        if s.connectivity != 4 or any(r.msteps[0] != 1 or r.m0 or r.mg for r in self._robots):
+            return False
+        radii = sorted(r.radius for r in s.robots)
+        widest = radii[-1] + (radii[-2] if len(radii) > 1 else radii[-1]) + self.margin
+        return widest <= s.grid.resolution / math.sqrt(2.0)
+
+    def _heuristic(self, i: int) -> npt.NDArray[np.int64]:
+        if i not in self._h:
+            r = self._robots[i]
+            h = core.backward_steps(self._kind(r.clearance), self._wp, self._dirs, r.msteps, r.goal_cell, r.mg)
+            h_start = h[r.start_cell] + r.m0 if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
+            self._h[i] = np.concatenate([h, [h_start, 0]]).astype(np.int64)
+        return self._h[i]
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_h"] = {}
+        return state
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def collision_model(self) -> str:
+        """``"mapf"`` (vertex and swap conflicts, exact for these robots) or ``"disc"`` (continuous)."""
+        return self.mode
+
+    def longest_first(self) -> tuple[int, ...]:
+        """Robot indices by decreasing shortest travel time (ties: scenario order)."""
+        return tuple(int(i) for i in np.argsort(-self.lower_bounds, kind="stable"))
+
+    def plan_order(
+        self,
+        order: Sequence[int],
+        *,
+        base: OrderResult | None = None,
+        keep: int = 0,
+        deadline: float | None = None,
+        stop_at_failure: bool = False,
+        max_failures: int | None = None,
+        bound: tuple[str, float] | None = None,
+        check_cancel: Callable[[], None] | None = None,
+    ) -> OrderResult:
+        """Plan the robots in ``order`` (highest priority first).
+
+        Args:
+            base: an earlier result whose first ``keep`` robots have the same order: their paths are
+                reused (planning is deterministic, so this equals replanning them).
+            deadline: ``time.monotonic()`` after which the evaluation stops (``complete=False``).
+            stop_at_failure: stop at the first robot that cannot plan; otherwise skip it and go on.
+            max_failures: stop (``pruned``) once more robots than this have failed.
+            bound: ``(objective, value)``: stop (``pruned``) at the first robot failure, or once a lower
+                bound of the objective (the planned robots' arrivals, the others' shortest) reaches value.
+            check_cancel: called between robots; raises to cancel.
+        """
+        order = tuple(int(i) for i in order)
+        if sorted(order) != list(range(self.n_robots)):
+            raise ValueError(f"order must be a permutation of 0..{self.n_robots - 1}, got {order}")
+        if keep and (base is None or base.order[:keep] != order[:keep]):
+            raise ValueError("keep > 0 needs a base result with the same first robots")
+        base_status = dict(base.failures) if base is not None else {}
+        expected = int(self.lower_bounds.sum()) * 2 + self.n_robots
+        resv = _Reservations(self, expected)
+        paths: list[LatticePath | None] = [None] * self.n_robots
+        failures: list[tuple[int, int]] = []
+        expansions = 0
+        bounder = _Bounder(self, bound) if bound is not None else None
+        if bound is not None:
+            max_failures = 0
+        for p, i in enumerate(order):
+            if p < keep:
+                path = base.paths[i]
+                if path is None:
+                    failures.append((i, base_status.get(i, core.NO_PATH)))
+            else:
+                if check_cancel is not None:
+                    check_cancel()
+                if deadline is not None and time.monotonic() > deadline:
+                    return OrderResult(order, tuple(paths), tuple(failures), expansions, complete=False)
+                status, path, n = self._search(i, resv)
+                expansions += n
+                if path is None:
+                    failures.append((i, status))
+            if path is None:
+                if stop_at_failure:
+                    break
+                if max_failures is not None and len(failures) > max_failures:
+                    return OrderResult(order, tuple(paths), tuple(failures), expansions, pruned=True)
+                continue
+            paths[i] = path
+            if bounder is not None and bounder.add(i, path):
+                return OrderResult(order, tuple(paths), tuple(failures), expansions, pruned=True)
+            resv.add(i, *self._expand(i, path))
+        return OrderResult(order, tuple(paths), tuple(failures), expansions)
+
+    def _search(self, i: int, resv: _Reservations) -> tuple[int, LatticePath | None, int]:
+        r = self._robots[i]
+        ox, oy, res = self._origin
+        status, nodes, steps, n, length = core.astar(
+            self._kind(r.clearance), self._wp, self._dirs, r.msteps, ox, oy, res,
+            r.start_node, r.start_cell, r.m0, r.goal_cell, r.goal_node, r.mg, *r.start, *r.goal, r.radius,
+            self._heuristic(i), 0 if self.mode == MAPF else 1, resv.arrays(), resv.params(), self.max_expansions,
+        )  # fmt: skip
+        if status != core.FOUND:
+            return int(status), None, int(n)
+        return int(status), LatticePath(nodes, steps, float(length)), int(n)
+
+    def _expand(self, i: int, path: LatticePath) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+        r = self._robots[i]
+        ox, oy, res = self._origin
+        return core.expand_path(path.nodes, path.steps, self._ncp, self._wp, ox, oy, res, *r.start, *r.goal)
+
+    def _node_xy(self, i: int, nodes: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+        """``(A, 2)`` world positions of path nodes of robot ``i``."""
+        r = self._robots[i]
+        ox, oy, res = self._origin
+        row, col = nodes // self._wp - 1, nodes % self._wp - 1
+        xy = np.column_stack([ox + (col + 0.5) * res, oy + (row + 0.5) * res])
+        xy[nodes == self._ncp] = r.start
+        xy[nodes == self._ncp + 1] = r.goal
+        return xy
+
+    # ------------------------------------------------------------------ results
+    def node(self, cell: tuple[int, int]) -> int:
+        """The graph node of grid cell (row, col)."""
+        return (int(cell[0]) + 1) * self._wp + int(cell[1]) + 1
+
+    def path(self, i: int, timed_cells: Sequence[tuple[int, tuple[int, int]]]) -> LatticePath:
+        """Robot ``i``'s path through ``(step, (row, col))`` action end points (for tests and tools; the
+        caller is responsible for it being drivable)."""
+        nodes = np.array([self.node(c) for _, c in timed_cells], dtype=np.int64)
+        steps = np.array([k for k, _ in timed_cells], dtype=np.int64)
+        xy = self._node_xy(i, nodes)
+        return LatticePath(nodes, steps, float(np.hypot(*np.diff(xy, axis=0).T).sum()))
+
+    @property
+    def n_nodes(self) -> int:
+        """Graph nodes: the padded cells and the two virtual end points."""
+        return self._ncp + 2
+
+    @property
+    def goal_cells(self) -> npt.NDArray[np.int64]:
+        """``(N,)`` padded cell of each robot's goal."""
+        return np.array([r.goal_cell for r in self._robots], dtype=np.int64)
+
+    def cells_visited(self, i: int, path: LatticePath) -> npt.NDArray[np.int64]:
+        """``(K+1,)`` padded cell robot ``i`` is in (or leaving) at every step of its path."""
+        r = self._robots[i]
+        at = self._expand(i, path)[1]
+        at[at == self._ncp] = r.start_cell
+        at[at == self._ncp + 1] = r.goal_cell
+        return at
+
+    def delays(self, result: OrderResult) -> npt.NDArray[np.float64]:
+        """``(N,)`` steps each robot arrives later than it could alone (NaN without a path)."""
+        arr = np.array([p.arrival if p is not None else np.nan for p in result.paths], dtype=np.float64)
+        return arr - self.lower_bounds
+
+    def arrival_times(self, result: OrderResult) -> npt.NDArray[np.float64]:
+        """``(N,)`` arrival times (s); NaN for robots without a path."""
+        return np.array([p.arrival * self.time_step if p is not None else np.nan for p in result.paths])
+
+    def objective(self, result: OrderResult, kind: str = "gamma") -> float:
+        """Γ = γ1·max T_i + γ2·Σ I_i (``"gamma"``) or the sum of costs Σ T_i (``"soc"``), in seconds, of a
+        feasible result; inf otherwise."""
+        if not result.feasible:
+            return math.inf
+        arrivals = self.arrival_times(result)
+        if kind == "soc":
+            return float(arrivals.sum())
+        if kind != "gamma":
+            raise ValueError(f"objective must be 'gamma' or 'soc', got {kind!r}")
+        speeds = np.array([r.speed for r in self.scenario.robots])
+        lengths = np.array([p.length for p in result.paths])
+        idle = float(np.maximum(arrivals - lengths / speeds, 0.0).sum())
+        return self.scenario.weights.performance_index(float(arrivals.max()), idle)
+
+    def trajectories(self, result: OrderResult) -> list[Trajectory]:
+        """The validator's trajectories (scenario order) of a feasible result; a run of waits at one node
+        becomes one segment."""
+        out = []
+        for i, (robot, path) in enumerate(zip(self.scenario.robots, result.paths, strict=True)):
+            if path is None:
+                raise ValueError(f"robot {robot.id!r} has no path in this result")
+            xy = self._node_xy(i, path.nodes)
+            same_prev = np.zeros(len(xy), dtype=bool)
+            same_prev[1:] = path.nodes[1:] == path.nodes[:-1]
+            same_next = np.zeros(len(xy), dtype=bool)
+            same_next[:-1] = same_prev[1:]
+            keep = ~(same_prev & same_next)
+            t = path.steps[keep] * self.time_step
+            out.append(Trajectory(robot.id, robot.radius, robot.speed, np.column_stack([t, xy[keep]])))
+        return out
+
+    def describe_failure(self, result: OrderResult) -> str:
+        """A human-readable reason naming the first robot that could not plan."""
+        if not result.failures:
+            return "every robot has a path"
+        i, status = result.failures[0]
+        rid = self.scenario.robots[i].id
+        pos = result.order.index(i)
+        text = _FAILURE_TEXT.get(status, "unknown failure").format(limit=self.max_expansions)
+        more = f"; {len(result.failures) - 1} more robots failed" if len(result.failures) > 1 else ""
+        return f"robot {rid!r} (priority {pos + 1} of {self.n_robots}) cannot plan: {text}{more}"
+
+    def diagnostics(self, result: OrderResult) -> dict[str, Any]:
+        ids = [r.id for r in self.scenario.robots]
+        return {
+            "order": [ids[i] for i in result.order],
+            "collision_model": self.mode,
+            "time_step_s": self.time_step,
+            "steps_per_cell": self.steps_per_cell,
+            "pair_margin": self.margin,
+            "expansions": result.expansions,
+            "lower_bound_sum_of_costs": float(self.lower_bounds.sum() * self.time_step),
+        }
+
+    def to_plan(self, result: OrderResult, method: str, **diagnostics: Any) -> PlanResult:
+        return PlanResult.success(
+            self.scenario,
+            method,
+            self.trajectories(result),
+            diagnostics={**self.diagnostics(result), **diagnostics},
+        )
+
+
+def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveContext | None = None) -> PlanResult:
+    """Method ``prioritized``: the fixed longest-first order, planned once."""
+    ctx = context or SolveContext().start(time_limit_s)
+    try:
+        planner = PrioritizedPlanner(scenario)
+    except NoPathError as exc:
+        return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
+    order = planner.longest_first()
+    result = planner.plan_order(order, deadline=ctx.deadline, stop_at_failure=True, check_cancel=ctx.check_cancel)
+    if not result.complete:
+        done = sum(p is not None for p in result.paths)
+        return PlanResult.failure(
+            Status.TIMEOUT, METHOD, f"time limit reached after planning {done} of {planner.n_robots} robots"
+        )
+    if result.failures:
+        return PlanResult.failure(
+            Status.INFEASIBLE, METHOD, planner.describe_failure(result), diagnostics=planner.diagnostics(result)
+        )
+    return planner.to_plan(result, METHOD)

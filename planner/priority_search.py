@@ -1,0 +1,341 @@
+"""Hill climbing over priority orders (method ``hill-climbing``): randomized search for a good order of
+prioritized planning (Bennewitz, Burgard & Thrun 2002, "Finding and optimizing solvable priority schemes for
+decoupled path planning techniques for teams of mobile robots").
+
+A cycle starts from an order (the first: longest shortest-path first; later ones: random restarts) and
+evaluates neighbours, each the current order with two robots swapped; a neighbour that improves the
+objective becomes the current order. A cycle ends after ``max_jumps`` evaluated neighbours or when every
+swap of the current order has been tried; there are at most ``max_cycles`` cycles. The objective is Γ
+(``"gamma"``, default) or the sum of costs (``"soc"``); an order in which a robot cannot plan is worse than
+every order with fewer such robots.
+
+Neighbours are drawn (seeded) towards what delays robots. In a feasible order, a delayed robot (arrival
+later than its shortest path) is swapped with a higher-priority robot that sits on its goal after it could
+have arrived there (goal blocking is prioritized planning's main source of delay), or with any higher robot,
+or two robots are picked at random. In an infeasible order the robots that could not plan are moved to the
+front (the re-scheduling of Andreychuk & Yakovlev 2018, "Two techniques that enhance the performance of
+multi-robot prioritized path planning"), and swapped with random higher robots.
+
+Each batch of neighbours (a fixed size, so the result does not depend on the executor) is evaluated through
+the context's executor; a swap of positions i < j reuses the first i robots' paths of the current order
+(planning is deterministic). Anytime: at the deadline it returns the best plan found.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .base import SolveContext
+from .errors import NoPathError
+from .prioritized import OrderResult, PrioritizedPlanner
+from .result import PlanResult, Status
+from .scenario import Scenario
+
+__all__ = ["OBJECTIVES", "PrioritySearch", "solve"]
+
+log = logging.getLogger(__name__)
+
+METHOD = "hill-climbing"
+OBJECTIVES = ("gamma", "soc")
+DEFAULT_MAX_CYCLES = 8
+DEFAULT_MAX_JUMPS = 400
+DEFAULT_BATCH = 4
+_DRAW_TRIES = 50  # attempts to draw an untried swap before giving up on a batch slot
+
+Candidate = tuple[tuple[int, ...], int]  # (order, positions reused from the current result)
+
+
+@dataclass(frozen=True)
+class _Scored:
+    result: OrderResult
+    score: tuple[int, float]  # (robots without a path, objective)
+
+
+@dataclass(frozen=True)
+class _Task:
+    """One executor task: candidate orders to plan against the same current result and limits."""
+
+    planner: PrioritizedPlanner
+    base: OrderResult | None
+    candidates: list[Candidate]
+    budget_s: float
+    max_failures: int | None
+    bound: tuple[str, float] | None
+
+
+def _evaluate_chunk(task: _Task) -> list[OrderResult]:
+    """Executor task: evaluate candidate orders (module-level, so process pools can pickle it)."""
+    deadline = time.monotonic() + task.budget_s
+    return [
+        task.planner.plan_order(
+            order, base=task.base, keep=keep, deadline=deadline, max_failures=task.max_failures, bound=task.bound
+        )
+        for order, keep in task.candidates
+    ]
+
+
+class PrioritySearch:
+    """One seeded hill-climbing run over the priority orders of a :class:`PrioritizedPlanner`.
+
+    Args:
+        planner: the scenario's precomputation.
+        objective: ``"gamma"`` or ``"soc"``.
+        seed: seeds the run's one ``np.random.Generator``.
+        context: deadline, progress, cancel and executor.
+        max_cycles, max_jumps, batch_size: see the module docstring.
+    """
+
+    def __init__(
+        self,
+        planner: PrioritizedPlanner,
+        *,
+        objective: str,
+        seed: int,
+        context: SolveContext,
+        max_cycles: int = DEFAULT_MAX_CYCLES,
+        max_jumps: int = DEFAULT_MAX_JUMPS,
+        batch_size: int = DEFAULT_BATCH,
+    ) -> None:
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        for name, v in (("max_cycles", max_cycles), ("max_jumps", max_jumps), ("batch_size", batch_size)):
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        self.planner = planner
+        self.objective = objective
+        self.ctx = context
+        self.rng = np.random.default_rng(seed)
+        self.max_cycles, self.max_jumps, self.batch_size = max_cycles, max_jumps, batch_size
+        self.evaluations = 0
+        self.accepted = 0
+        self.cycles = 0
+        self.best: _Scored | None = None
+        self.initial: _Scored | None = None
+        self.timed_out = False
+
+    # ------------------------------------------------------------------ evaluation
+    def _score(self, result: OrderResult) -> tuple[int, float]:
+        return (result.unplanned, self.planner.objective(result, self.objective) if result.feasible else 0.0)
+
+    def _evaluate(self, candidates: Sequence[Candidate], cur: _Scored | None) -> list[_Scored] | None:
+        """Scored results in candidate order, or None when the deadline cut the batch short. Against a
+        current result, a candidate stops as soon as it cannot beat it (its score is then worse)."""
+        self.ctx.check_cancel()
+        budget = self.ctx.time_left()
+        if budget <= 0:
+            return None
+        base, max_failures, bound = None, None, None
+        if cur is not None:
+            base = cur.result
+            max_failures = cur.score[0]
+            bound = (self.objective, cur.score[1]) if cur.score[0] == 0 else None
+        ex = self.ctx.executor
+        n_chunks = max(1, min(ex.workers, len(candidates)))
+        chunks = [c.tolist() for c in np.array_split(np.arange(len(candidates)), n_chunks) if len(c)]
+        tasks = [_Task(self.planner, base, [candidates[i] for i in c], budget, max_failures, bound) for c in chunks]
+        results = [r for part in ex.map(_evaluate_chunk, tasks) for r in part]
+        self.evaluations += len(results)
+        if not all(r.complete for r in results):
+            return None
+        scored = [_Scored(r, self._score(r)) for r in results]
+        for s in scored:
+            if self.best is None or s.score < self.best.score:
+                self.best = s
+        return scored
+
+    # ------------------------------------------------------------------ neighbours
+    def _blockers(self, cur: OrderResult) -> dict[int, list[int]]:
+        """For each delayed robot, the higher-priority robots that visit its goal cell after its shortest
+        possible arrival (they keep it from finishing)."""
+        p = self.planner
+        rank = np.empty(p.n_robots, dtype=np.int64)
+        rank[list(cur.order)] = np.arange(p.n_robots)
+        owner = np.full(p.n_nodes, -1, dtype=np.int64)
+        goals = p.goal_cells
+        owner[goals] = np.arange(p.n_robots)
+        out: dict[int, set[int]] = {}
+        for j, path in enumerate(cur.paths):
+            at = p.cells_visited(j, path)
+            t = np.arange(len(at))
+            b = owner[at]
+            hit = (b >= 0) & (b != j)
+            b, t = b[hit], t[hit]
+            late = (t >= p.lower_bounds[b]) & (rank[b] > rank[j])
+            for bb in np.unique(b[late]).tolist():
+                out.setdefault(bb, set()).add(j)
+        return {b: sorted(js) for b, js in out.items()}
+
+    def _swap(self, order: tuple[int, ...], a: int, b: int) -> Candidate:
+        pos = list(order)
+        i, j = sorted((pos.index(a), pos.index(b)))
+        pos[i], pos[j] = pos[j], pos[i]
+        return tuple(pos), i
+
+    def _draw_feasible(
+        self, order: tuple[int, ...], delays: npt.NDArray[np.float64], blockers: dict[int, list[int]]
+    ) -> tuple[int, int]:
+        n = len(order)
+        rank = {r: k for k, r in enumerate(order)}
+        u = self.rng.random()
+        if blockers and u < 0.6:
+            keys = sorted(blockers)
+            w = delays[keys] + 1.0
+            b = keys[int(self.rng.choice(len(keys), p=w / w.sum()))]
+            a = blockers[b][int(self.rng.integers(len(blockers[b])))]
+            return a, b
+        if delays.sum() > 0 and u < 0.9:
+            b = int(self.rng.choice(n, p=delays / delays.sum()))
+            if rank[b] > 0:
+                return order[int(self.rng.integers(rank[b]))], b
+        a, b = self.rng.choice(n, size=2, replace=False)
+        return int(a), int(b)
+
+    def _promotion(self, cur: OrderResult) -> Candidate | None:
+        """The robots that could not plan moved to the front (re-scheduling), or None if they are there."""
+        failed = [i for i, _ in cur.failures]
+        promoted = tuple(failed + [r for r in cur.order if r not in set(failed)])
+        return (promoted, 0) if promoted != cur.order else None
+
+    def _swaps(self, cur: OrderResult, tried: set[tuple[int, int]], count: int) -> list[Candidate]:
+        """Up to ``count`` swaps of the current order not tried yet."""
+        order = cur.order
+        n = len(order)
+        out: list[Candidate] = []
+        if cur.feasible:
+            delays = self.planner.delays(cur)
+            blockers = self._blockers(cur)
+        else:
+            failed = [i for i, _ in cur.failures]
+        while len(out) < count and len(tried) < n * (n - 1) // 2:
+            for _ in range(_DRAW_TRIES):
+                if cur.feasible:
+                    a, b = self._draw_feasible(order, delays, blockers)
+                else:
+                    a, b = int(self.rng.integers(n)), failed[int(self.rng.integers(len(failed)))]
+                key = (min(a, b), max(a, b))
+                if a != b and key not in tried:
+                    tried.add(key)
+                    out.append(self._swap(order, a, b))
+                    break
+            else:
+                break
+        return out
+
+    # ------------------------------------------------------------------ the run
+    def _report(self) -> None:
+        budget = self.max_cycles * self.max_jumps
+        elapsed = time.monotonic() - self.ctx.started
+        limit = self.ctx.deadline - self.ctx.started
+        frac = max(self.evaluations / budget, elapsed / limit if math.isfinite(limit) and limit > 0 else 0.0)
+        best = self.best.score[1] if self.best is not None and self.best.score[0] == 0 else None
+        self.ctx.report(frac, best)
+
+    def _optimal(self, s: _Scored) -> bool:
+        """Every robot arrives as early as it could alone: no order can do better."""
+        return s.result.feasible and not self.planner.delays(s.result).any()
+
+    def _climb(self, cur: _Scored) -> None:
+        tried: set[tuple[int, int]] = set()
+        promote = not cur.result.feasible
+        used = 0
+        while used < self.max_jumps and not self._optimal(cur):
+            cands: list[Candidate] = []
+            promotion = self._promotion(cur.result) if promote else None
+            promote = False
+            if promotion is not None:
+                cands.append(promotion)
+            cands += self._swaps(cur.result, tried, self.batch_size - len(cands))
+            cands = cands[: self.max_jumps - used]
+            if not cands:
+                return
+            scored = self._evaluate(cands, cur)
+            if scored is None:
+                self.timed_out = True
+                return
+            used += len(scored)
+            self._report()
+            top = min(scored, key=lambda s: s.score)
+            accept = top.score < cur.score
+            if not accept and promotion is not None and scored[0].score[0] <= cur.score[0]:
+                top, accept = scored[0], True  # re-scheduling may move sideways among infeasible orders
+            if accept:
+                cur = top
+                tried = set()
+                promote = not cur.result.feasible
+                self.accepted += 1
+
+    def run(self) -> _Scored | None:
+        """Search; the best result found (None if not even the first order could be evaluated)."""
+        p = self.planner
+        for cycle in range(self.max_cycles):
+            order = p.longest_first() if cycle == 0 else tuple(int(i) for i in self.rng.permutation(p.n_robots))
+            scored = self._evaluate([(order, 0)], None)
+            if scored is None:
+                self.timed_out = True
+                break
+            if cycle == 0:
+                self.initial = scored[0]
+            self.cycles += 1
+            self._report()
+            self._climb(scored[0])
+            if self.timed_out or (self.best is not None and self._optimal(self.best)):
+                break
+        return self.best
+
+
+def solve(
+    scenario: Scenario,
+    *,
+    time_limit_s: float,
+    seed: int,
+    context: SolveContext | None = None,
+    objective: str = "gamma",
+    max_cycles: int = DEFAULT_MAX_CYCLES,
+    max_jumps: int = DEFAULT_MAX_JUMPS,
+    batch_size: int = DEFAULT_BATCH,
+) -> PlanResult:
+    """Method ``hill-climbing``: the best priority order found before the time limit (see the module)."""
+    ctx = context or SolveContext().start(time_limit_s)
+    try:
+        planner = PrioritizedPlanner(scenario)
+    except NoPathError as exc:
+        return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
+    search = PrioritySearch(
+        planner,
+        objective=objective,
+        seed=seed,
+        context=ctx,
+        max_cycles=max_cycles,
+        max_jumps=max_jumps,
+        batch_size=batch_size,
+    )
+    best = search.run()
+    diag = {
+        "objective": objective,
+        "evaluations": search.evaluations,
+        "accepted_moves": search.accepted,
+        "cycles": search.cycles,
+        "initial_objective": search.initial.score[1] if search.initial and search.initial.score[0] == 0 else None,
+        "best_objective": best.score[1] if best and best.score[0] == 0 else None,
+        "stopped_by_time_limit": search.timed_out,
+    }
+    if best is None or not best.result.feasible:
+        status = Status.TIMEOUT if search.timed_out else Status.INFEASIBLE
+        if best is None:
+            return PlanResult.failure(status, METHOD, "time limit reached before the first order was planned")
+        why = planner.describe_failure(best.result)
+        return PlanResult.failure(
+            status,
+            METHOD,
+            f"no priority order found in which every robot can plan ({search.evaluations} orders tried); "
+            f"in the best one, {why}",
+            diagnostics={**planner.diagnostics(best.result), **diag},
+        )
+    return planner.to_plan(best.result, METHOD, **diag)
