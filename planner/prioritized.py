@@ -35,10 +35,11 @@ from . import _spacetime_core as core
 from .base import SolveContext
 from .costgrid import CostGrid
 from .errors import NoPathError
+from .maps import GridMap
 from .result import PlanResult, Status, Trajectory
-from .scenario import Scenario
+from .scenario import Robot, Scenario
 
-__all__ = ["LatticePath", "OrderResult", "PrioritizedPlanner", "solve"]
+__all__ = ["LatticePath", "OrderResult", "PrioritizedPlanner", "solve", "warm_up"]
 
 log = logging.getLogger(__name__)
 
@@ -575,6 +576,21 @@ class PrioritizedPlanner:
             self.trajectories(result),
             diagnostics={**self.diagnostics(result), **diagnostics},
         )
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's on-disk cache) the space-time kernels of both collision models.
+
+    The first call in a fresh install compiles for several seconds; a service calls this at start-up so that
+    no plan's time limit is spent compiling.
+    """
+    grid = GridMap(np.zeros((2, 3), dtype=bool))
+    robots = (Robot("a", (0.5, 0.5), (2.5, 0.5), 0.35), Robot("b", (2.5, 1.5), (0.5, 1.5), 0.35))
+    for connectivity, margin in ((4, 0.0), (8, 0.05)):
+        s = Scenario("warm-up", grid, robots, safety_margin=margin, connectivity=connectivity)
+        planner = PrioritizedPlanner(s)
+        result = planner.plan_order(planner.longest_first(), bound=("soc", math.inf))
+        planner.trajectories(result)
 
 
 def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveContext | None = None) -> PlanResult:

@@ -9,10 +9,16 @@ from pathlib import Path
 import pytest
 
 from app.cli import main
+from planner.prioritized import warm_up
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "movingai"
 MAP, SCEN = SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _compiled():
+    warm_up()  # compile once, so that no time-limited plan below spends its limit compiling
 
 
 def test_methods_lists_prioritized_and_hill_climbing(capsys):

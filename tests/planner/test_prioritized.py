@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from planner import NoPathError, Robot, SolveContext, Status, solve, validate_plan
 from planner import _spacetime_core as core
-from planner.prioritized import OrderResult, PrioritizedPlanner, choose_time_step, pair_margin
+from planner.prioritized import OrderResult, PrioritizedPlanner, choose_time_step, pair_margin, warm_up
 from planner.prioritized import solve as prioritized_solve
 
 from .helpers import scenario
@@ -23,6 +23,11 @@ from .helpers import scenario
 BAY = ["@@@@@@@@@@", "@........@", "@@.@@@@@@@", "@@@@@@@@@@"]
 BAY_ROBOTS = [("a", (1, 1), (7, 1)), ("b", (8, 1), (1, 1))]
 MAPF = {"connectivity": 4, "safety_margin": 0.0}
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _compiled():
+    warm_up()  # compile once, so that no time-limited plan below spends its limit compiling
 
 
 def _traj(plan, rid):

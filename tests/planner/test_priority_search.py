@@ -9,12 +9,17 @@ from hypothesis import given, settings
 
 from planner import ProcessExecutor, SerialExecutor, SolveContext, Status, load_movingai_scenario, solve
 from planner import priority_search as ps
-from planner.prioritized import PrioritizedPlanner
+from planner.prioritized import PrioritizedPlanner, warm_up
 
 from .helpers import scenario
 from .test_prioritized import BAY, BAY_ROBOTS, MAPF, random_scenarios
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "movingai"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _compiled():
+    warm_up()  # compile once, so that no time-limited plan below spends its limit compiling
 
 
 def _movingai(agents: int):
