@@ -42,7 +42,7 @@ INF_STEPS = np.int64(1) << np.int64(40)
 EMPTY = np.int64(-1)
 _MULT = np.uint64(0x9E3779B97F4A7C15)
 _SHIFT = np.uint64(29)
-_TIE_BITS = np.int64(21)  # heap key: f, then later steps first, then fewer moving steps (f < 2^21 steps)
+_TIE_BITS = np.int64(24)  # heap key: f, then later steps first (k < 2^24 steps)
 _TIE_MAX = (np.int64(1) << _TIE_BITS) - np.int64(1)
 
 FOUND, NO_PATH, GOAL_NEVER_FREE, LIMIT = 0, 1, 2, 3
@@ -299,48 +299,61 @@ def _action_free(mode, u, v, ux, uy, vx, vy, k, m, ri, res_arrays, res_params):
 
 
 # ---------------------------------------------------------------------------------------------- heaps
+@njit(cache=True, inline="always")
+def _before(k1, s1, k2, s2):
+    return k1 < k2 or (k1 == k2 and s1 < s2)
+
+
 @njit(cache=True)
-def _heap_push(keys, vals, n, key, val):
+def _heap_push(keys, subs, vals, n, key, sub, val):
+    """Binary heap ordered by (key, sub); distinct (key, sub) pairs make the pop order independent of the
+    heap's history, so pruning entries never changes which of equal-cost paths is found."""
     i = n
     while i > 0:
         p = (i - 1) >> 1
-        if keys[p] <= key:
+        if not _before(key, sub, keys[p], subs[p]):
             break
         keys[i] = keys[p]
+        subs[i] = subs[p]
         vals[i] = vals[p]
         i = p
     keys[i] = key
+    subs[i] = sub
     vals[i] = val
     return n + 1
 
 
 @njit(cache=True)
-def _heap_pop(keys, vals, n):
+def _heap_pop(keys, subs, vals, n):
     top = vals[0]
     n -= 1
     if n > 0:
         key = keys[n]
+        sub = subs[n]
         val = vals[n]
         i = 0
         while True:
             c = 2 * i + 1
             if c >= n:
                 break
-            if c + 1 < n and keys[c + 1] < keys[c]:
+            if c + 1 < n and _before(keys[c + 1], subs[c + 1], keys[c], subs[c]):
                 c += 1
-            if keys[c] >= key:
+            if not _before(keys[c], subs[c], key, sub):
                 break
             keys[i] = keys[c]
+            subs[i] = subs[c]
             vals[i] = vals[c]
             i = c
         keys[i] = key
+        subs[i] = sub
         vals[i] = val
     return top, n
 
 
 @njit(cache=True, inline="always")
-def _key(f, k, moved):
-    return (f << (2 * _TIE_BITS)) + ((_TIE_MAX - min(k, _TIE_MAX)) << _TIE_BITS) + min(moved, _TIE_MAX)
+def _key(f, k):
+    """Heap key: f, then later steps first (deeper nodes; ties of f are common with an exact heuristic)."""
+    return (f << _TIE_BITS) + (_TIE_MAX - min(k, _TIE_MAX))
 
 
 @njit(cache=True)
@@ -369,12 +382,13 @@ def backward_steps(kind, wp, dirs, msteps, goal_cell, mg):
     n = kind.size
     dist = np.full(n, INF_STEPS, dtype=np.int64)
     keys = np.empty(n * 8 + 1, dtype=np.int64)
+    subs = np.empty(n * 8 + 1, dtype=np.int64)
     vals = np.empty(n * 8 + 1, dtype=np.int64)
     dist[goal_cell] = mg
-    size = _heap_push(keys, vals, 0, mg, goal_cell)
+    size = _heap_push(keys, subs, vals, 0, mg, goal_cell, goal_cell)
     while size > 0:
         du = keys[0]
-        u, size = _heap_pop(keys, vals, size)
+        u, size = _heap_pop(keys, subs, vals, size)
         if du > dist[u]:
             continue
         for d in dirs:
@@ -384,7 +398,7 @@ def backward_steps(kind, wp, dirs, msteps, goal_cell, mg):
             nd = du + msteps[d]
             if nd < dist[v]:
                 dist[v] = nd
-                size = _heap_push(keys, vals, size, nd, v)
+                size = _heap_push(keys, subs, vals, size, nd, v, v)
     return dist
 
 
@@ -393,9 +407,10 @@ def backward_steps(kind, wp, dirs, msteps, goal_cell, mg):
 def astar(
     kind, wp, dirs, msteps, ox, oy, res,
     start_node, start_cell, m0, goal_cell, goal_node, mg, sx, sy, gx, gy, ri, h,
-    mode, res_arrays, res_params, max_expansions,
+    mode, res_arrays, res_params, max_expansions, max_arrival,
 ):  # fmt: skip
-    """Earliest-arrival path of one robot against the reservations.
+    """Earliest-arrival path of one robot against the reservations, arriving by step ``max_arrival``
+    (states whose admissible f exceeds it are not generated: a bound, exact).
 
     Returns ``(status, nodes, steps, expansions, length)``: status FOUND / NO_PATH / GOAL_NEVER_FREE / LIMIT;
     on FOUND, ``nodes`` and ``steps`` (int64) are the action end points from (start, 0) to (goal, arrival)
@@ -417,6 +432,7 @@ def astar(
     skeys = np.full(2 * cap, EMPTY, dtype=np.int64)
     svals = np.empty(2 * cap, dtype=np.int64)
     hkeys = np.empty(cap, dtype=np.int64)
+    hsubs = np.empty(cap, dtype=np.int64)
     hvals = np.empty(cap, dtype=np.int64)
     succ = np.empty(10, dtype=np.int64)
     succ_m = np.empty(10, dtype=np.int64)
@@ -426,10 +442,10 @@ def astar(
     nd_par[0] = -1
     nd_moved[0] = 0
     hput(skeys, svals, start_node, 0)
-    hsize = _heap_push(hkeys, hvals, 0, _key(max(h[start_node], g_from), 0, 0), 0)
+    hsize = _heap_push(hkeys, hsubs, hvals, 0, _key(max(h[start_node], g_from), 0), start_node, 0)
     expansions = 0
     while hsize > 0:
-        x, hsize = _heap_pop(hkeys, hvals, hsize)
+        x, hsize = _heap_pop(hkeys, hsubs, hvals, hsize)
         if nd_closed[x]:
             continue
         u = nd_node[x]
@@ -487,6 +503,9 @@ def astar(
             if h[v] >= INF_STEPS:
                 continue
             k2 = k + succ_m[a]
+            f = k2 + max(h[v], g_from - k2)  # it cannot finish before its goal is free: still consistent
+            if f > max_arrival:
+                continue
             key = min(k2, t_static) * nn + v
             old = hget(skeys, svals, key)
             moved = nd_moved[x] + (0 if v == u else succ_m[a])
@@ -504,6 +523,7 @@ def astar(
                 nd_closed = _grow(nd_closed, cap)
                 nd_closed[n_nodes:] = 0
                 hkeys = _grow(hkeys, cap)
+                hsubs = _grow(hsubs, cap)
                 hvals = _grow(hvals, cap)
                 skeys, svals = hrehash(skeys, svals, 2 * cap)
             y = n_nodes
@@ -513,8 +533,8 @@ def astar(
             nd_par[y] = x
             nd_moved[y] = moved
             hput(skeys, svals, key, y)
-            f = k2 + max(h[v], g_from - k2)  # it cannot finish before its goal is free: still consistent
-            hsize = _heap_push(hkeys, hvals, hsize, _key(f, k2, moved), y)
+            # then fewer steps spent moving (among equal arrivals, prefer waiting), then the node: a total order
+            hsize = _heap_push(hkeys, hsubs, hvals, hsize, _key(f, k2), moved * nn + v, y)
     return NO_PATH, empty, empty, expansions, 0.0
 
 

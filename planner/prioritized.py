@@ -247,6 +247,20 @@ class _Bounder:
         self.makespan = float(planner.lower_bounds.max()) * tau
         self.idle = 0.0
 
+    def max_arrival(self, i: int) -> int:
+        """The latest arrival step of robot ``i`` that could still beat the bound."""
+        p = self._p
+        tau = p.time_step
+        if self.kind == "soc":
+            slack = self.value - (self.soc + self.rest - float(p.lower_bounds[i]) * tau)
+        else:
+            g1, g2 = p.scenario.weights.gamma
+            if g1 <= 0:
+                return int(core.INF_STEPS)
+            slack = (self.value - g2 * self.idle) / g1  # it would be the makespan
+        steps = slack / tau - 1e-9
+        return int(core.INF_STEPS) if steps >= core.INF_STEPS else max(-1, math.ceil(steps) - 1)
+
     def add(self, i: int, path: LatticePath) -> bool:
         """Account robot ``i``'s path; True when the objective can no longer drop below the bound."""
         p = self._p
@@ -431,7 +445,8 @@ class PrioritizedPlanner:
                     check_cancel()
                 if deadline is not None and time.monotonic() > deadline:
                     return OrderResult(order, tuple(paths), tuple(failures), expansions, complete=False)
-                status, path, n = self._search(i, resv)
+                limit = bounder.max_arrival(i) if bounder is not None else int(core.INF_STEPS)
+                status, path, n = self._search(i, resv, limit)
                 expansions += n
                 if path is None:
                     failures.append((i, status))
@@ -447,13 +462,14 @@ class PrioritizedPlanner:
             resv.add(i, *self._expand(i, path))
         return OrderResult(order, tuple(paths), tuple(failures), expansions)
 
-    def _search(self, i: int, resv: _Reservations) -> tuple[int, LatticePath | None, int]:
+    def _search(self, i: int, resv: _Reservations, max_arrival: int) -> tuple[int, LatticePath | None, int]:
         r = self._robots[i]
         ox, oy, res = self._origin
         status, nodes, steps, n, length = core.astar(
             self._kind(r.clearance), self._wp, self._dirs, r.msteps, ox, oy, res,
             r.start_node, r.start_cell, r.m0, r.goal_cell, r.goal_node, r.mg, *r.start, *r.goal, r.radius,
             self._heuristic(i), 0 if self.mode == MAPF else 1, resv.arrays(), resv.params(), self.max_expansions,
+            max_arrival,
         )  # fmt: skip
         if status != core.FOUND:
             return int(status), None, int(n)

@@ -114,11 +114,13 @@ class PrioritySearch:
         self.rng = np.random.default_rng(seed)
         self.max_cycles, self.max_jumps, self.batch_size = max_cycles, max_jumps, batch_size
         self.evaluations = 0
+        self.expansions = 0
         self.accepted = 0
         self.cycles = 0
         self.best: _Scored | None = None
         self.initial: _Scored | None = None
         self.timed_out = False
+        self._info: tuple[OrderResult, npt.NDArray[np.float64], dict[int, list[int]]] | None = None
 
     # ------------------------------------------------------------------ evaluation
     def _score(self, result: OrderResult) -> tuple[int, float]:
@@ -142,33 +144,29 @@ class PrioritySearch:
         tasks = [_Task(self.planner, base, [candidates[i] for i in c], budget, max_failures, bound) for c in chunks]
         results = [r for part in ex.map(_evaluate_chunk, tasks) for r in part]
         self.evaluations += len(results)
-        if not all(r.complete for r in results):
-            return None
-        scored = [_Scored(r, self._score(r)) for r in results]
+        self.expansions += sum(r.expansions for r in results)
+        scored = [_Scored(r, self._score(r)) for r in results if r.complete]
         for s in scored:
             if self.best is None or s.score < self.best.score:
                 self.best = s
-        return scored
+        return scored if len(scored) == len(results) else None
 
     # ------------------------------------------------------------------ neighbours
     def _blockers(self, cur: OrderResult) -> dict[int, list[int]]:
         """For each delayed robot, the higher-priority robots that visit its goal cell after its shortest
-        possible arrival (they keep it from finishing)."""
+        possible arrival (they keep it from finishing there)."""
         p = self.planner
         rank = np.empty(p.n_robots, dtype=np.int64)
         rank[list(cur.order)] = np.arange(p.n_robots)
         owner = np.full(p.n_nodes, -1, dtype=np.int64)
-        goals = p.goal_cells
-        owner[goals] = np.arange(p.n_robots)
+        owner[p.goal_cells] = np.arange(p.n_robots)
         out: dict[int, set[int]] = {}
         for j, path in enumerate(cur.paths):
             at = p.cells_visited(j, path)
-            t = np.arange(len(at))
             b = owner[at]
-            hit = (b >= 0) & (b != j)
-            b, t = b[hit], t[hit]
-            late = (t >= p.lower_bounds[b]) & (rank[b] > rank[j])
-            for bb in np.unique(b[late]).tolist():
+            t = np.flatnonzero((b >= 0) & (b != j))
+            b = b[t]
+            for bb in np.unique(b[(t >= p.lower_bounds[b]) & (rank[b] > rank[j])]).tolist():
                 out.setdefault(bb, set()).add(j)
         return {b: sorted(js) for b, js in out.items()}
 
@@ -203,30 +201,45 @@ class PrioritySearch:
         promoted = tuple(failed + [r for r in cur.order if r not in set(failed)])
         return (promoted, 0) if promoted != cur.order else None
 
+    def _draw_infeasible(self, order: tuple[int, ...], failed: list[int]) -> tuple[int, int]:
+        """A robot that could not plan and a random robot of higher priority (or any other robot)."""
+        b = failed[int(self.rng.integers(len(failed)))]
+        rank = order.index(b)
+        if rank > 0:
+            return order[int(self.rng.integers(rank))], b
+        a, b = self.rng.choice(len(order), size=2, replace=False)
+        return int(a), int(b)
+
     def _swaps(self, cur: OrderResult, tried: set[tuple[int, int]], count: int) -> list[Candidate]:
-        """Up to ``count`` swaps of the current order not tried yet."""
+        """Up to ``count`` swaps of the current order not tried yet: drawn as the module says, and uniformly
+        among the untried ones when the draws keep hitting tried swaps."""
         order = cur.order
         n = len(order)
         out: list[Candidate] = []
         if cur.feasible:
-            delays = self.planner.delays(cur)
-            blockers = self._blockers(cur)
+            delays, blockers = self._delays_and_blockers(cur)
+            draw = lambda: self._draw_feasible(order, delays, blockers)  # noqa: E731
         else:
             failed = [i for i, _ in cur.failures]
+            draw = lambda: self._draw_infeasible(order, failed)  # noqa: E731
         while len(out) < count and len(tried) < n * (n - 1) // 2:
             for _ in range(_DRAW_TRIES):
-                if cur.feasible:
-                    a, b = self._draw_feasible(order, delays, blockers)
-                else:
-                    a, b = int(self.rng.integers(n)), failed[int(self.rng.integers(len(failed)))]
+                a, b = draw()
                 key = (min(a, b), max(a, b))
                 if a != b and key not in tried:
-                    tried.add(key)
-                    out.append(self._swap(order, a, b))
                     break
             else:
-                break
+                untried = [(a, b) for a in range(n) for b in range(a + 1, n) if (a, b) not in tried]
+                key = untried[int(self.rng.integers(len(untried)))]
+            tried.add(key)
+            out.append(self._swap(order, *key))
         return out
+
+    def _delays_and_blockers(self, cur: OrderResult) -> tuple[npt.NDArray[np.float64], dict[int, list[int]]]:
+        """Of the current result, computed once while it stays current."""
+        if self._info is None or self._info[0] is not cur:
+            self._info = (cur, self.planner.delays(cur), self._blockers(cur))
+        return self._info[1], self._info[2]
 
     # ------------------------------------------------------------------ the run
     def _report(self) -> None:
@@ -270,6 +283,7 @@ class PrioritySearch:
                 tried = set()
                 promote = not cur.result.feasible
                 self.accepted += 1
+                log.debug("accepted order %d: score %s after %d evaluations", self.accepted, cur.score, used)
 
     def run(self) -> _Scored | None:
         """Search; the best result found (None if not even the first order could be evaluated)."""
@@ -285,6 +299,7 @@ class PrioritySearch:
             self.cycles += 1
             self._report()
             self._climb(scored[0])
+            log.debug("cycle %d done: best %s, %d evaluations", cycle, self.best.score, self.evaluations)
             if self.timed_out or (self.best is not None and self._optimal(self.best)):
                 break
         return self.best
@@ -320,6 +335,7 @@ def solve(
     diag = {
         "objective": objective,
         "evaluations": search.evaluations,
+        "expansions": search.expansions,
         "accepted_moves": search.accepted,
         "cycles": search.cycles,
         "initial_objective": search.initial.score[1] if search.initial and search.initial.score[0] == 0 else None,

@@ -280,3 +280,21 @@ def test_lower_bounds_are_the_shortest_times():
     assert p.lower_bounds.tolist() == [42, 49]  # 6 and 7 straight cells of 7 steps
     assert p.longest_first() == (1, 0)
     assert math.isinf(p.objective(OrderResult((0, 1), (None, None), ((0, 1),), 0)))
+
+
+@given(random_scenarios(mapf=True), st.sampled_from(["soc", "gamma"]), st.integers(0, 2**16))
+def test_property_a_bound_only_prunes_orders_that_cannot_beat_it(s, objective, seed):
+    try:
+        p = PrioritizedPlanner(s)
+    except NoPathError:
+        return
+    order = tuple(np.random.default_rng(seed).permutation(p.n_robots).tolist())
+    free = p.plan_order(order)
+    if not free.feasible:
+        assert p.plan_order(order, bound=(objective, math.inf)).pruned  # a failure prunes
+        return
+    value = p.objective(free, objective)
+    loose = p.plan_order(order, bound=(objective, value + 1e-6))
+    assert not loose.pruned and [q.steps.tolist() for q in loose.paths] == [q.steps.tolist() for q in free.paths]
+    tight = p.plan_order(order, bound=(objective, value))
+    assert tight.pruned or p.objective(tight, objective) >= value  # it cannot be strictly better
