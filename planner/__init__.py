@@ -28,6 +28,8 @@ from .mapio import (
 )
 from .maps import GridMap, inflate_occupancy
 from .paths import RobotPath, constant_speed_trajectory, plan_paths
+from .prioritized import PrioritizedPlanner
+from .priority_search import PrioritySearch
 from .registry import MethodInfo, Registry, default_registry, solve
 from .result import Metrics, PlanResult, Status, Trajectory
 from .scenario import (
@@ -57,6 +59,8 @@ __all__ = [
     "NoPathError",
     "PlanResult",
     "PlanViolation",
+    "PrioritizedPlanner",
+    "PrioritySearch",
     "ProcessExecutor",
     "Registry",
     "Robot",
