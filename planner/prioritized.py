@@ -306,6 +306,12 @@ class PrioritizedPlanner:
         self.max_expansions = int(max_expansions)
         self.time_step, self.steps_per_cell = choose_time_step(scenario, steps_per_cell)
         self.margin = pair_margin(scenario)
+        if self.margin < scenario.safety_margin:
+            log.info(
+                "keeping %.3g m between robots, not %.3g m: starts or goals are closer",
+                self.margin,
+                scenario.safety_margin,
+            )
         g = scenario.grid
         self._kinds: dict[float, npt.NDArray[np.uint8]] = {}
         self._robots = [self._make_robot(r) for r in scenario.robots]
@@ -346,7 +352,7 @@ class PrioritizedPlanner:
             self._kinds[clearance] = self._grid(clearance).kind
         return self._kinds[clearance]
 
-    def _make_robot(self, robot) -> _Robot:
+    def _make_robot(self, robot: Robot) -> _Robot:
         s, g = self.scenario, self.scenario.grid
         tau, res = self.time_step, g.resolution
         clear = s.clearance(robot)
