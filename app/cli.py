@@ -278,6 +278,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("fleetplan: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `fleetplan plan ... | head`: the reader has gone, nothing to report
+        sys.stderr.close()
+        return EXIT_OK
     except Exception as exc:  # a bug: one line, the traceback only on request
         if args.debug:
             raise

@@ -42,7 +42,7 @@ TINY_SCENARIO: dict[str, Any] = {
         {"id": "r1", "start": [0.5, 0.5], "goal": [5.5, 2.5], "radius": 0.35, "speed": 1.0},
         {"id": "r2", "start": [5.5, 0.5], "goal": [0.5, 2.5]},
     ],
-    "method": "independent",
+    "method": "auto",
     "time_limit_s": 5.0,
     "seed": 0,
 }
@@ -53,7 +53,7 @@ FILE_SCENARIO: dict[str, Any] = {
         {"id": "r1", "start": [1.25, 4.75], "goal": [13.75, 5.25], "radius": 0.3},
         {"id": "r2", "start": [7.25, 1.25], "goal": [7.75, 8.75], "radius": 0.3, "speed": 0.8},
     ],
-    "method": "independent",
+    "method": "auto",
 }
 
 
@@ -176,8 +176,10 @@ class PlanOut(BaseModel):
             "examples": [
                 {
                     "status": "solved",
-                    "method": "independent",
+                    "method": "coordination",
                     "reason": None,
+                    "note": "auto chose coordination: 1 robots (coordination takes up to 10) and their fixed "
+                    "paths admit a schedule",
                     "metrics": {
                         "performance_index": 5.0,
                         "makespan": 5.0,
@@ -196,14 +198,20 @@ class PlanOut(BaseModel):
                         }
                     ],
                 },
-                {"status": "infeasible", "method": "independent", "reason": "robots r1 and r2 collide at t=2.5 s"},
+                {
+                    "status": "infeasible",
+                    "method": "coordination",
+                    "reason": "deadlock: robots 'r1' and 'r2' cannot pass each other on their fixed paths near "
+                    "(3.00, 1.50)",
+                },
             ]
         }
     )
 
     status: Literal["solved", "infeasible", "timeout"]
-    method: str
+    method: str = Field(description="the method that ran (for auto: the one it chose)")
     reason: str | None = None
+    note: str | None = Field(None, description="a remark for the user, e.g. why auto chose the method that ran")
     metrics: MetricsOut | None = None
     robots: list[RobotPlanOut] | None = None
     diagnostics: dict[str, Any] | None = Field(None, description="the planner's diagnostics (?diagnostics=true)")

@@ -167,7 +167,10 @@ def test_methods_lists_coordination(capsys):
 @pytest.mark.parametrize(
     "argv, words",
     [
-        (["serve", "--scenario", "atlantis"], "unknown scenario 'atlantis'; shipped: arena-9, arena, crossing"),
+        (
+            ["serve", "--scenario", "atlantis"],
+            "unknown scenario 'atlantis'; shipped: arena-9, arena, corridor-bay, crossing",
+        ),
         (["serve", "--port", "70000"], "port: Input should be less than or equal to 65535"),
         (["serve", "--workers", "0"], "workers: Input should be greater than or equal to 1"),
     ],

@@ -15,12 +15,6 @@ ROUTES = ("/api/plan", "/api/plans", "/api/scenarios")
 
 CASES = {
     "unknown method": (tiny("nope"), ["body", "method"], None, "unknown method 'nope'"),
-    "default method not registered": (
-        {k: v for k, v in tiny().items() if k != "method"},
-        ["body", "method"],
-        None,
-        "auto",
-    ),
     "no robots": (tiny(robots=[]), ["body", "robots"], None, "at least 1"),
     "duplicate ids": (tiny(robots=[A, {**B, "id": "a"}]), ["body", "robots", 1, "id"], "a", "duplicate robot id"),
     "start outside": (
