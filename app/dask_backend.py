@@ -33,8 +33,9 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any, TypeVar
 
 from planner import FleetplanError, Registry, Scenario, default_registry
+from planner.warmup import warm_up
 
-from .service import PROGRESS_EVERY_S, Job, warm_up
+from .service import PROGRESS_EVERY_S, Job
 
 __all__ = ["DaskExecutor", "DaskPool", "run_job"]
 
@@ -153,7 +154,7 @@ def run_job(
 
 
 def _warm_worker(make_registry: Callable[[], Registry]) -> None:
-    warm_up(default_registry())
+    warm_up()
     make_registry()
 
 

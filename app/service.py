@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from planner import FleetplanError, InputError, PlanResult, Registry, Scenario, Status, default_registry
+from planner.warmup import warm_up
 
 from .settings import Settings
 
@@ -165,23 +166,6 @@ class Job:
 
 
 # ---------------------------------------------------------------------------------------------- workers
-def warm_up(registry: Registry) -> None:
-    """Load every planner's compiled code (numba's cache) by planning a tiny scenario with each method, so
-    that the first real job does not pay for it inside its time limit."""
-    from planner import Robot, grid_from_rows, solve
-
-    tiny = Scenario(
-        "warm-up",
-        grid_from_rows(["......", "......", "......"]),
-        (Robot("a", (0.5, 0.5), (5.5, 2.5), 0.35), Robot("b", (5.5, 0.5), (0.5, 2.5), 0.35)),
-    )
-    for name in registry.names():
-        try:
-            solve(tiny, method=name, time_limit_s=2.0, registry=registry)
-        except FleetplanError:
-            pass
-
-
 def _worker_main(
     tasks: Any, results: Any, cancel: Any, candidate_workers: int, parent: int, make_registry: Callable[[], Registry]
 ) -> None:
@@ -190,7 +174,7 @@ def _worker_main(
 
     logging.basicConfig(level=logging.WARNING)
     registry = make_registry()
-    warm_up(default_registry())  # the shipped planners: they honour time limits
+    warm_up()  # the shipped planners (they honour time limits), not the test registries
     executor = ProcessExecutor(candidate_workers) if candidate_workers > 1 else SerialExecutor()
     while True:
         try:
