@@ -321,7 +321,7 @@ def extract_path(s_start, goal_cell, kind, slope, wp, nh, dirs, res, rho, a1, a2
     """Greedy descent on g from the start: (padded cells, headings, cost), or an empty path when the goal
     is unreachable. Ties keep the current heading (fewer needless turns)."""
     max_steps = g.size + 1
-    cells = np.empty(max_steps, dtype=np.int64)
+    cells = np.empty(1024, dtype=np.int64)  # grown on demand: paths are far shorter than the grid
     n = 0
     s = s_start
     total = 0.0
@@ -352,6 +352,10 @@ def extract_path(s_start, goal_cell, kind, slope, wp, nh, dirs, res, rho, a1, a2
         total += best_c
         s = best_s
         prev_d = best_d
+        if n == len(cells):
+            grown = np.empty(2 * len(cells), dtype=np.int64)
+            grown[:n] = cells
+            cells = grown
         cells[n] = s // nh
         n += 1
     return cells[:n].copy(), total
@@ -382,3 +386,28 @@ def collect_edges(kind, slope, wp, nh, dirs, res, rho, a1, a2, a3):
                 cost[m] = c
                 m += 1
     return src[:m].copy(), dst[:m].copy(), cost[:m].copy()
+
+
+@njit(cache=True)
+def reinflate(occ, kind, hp, wp, r0, r1, c0, c1, fdr, fdc):
+    """Recompute ``kind`` (0 free / 1 blocked) of the padded cells in rows r0..r1, cols c0..c1 from the raw
+    padded occupancy ``occ`` (the ring is occupied): blocked when an occupied cell lies at one of the footprint
+    offsets ``(fdr, fdc)`` (the offsets whose square is closer than the clearance). Returns the padded indices
+    whose status changed."""
+    changed = np.empty((r1 - r0 + 1) * (c1 - c0 + 1), dtype=np.int64)
+    m = 0
+    for r in range(r0, r1 + 1):
+        for c in range(c0, c1 + 1):
+            i = r * wp + c
+            blocked = 0
+            for k in range(len(fdr)):
+                rr = r + fdr[k]
+                cc = c + fdc[k]
+                if rr < 0 or rr >= hp or cc < 0 or cc >= wp or occ[rr * wp + cc]:
+                    blocked = 1
+                    break
+            if kind[i] != blocked:
+                kind[i] = blocked
+                changed[m] = i
+                m += 1
+    return changed[:m].copy()

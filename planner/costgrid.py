@@ -57,6 +57,7 @@ class CostGrid:
         kind = np.full((self.Hp, self.Wp), OUTSIDE, dtype=np.uint8)
         kind[1:-1, 1:-1] = inflate_occupancy(grid.occupancy, grid.resolution, self.clearance).astype(np.uint8)
         self.kind = kind.ravel()
+        self._footprint, self._reach = _footprint(self.clearance, self.resolution)
         slope = np.zeros((self.Hp, self.Wp))
         slope[1:-1, 1:-1] = grid.slope()
         self.slope = slope.ravel()
@@ -121,21 +122,25 @@ class CostGrid:
             raise ValueError(f"cell {tuple(int(v) for v in bad)} is outside the {self.H}x{self.W} grid")
         vals = np.broadcast_to(np.asarray(occupied, dtype=bool), (len(rc),))
         self._occ_padded[rc[:, 0] + 1, rc[:, 1] + 1] = vals
-        # Only cells within the clearance of a changed cell can change status; the EDT needs the
-        # obstacles within the clearance of those, hence two margins.
-        k = math.ceil(self.clearance / self.resolution) + 1
-        lo = rc.min(axis=0) + 1 - k
-        hi = rc.max(axis=0) + 1 + k
-        out_lo = np.maximum(lo, 1)
-        out_hi = np.minimum(hi, [self.Hp - 2, self.Wp - 2])
-        in_lo = np.maximum(out_lo - k, 0)
-        in_hi = np.minimum(out_hi + k, [self.Hp - 1, self.Wp - 1])
-        crop = self._occ_padded[in_lo[0] : in_hi[0] + 1, in_lo[1] : in_hi[1] + 1]
-        infl = inflate_occupancy(crop, self.resolution, self.clearance, border_is_wall=False)
-        a, b = out_lo - in_lo, out_hi - in_lo
-        new = infl[a[0] : b[0] + 1, a[1] : b[1] + 1].astype(np.uint8)
-        kind2d = self.kind.reshape(self.Hp, self.Wp)
-        old = kind2d[out_lo[0] : out_hi[0] + 1, out_lo[1] : out_hi[1] + 1]
-        rr, cc = np.nonzero(new != old)
-        old[rr, cc] = new[rr, cc]
-        return (rr + out_lo[0]) * self.Wp + (cc + out_lo[1])
+        # Only cells within the clearance of a changed cell can change status: re-inflate that window with the
+        # exact footprint (the same answer as the EDT of __init__, cheaper for a small window).
+        k = self._reach
+        lo = np.maximum(rc.min(axis=0) + 1 - k, 1)
+        hi = np.minimum(rc.max(axis=0) + 1 + k, [self.Hp - 2, self.Wp - 2])
+        return core.reinflate(
+            self._occ_padded.ravel(), self.kind, self.Hp, self.Wp, int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]),
+            *self._footprint,
+        )  # fmt: skip
+
+
+def _footprint(clearance: float, resolution: float) -> tuple[tuple[np.ndarray, np.ndarray], int]:
+    """Offsets (drow, dcol) whose square is closer than ``clearance`` to the cell centre (always (0, 0)),
+    nearest first, and how many rows/cols away a change can alter a cell's status."""
+    k = math.ceil(clearance / resolution) + 1
+    dr, dc = np.mgrid[-k : k + 1, -k : k + 1]
+    gap = np.hypot(np.maximum(np.abs(dr) - 0.5, 0.0), np.maximum(np.abs(dc) - 0.5, 0.0)) * resolution
+    inside = (gap < clearance) | ((dr == 0) & (dc == 0))
+    order = np.argsort(gap[inside], kind="stable")
+    fdr = dr[inside][order].astype(np.int64)
+    fdc = dc[inside][order].astype(np.int64)
+    return (fdr, fdc), k
