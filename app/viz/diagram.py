@@ -1,0 +1,278 @@
+"""The coordination-diagram view (Guo & Parker 2002, §III; O'Donnell & Lozano-Pérez's coordination space).
+
+Each robot's fixed path is cut into K_i steps; a point (k_1..k_N) of the N-dimensional lattice says how far
+each robot has got. A pairwise collision region is the set of (k_i, k_j) where robots i and j would collide;
+a schedule is a monotone lattice path from 0 to (K_1..K_N) avoiding every region, row t of it at time t·Δt.
+
+This module reads exactly the coordination planner's ``result.diagnostics["coordination"]``::
+
+    {"robots": [ids], "dt": Δt, "step_length": {id: m}, "steps": {id: K_i}, "paths": {id: [[x, y], ...]},
+     "regions": [{"robots": [id_i, id_j], "lo": [k_i0, k_j0], "mask": ["0110...", ...]}],
+     "conflict_intervals": {id: [[s0, s1], ...]}, "schedule": [[k_1..k_N], ...], "selected": id, ...}
+
+(mask rows over k_i from k_i0, one character per k_j from k_j0, "1" = collision) and turns it into pictures:
+a 2D image of one pair's diagram with the schedule curve and the current point, and, for three robots, boxes
+and a curve for a 3D view. Pure numpy/Pillow: no viser.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from PIL import Image, ImageDraw, ImageFont
+
+__all__ = [
+    "Diagram",
+    "DiagramFormatError",
+    "PairImage",
+    "Region",
+    "pair_image",
+    "region_boxes_3d",
+    "schedule_points_3d",
+]
+
+FREE_RGB = (250, 250, 248)
+REGION_RGB = (205, 72, 58)
+CURVE_RGB = (30, 90, 200)
+AXIS_RGB = (60, 60, 60)
+MARKER_RGB = (255, 200, 0)
+
+
+class DiagramFormatError(ValueError):
+    """The diagnostics do not follow the coordination-diagram format; the message says which part."""
+
+
+@dataclass(frozen=True, eq=False)
+class Region:
+    """One pairwise collision region: robots ``i`` < ``j`` (indices into the diagram's robots), lattice
+    offset ``lo`` = (k_i0, k_j0) and ``mask`` ``(A, B)`` bool over (k_i0 + a, k_j0 + b)."""
+
+    i: int
+    j: int
+    lo: tuple[int, int]
+    mask: npt.NDArray[np.bool_]
+
+
+@dataclass(frozen=True, eq=False)
+class Diagram:
+    """A parsed coordination diagram.
+
+    Attributes:
+        robot_ids: the robots, in diagram axis order.
+        dt: Δt, seconds per schedule row.
+        steps: ``(N,)`` K_i, the last lattice index of each axis.
+        step_length: ``(N,)`` metres of path per step.
+        regions: the pairwise collision regions.
+        schedule: ``(T + 1, N)`` int64 lattice points; ``(0, N)`` when no schedule was found.
+        conflict_intervals: robot id → arc-length intervals (m) of its path inside some region.
+        paths: robot id → ``(M, 2)`` world polyline the steps are measured along.
+        selected: the candidate whose schedule was chosen (None if none).
+    """
+
+    robot_ids: tuple[str, ...]
+    dt: float
+    steps: npt.NDArray[np.int64]
+    step_length: npt.NDArray[np.float64]
+    regions: tuple[Region, ...]
+    schedule: npt.NDArray[np.int64]
+    conflict_intervals: Mapping[str, tuple[tuple[float, float], ...]]
+    paths: Mapping[str, npt.NDArray[np.float64]]
+    selected: str | None
+
+    @property
+    def n(self) -> int:
+        return len(self.robot_ids)
+
+    @classmethod
+    def from_diagnostics(cls, diag: Mapping[str, Any]) -> Diagram:
+        """Parse ``diagnostics["coordination"]``; raises :class:`DiagramFormatError` naming the bad part."""
+        if not isinstance(diag, Mapping):
+            raise DiagramFormatError("the coordination diagnostics are not an object")
+        try:
+            ids = tuple(str(r) for r in diag["robots"])
+            index = {rid: k for k, rid in enumerate(ids)}
+            steps = np.array([int(diag["steps"][rid]) for rid in ids], dtype=np.int64)
+            step_length = np.array([float(diag["step_length"][rid]) for rid in ids], dtype=np.float64)
+            dt = float(diag["dt"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DiagramFormatError(f"robots, steps, step_length or dt missing or malformed ({exc!r})") from None
+        if not dt > 0:
+            raise DiagramFormatError(f"dt must be positive, got {dt}")
+        regions = tuple(_parse_region(r, index, k) for k, r in enumerate(diag.get("regions", [])))
+        sched = np.asarray(diag.get("schedule") or np.zeros((0, len(ids))), dtype=np.int64)
+        if sched.ndim != 2 or sched.shape[1] != len(ids):
+            raise DiagramFormatError(f"schedule must have shape (T + 1, {len(ids)}), got {sched.shape}")
+        intervals = {
+            str(rid): tuple((float(a), float(b)) for a, b in ivs)
+            for rid, ivs in (diag.get("conflict_intervals") or {}).items()
+        }
+        raw_paths = diag.get("paths") or {}
+        paths = {str(rid): np.asarray(p, dtype=np.float64).reshape(-1, 2) for rid, p in raw_paths.items()}
+        sel = diag.get("selected")
+        return cls(ids, dt, steps, step_length, regions, sched, intervals, paths, None if sel is None else str(sel))
+
+    # ------------------------------------------------------------------ queries
+    def point_at(self, t: float) -> npt.NDArray[np.float64]:
+        """``(N,)`` lattice point of the schedule at plan time ``t`` (s), linear between rows; the end point
+        after the last row. Zeros when there is no schedule."""
+        if len(self.schedule) == 0:
+            return np.zeros(self.n)
+        f = float(np.clip(t / self.dt, 0.0, len(self.schedule) - 1))
+        a = int(np.floor(f))
+        b = min(a + 1, len(self.schedule) - 1)
+        return self.schedule[a] + (f - a) * (self.schedule[b] - self.schedule[a])
+
+    def pair_mask(self, i: int, j: int) -> npt.NDArray[np.bool_]:
+        """``(K_i + 1, K_j + 1)`` bool: the union of the regions of robots i and j, rows over k_i."""
+        out = np.zeros((self.steps[i] + 1, self.steps[j] + 1), dtype=bool)
+        for r in self.regions:
+            if {r.i, r.j} != {i, j}:
+                continue
+            m, lo = (r.mask, r.lo) if r.i == i else (r.mask.T, (r.lo[1], r.lo[0]))
+            a0, b0 = lo
+            a1, b1 = min(a0 + m.shape[0], out.shape[0]), min(b0 + m.shape[1], out.shape[1])
+            out[a0:a1, b0:b1] |= m[: a1 - a0, : b1 - b0]
+        return out
+
+    def pairs(self) -> list[tuple[int, int]]:
+        """All robot pairs (i < j), those with collision regions first."""
+        with_regions = sorted({(min(r.i, r.j), max(r.i, r.j)) for r in self.regions})
+        rest = [(i, j) for i in range(self.n) for j in range(i + 1, self.n) if (i, j) not in with_regions]
+        return with_regions + rest
+
+
+def _parse_region(r: Any, index: Mapping[str, int], k: int) -> Region:
+    try:
+        a, b = (index[str(x)] for x in r["robots"])
+        lo = (int(r["lo"][0]), int(r["lo"][1]))
+        rows = list(r["mask"])
+        width = len(rows[0]) if rows else 0
+        if any(len(row) != width or set(row) - {"0", "1"} for row in rows):
+            raise ValueError("mask rows must be equally long strings of 0 and 1")
+        mask = np.array([[ch == "1" for ch in row] for row in rows], dtype=bool).reshape(len(rows), width)
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise DiagramFormatError(f"regions[{k}] is malformed ({exc})") from None
+    if min(lo) < 0:
+        raise DiagramFormatError(f"regions[{k}].lo must be >= 0, got {list(lo)}")
+    return Region(a, b, lo, mask)
+
+
+# ---------------------------------------------------------------------------------------------- 2D image
+@dataclass(frozen=True, eq=False)
+class PairImage:
+    """A rendered pair diagram: ``image`` ``(H, W, 3)`` uint8 and the lattice → pixel map of its plot area."""
+
+    image: npt.NDArray[np.uint8]
+    i: int
+    j: int
+    origin: tuple[float, float]  # pixel (x, y) of lattice point (-0.5, -0.5), the plot's lower-left corner
+    cell: tuple[float, float]  # pixels per lattice step along k_i (x) and k_j (up)
+
+    def pixel(self, ki: npt.ArrayLike, kj: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """``(..., 2)`` pixel (x, y) of lattice coordinates (k_i, k_j)."""
+        x = self.origin[0] + (np.asarray(ki, dtype=np.float64) + 0.5) * self.cell[0]
+        y = self.origin[1] - (np.asarray(kj, dtype=np.float64) + 0.5) * self.cell[1]
+        return np.stack([x, y], axis=-1)
+
+    def with_marker(self, point: Sequence[float]) -> npt.NDArray[np.uint8]:
+        """A copy of the image with the current lattice point (k_i, k_j) marked."""
+        img = Image.fromarray(self.image)
+        x, y = self.pixel(point[0], point[1])
+        r = 5
+        ImageDraw.Draw(img).ellipse((x - r, y - r, x + r, y + r), fill=MARKER_RGB, outline=(0, 0, 0), width=2)
+        return np.asarray(img)
+
+
+def pair_image(diagram: Diagram, i: int, j: int, *, size: int = 300) -> PairImage:
+    """The 2D coordination diagram of robots i and j: k_i to the right, k_j up, collision regions filled,
+    the chosen schedule's projection as a curve from (0, 0) to (K_i, K_j)."""
+    if not (0 <= i < diagram.n and 0 <= j < diagram.n and i != j):
+        raise ValueError(f"need two different robot indices below {diagram.n}, got {i} and {j}")
+    left, bottom, top, right = 30, 26, 8, 10
+    plot = size - max(left + right, top + bottom)
+    mask = diagram.pair_mask(i, j)  # rows k_i, cols k_j
+    raster = np.where(mask.T[::-1, :, None], np.array(REGION_RGB, np.uint8), np.array(FREE_RGB, np.uint8))
+    tile = Image.fromarray(raster.astype(np.uint8)).resize((plot, plot), Image.Resampling.NEAREST)
+    img = Image.new("RGB", (left + plot + right, top + plot + bottom), (255, 255, 255))
+    img.paste(tile, (left, top))
+    out = PairImage(
+        np.zeros((1, 1, 3), np.uint8),
+        i,
+        j,
+        (float(left), float(top + plot)),
+        (plot / (diagram.steps[i] + 1), plot / (diagram.steps[j] + 1)),
+    )
+    draw = ImageDraw.Draw(img)
+    draw.rectangle((left - 1, top - 1, left + plot, top + plot), outline=AXIS_RGB)
+    if len(diagram.schedule):
+        pts = out.pixel(diagram.schedule[:, i], diagram.schedule[:, j])
+        draw.line([tuple(p) for p in pts.tolist()], fill=CURVE_RGB, width=2)
+        for p in (pts[0], pts[-1]):
+            draw.ellipse((p[0] - 3, p[1] - 3, p[0] + 3, p[1] + 3), fill=CURVE_RGB)
+    font = ImageFont.load_default(size=13)
+    ids = diagram.robot_ids
+    draw.text((left, top + plot + 5), f"{ids[i]}: steps 0..{diagram.steps[i]} ->", fill=AXIS_RGB, font=font)
+    label = Image.new("RGB", (plot, 18), (255, 255, 255))
+    ImageDraw.Draw(label).text((0, 1), f"{ids[j]}: steps 0..{diagram.steps[j]} ->", fill=AXIS_RGB, font=font)
+    img.paste(label.rotate(90, expand=True), (left - 22, top))
+    return PairImage(np.asarray(img), i, j, out.origin, out.cell)
+
+
+# ---------------------------------------------------------------------------------------------- 3D view
+def _runs(row: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """Maximal runs [b0, b1] (inclusive) of True in a bool row."""
+    d = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1).tolist(), (np.flatnonzero(d == -1) - 1).tolist(), strict=True))
+
+
+def region_boxes_3d(
+    diagram: Diagram, axes: tuple[int, int, int], side: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """Boxes of the pairwise regions in the 3D diagram of robots ``axes`` (a cube of edge ``side`` m).
+
+    A region of robots (i, j) is a prism along the third robot's axis. Runs of collision cells are merged
+    (along k_j, then identical runs over consecutive k_i) to keep the box count low. Returns centres
+    ``(B, 3)``, sizes ``(B, 3)`` and the index of the region each box belongs to ``(B,)``.
+    """
+    k = np.array([diagram.steps[a] for a in axes], dtype=np.float64)
+    unit = side / (k + 1)  # lattice point k occupies [k, k + 1) · unit along its axis
+    centres, sizes, owner = [], [], []
+    for idx, r in enumerate(diagram.regions):
+        if r.i not in axes or r.j not in axes:
+            continue
+        ai, aj = axes.index(r.i), axes.index(r.j)
+        ak = 3 - ai - aj
+        open_runs: dict[tuple[int, int], int] = {}  # run → first row
+        rows = [_runs(row) for row in r.mask] + [[]]
+        for a, runs in enumerate(rows):
+            for run in [x for x in open_runs if x not in runs]:
+                a0 = open_runs.pop(run)
+                lo = np.zeros(3)
+                hi = np.zeros(3)
+                lo[ai], hi[ai] = r.lo[0] + a0, r.lo[0] + a
+                lo[aj], hi[aj] = r.lo[1] + run[0], r.lo[1] + run[1] + 1
+                lo[ak], hi[ak] = 0, k[ak] + 1
+                centres.append(0.5 * (lo + hi) * unit)
+                sizes.append((hi - lo) * unit)
+                owner.append(idx)
+            for run in runs:
+                open_runs.setdefault(run, a)
+    if not centres:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    return np.array(centres), np.array(sizes), np.array(owner, dtype=np.int64)
+
+
+def schedule_points_3d(
+    diagram: Diagram, axes: tuple[int, int, int], side: float, point: npt.ArrayLike | None = None
+) -> npt.NDArray[np.float64]:
+    """``(T + 1, 3)`` the schedule curve in the 3D view's frame (or the one lattice ``point`` ``(N,)`` as
+    ``(1, 3)``): lattice coordinate k maps to (k + 0.5)·side / (K + 1)."""
+    k = np.array([diagram.steps[a] for a in axes], dtype=np.float64)
+    src = diagram.schedule if point is None else np.asarray(point, dtype=np.float64).reshape(1, -1)
+    if len(src) == 0:
+        return np.zeros((0, 3))
+    return (src[:, list(axes)] + 0.5) * (side / (k + 1))

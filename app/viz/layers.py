@@ -1,0 +1,420 @@
+"""The viser scene nodes, grouped in layers; each layer turns pure geometry (``app.viz.geometry``) into nodes.
+
+Batched wherever there are many of a kind: all map obstacles are one batched mesh, every path is one
+line-segment call, all robots are one batched cylinder mesh whose ``batched_positions`` is the only thing
+updated per frame (plus a batched status light per robot). Node names (what the scene-building tests look
+for)::
+
+    /map/ground /map/grid /map/obstacles /map/edits /map/hidden
+    /paths/<i> /conflicts/<i>          (i = robot index)
+    /markers/starts /markers/goals /markers/labels/<id> /goal_handles/<id>
+    /robots/body /robots/light
+    /diagram/regions /diagram/curve /diagram/marker /diagram/axes /diagram/labels/<k>
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import viser
+
+from planner import GridMap, Scenario
+
+from . import geometry as geo
+from .diagram import Diagram, region_boxes_3d, schedule_points_3d
+from .timeline import MotionState
+
+__all__ = ["DiagramLayer", "MapLayer", "MarkerLayer", "PathLayer", "RobotLayer", "StateColors", "scene_scale"]
+
+OBSTACLE_RGB = (96, 102, 116)
+ADDED_RGB = (240, 150, 40)
+DISCOVERED_RGB = (200, 40, 40)
+HIDDEN_RGB = (150, 60, 200)
+CONFLICT_RGB = (230, 30, 30)
+CURVE_RGB = (30, 90, 200)
+
+#: Status-light colour per :class:`MotionState` (moving, halted, arrived).
+StateColors = np.array([[40, 200, 70], [250, 170, 20], [70, 120, 255]], dtype=np.uint8)
+
+_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def _wxyz(n: int) -> npt.NDArray[np.float64]:
+    return np.tile(_IDENTITY, (n, 1))
+
+
+def scene_scale(grid: GridMap) -> dict[str, float]:
+    """Sizes of scene furniture for a map: obstacle height, line lift and thickness (m)."""
+    res = grid.resolution
+    (x0, y0), (x1, y1) = grid.extent
+    span = max(x1 - x0, y1 - y0)
+    return {
+        "obstacle_height": max(0.3, res),
+        "lift": 0.03 + 0.02 * res,
+        "thickness": max(0.04, min(0.12, 0.12 * res)),
+        "span": span,
+    }
+
+
+def _batched_boxes(
+    scene: viser.SceneApi,
+    name: str,
+    positions: npt.NDArray[np.float64],
+    scales: npt.NDArray[np.float64],
+    colors: npt.ArrayLike,
+    *,
+    opacity: float | None = None,
+) -> viser.BatchedMeshHandle:
+    verts, faces = geo.unit_box()
+    n = len(positions)
+    # one colour per instance: the client ignores a single shared colour for batched meshes
+    cols = np.broadcast_to(np.asarray(colors, dtype=np.uint8).reshape(-1, 3), (n, 3))
+    return scene.add_batched_meshes_simple(
+        name,
+        verts,
+        faces,
+        batched_wxyzs=_wxyz(n),
+        batched_positions=positions,
+        batched_scales=scales,
+        batched_colors=np.ascontiguousarray(cols),
+        opacity=opacity,
+        lod="off",
+        visible=n > 0,
+    )
+
+
+class MapLayer:
+    """Ground (terrain mesh or floor + grid), map obstacles, and the cells that change: added obstacles,
+    discovered hidden ones, and the hidden ones the robots do not know yet (translucent)."""
+
+    def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
+        self.grid: GridMap | None = None
+        self.corners: npt.NDArray[np.float64] | None = None
+        self.sizes: dict[str, float] = {}
+
+    def draw_map(self, grid: GridMap, color_by: str = "height") -> None:
+        self.grid = grid
+        self.corners = geo.corner_heights(grid)
+        self.sizes = scene_scale(grid)
+        self.scene.add_mesh_trimesh("/map/ground", geo.terrain_mesh(grid, color_by), cast_shadow=False)
+        (x0, y0), (x1, y1) = grid.extent
+        self.scene.add_grid(
+            "/map/grid",
+            width=x1 - x0,
+            height=y1 - y0,
+            cell_size=grid.resolution,
+            section_size=grid.resolution * 10,
+            position=((x0 + x1) / 2, (y0 + y1) / 2, 0.002),
+            visible=grid.heightmap is None,
+        )
+        cells = np.argwhere(grid.occupancy)
+        pos, scl = geo.obstacle_instances(grid, cells, self.sizes["obstacle_height"], self.corners)
+        _batched_boxes(self.scene, "/map/obstacles", pos, scl, OBSTACLE_RGB)
+
+    def draw_changes(
+        self,
+        added: Sequence[tuple[int, int]],
+        discovered: Sequence[tuple[int, int]],
+        hidden: Sequence[tuple[int, int]],
+        show_hidden: bool,
+    ) -> None:
+        """Added (orange) and discovered (red) obstacles as solid boxes; still-hidden ones as ghosts."""
+        grid = self.grid
+        if grid is None:
+            return
+        h = self.sizes["obstacle_height"]
+        cells = [*added, *discovered]
+        pos, scl = geo.obstacle_instances(grid, np.array(cells, dtype=np.int64).reshape(-1, 2), h, self.corners)
+        colors = np.array([ADDED_RGB] * len(added) + [DISCOVERED_RGB] * len(discovered), dtype=np.uint8)
+        _batched_boxes(self.scene, "/map/edits", pos, scl, colors.reshape(-1, 3))
+        ghost = np.array(hidden, dtype=np.int64).reshape(-1, 2)
+        gpos, gscl = geo.obstacle_instances(grid, ghost, 0.98 * h, self.corners)
+        node = _batched_boxes(self.scene, "/map/hidden", gpos, gscl, HIDDEN_RGB, opacity=0.28)
+        node.visible = bool(show_hidden and len(ghost))
+
+
+class PathLayer:
+    """One line-segment node per robot path, and the stretches inside collision regions highlighted."""
+
+    def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
+        self._count = 0
+
+    def draw(
+        self,
+        grid: GridMap,
+        corners: npt.NDArray[np.float64],
+        paths: Sequence[npt.NDArray[np.float64]],
+        colors: npt.NDArray[np.uint8],
+        sizes: Mapping[str, float],
+        conflicts: Sequence[Sequence[Sequence[float]]] | None = None,
+        conflict_paths: Sequence[npt.NDArray[np.float64] | None] | None = None,
+        *,
+        faded: bool = False,
+    ) -> None:
+        """``paths[i]`` ``(M, 2)`` per robot; ``conflicts[i]`` arc-length intervals along ``conflict_paths[i]``
+        (the coordination planner's paths) or None. ``faded`` draws thinner lines (paths without a plan)."""
+        for i in range(len(paths), self._count):
+            for prefix in ("/paths", "/conflicts"):
+                handle = self.scene.get_handle_by_name(f"{prefix}/{i}")
+                if handle is not None:
+                    handle.remove()
+        self._count = len(paths)
+        lift, thick = sizes["lift"], sizes["thickness"] * (0.5 if faded else 1.0)
+        for i, pts in enumerate(paths):
+            seg = geo.path_segments(pts, grid, lift, corners)
+            self.scene.add_line_segments(
+                f"/paths/{i}", seg.reshape(-1, 2, 3) if len(seg) else np.zeros((1, 2, 3)), colors[i], thickness=thick
+            ).visible = len(seg) > 0
+            ivs = conflicts[i] if conflicts is not None else None
+            base = conflict_paths[i] if conflict_paths is not None and conflict_paths[i] is not None else pts
+            hot = geo.interval_segments(base, ivs, grid, 1.6 * lift, corners) if ivs else np.zeros((0, 2, 3))
+            node = self.scene.add_line_segments(
+                f"/conflicts/{i}", hot if len(hot) else np.zeros((1, 2, 3)), CONFLICT_RGB, thickness=1.8 * thick
+            )
+            node.visible = len(hot) > 0
+
+
+class MarkerLayer:
+    """Start discs, goal cones, goal labels and (optionally) goal drag handles."""
+
+    def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
+        self.handles: dict[str, viser.TransformControlsHandle] = {}
+        self._goals: viser.BatchedMeshHandle | None = None
+        self._z: npt.NDArray[np.float64] = np.zeros(0)
+
+    def draw(
+        self,
+        scenario: Scenario,
+        goals: npt.NDArray[np.float64],
+        colors: npt.NDArray[np.uint8],
+        corners: npt.NDArray[np.float64],
+        *,
+        labels: bool,
+        on_goal: Callable[[int, str, npt.NDArray[np.float64]], None] | None,
+    ) -> None:
+        """``on_goal(index, phase, xy)`` is called while a goal handle is dragged ("update") and at its end."""
+        grid = scenario.grid
+        n = scenario.n_robots
+        radii = np.array([r.radius for r in scenario.robots])
+        starts = np.array([r.start for r in scenario.robots])
+        cyl_v, cyl_f = geo.cylinder_mesh(32)
+        zs = geo.ground_height(grid, starts, corners)
+        self.scene.add_batched_meshes_simple(
+            "/markers/starts",
+            cyl_v,
+            cyl_f,
+            batched_wxyzs=_wxyz(n),
+            batched_positions=np.column_stack([starts, zs + 0.005]),
+            batched_scales=np.column_stack([radii, radii, np.full(n, 0.02)]),
+            batched_colors=colors,
+            opacity=0.55,
+            lod="off",
+        )
+        self._z = geo.ground_height(grid, goals, corners)
+        cone = _cone()
+        self._goals = self.scene.add_batched_meshes_simple(
+            "/markers/goals",
+            cone[0],
+            cone[1],
+            batched_wxyzs=_wxyz(n),
+            batched_positions=np.column_stack([goals, self._z]),
+            batched_scales=np.column_stack([radii, radii, 2.2 * radii]),
+            batched_colors=colors,
+            lod="off",
+        )
+        for k, r in enumerate(scenario.robots):
+            self.scene.add_label(
+                f"/markers/labels/{r.id}",
+                r.id,
+                position=(goals[k, 0], goals[k, 1], self._z[k] + 2.6 * r.radius),
+                anchor="bottom-center",
+                visible=labels,
+            )
+        self._draw_handles(scenario, goals, on_goal)
+
+    def _draw_handles(
+        self,
+        scenario: Scenario,
+        goals: npt.NDArray[np.float64],
+        on_goal: Callable[[int, str, npt.NDArray[np.float64]], None] | None,
+    ) -> None:
+        for h in self.handles.values():
+            h.remove()
+        self.handles = {}
+        if on_goal is None:
+            return
+        span = scene_scale(scenario.grid)["span"]
+        for k, r in enumerate(scenario.robots):
+            h = self.scene.add_transform_controls(
+                f"/goal_handles/{r.id}",
+                scale=max(0.6, 0.06 * span),
+                disable_rotations=True,
+                active_axes=(True, True, False),
+                depth_test=False,
+                position=(goals[k, 0], goals[k, 1], self._z[k] + 0.05),
+            )
+
+            def cb(event: viser.TransformControlsEvent, k: int = k) -> None:
+                if event.client is not None and event.phase in ("update", "end"):
+                    on_goal(k, event.phase, np.asarray(event.target.position[:2], dtype=np.float64))
+
+            h.on_update(cb)
+            self.handles[r.id] = h
+
+    def move_goal_marker(self, k: int, xy: npt.NDArray[np.float64]) -> None:
+        """Follow a goal handle while it is dragged (one batched update)."""
+        if self._goals is None:
+            return
+        pos = np.array(self._goals.batched_positions, dtype=np.float64)
+        pos[k, :2] = xy
+        self._goals.batched_positions = pos
+
+    def show_handles(self, visible: bool) -> None:
+        for h in self.handles.values():
+            h.visible = visible
+
+
+def _cone() -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    import trimesh
+
+    m = trimesh.creation.cone(radius=1.0, height=1.0, sections=24)
+    return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+
+
+class RobotLayer:
+    """All robots as one batched cylinder mesh of their real radii plus one batched status light each.
+
+    :meth:`update` is the per-frame cost: two ``batched_positions`` assignments (and colours when a state
+    changed), whatever the number of robots.
+    """
+
+    def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
+        self.body: viser.BatchedMeshHandle | None = None
+        self.light: viser.BatchedMeshHandle | None = None
+        self._states: npt.NDArray[np.int8] | None = None
+        self._height = np.zeros(0)
+        self._light_z = np.zeros(0)
+
+    def draw(
+        self, radii: npt.NDArray[np.float64], colors: npt.NDArray[np.uint8], positions: npt.NDArray[np.float64]
+    ) -> None:
+        """``radii`` ``(N,)``, ``colors`` ``(N, 3)``, ``positions`` ``(N, 3)`` (x, y, ground z)."""
+        n = len(radii)
+        self._height = np.maximum(0.12, 0.6 * radii)
+        cyl_v, cyl_f = geo.cylinder_mesh(32)
+        self.body = self.scene.add_batched_meshes_simple(
+            "/robots/body",
+            cyl_v,
+            cyl_f,
+            batched_wxyzs=_wxyz(n),
+            batched_positions=positions,
+            batched_scales=np.column_stack([radii, radii, self._height]),
+            batched_colors=colors,
+            lod="off",
+        )
+        ball = _sphere()
+        self._light_z = self._height + 0.3 * radii
+        self.light = self.scene.add_batched_meshes_simple(
+            "/robots/light",
+            ball[0],
+            ball[1],
+            batched_wxyzs=_wxyz(n),
+            batched_positions=positions + np.column_stack([np.zeros((n, 2)), self._light_z]),
+            batched_scales=0.3 * radii,
+            batched_colors=np.tile(StateColors[MotionState.HALTED], (n, 1)),
+            lod="off",
+            cast_shadow=False,
+        )
+        self._states = None
+
+    def update(self, positions: npt.NDArray[np.float64], states: npt.NDArray[np.int8]) -> None:
+        """Move every robot (``positions`` ``(N, 3)``) and recolour the lights whose ``states`` ``(N,)``
+        changed."""
+        if self.body is None or self.light is None:
+            return
+        self.body.batched_positions = positions
+        lights = positions.copy()
+        lights[:, 2] += self._light_z
+        self.light.batched_positions = lights
+        if self._states is None or not np.array_equal(states, self._states):
+            self.light.batched_colors = StateColors[states]
+            self._states = states.copy()
+
+
+def _sphere() -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    import trimesh
+
+    m = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+    return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+
+
+class DiagramLayer:
+    """The 3D coordination diagram of three robots, beside the map: region prisms, the schedule curve, and
+    a marker at the current lattice point."""
+
+    def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
+        self.origin = np.zeros(3)
+        self.side = 1.0
+        self.axes: tuple[int, int, int] = (0, 1, 2)
+        self.diagram: Diagram | None = None
+        self._marker: Any = None
+
+    def clear(self) -> None:
+        self.diagram = None
+        handle = self.scene.get_handle_by_name("/diagram")
+        if handle is not None:
+            handle.remove()
+        self._marker = None
+
+    def draw(self, diagram: Diagram, grid: GridMap, colors: npt.NDArray[np.uint8], visible: bool) -> None:
+        self.clear()
+        self.diagram = diagram
+        (x0, y0), (x1, y1) = grid.extent
+        span = max(x1 - x0, y1 - y0)
+        self.side = 0.7 * span
+        self.origin = np.array([x1 + 0.15 * span, y0 + 0.5 * (y1 - y0) - 0.5 * self.side, 0.0])
+        self.scene.add_frame("/diagram", show_axes=False, position=tuple(self.origin), visible=visible)
+        cen, size, owner = region_boxes_3d(diagram, self.axes, self.side)
+        if len(cen):
+            # a region's colour is its two robots' colours mixed, so one sees which pair collides where
+            pair_rgb = np.array(
+                [(colors[r.i].astype(float) + colors[r.j]) / 2 for r in diagram.regions], dtype=np.uint8
+            ).reshape(-1, 3)
+            _batched_boxes(self.scene, "/diagram/regions", cen, size, pair_rgb[owner], opacity=0.4)
+        curve = schedule_points_3d(diagram, self.axes, self.side)
+        if len(curve) > 1:
+            self.scene.add_line_segments(
+                "/diagram/curve", np.stack([curve[:-1], curve[1:]], 1), CURVE_RGB, thickness=0.01 * self.side
+            )
+        s = self.side
+        axes_pts = np.array([[[0, 0, 0], [s, 0, 0]], [[0, 0, 0], [0, s, 0]], [[0, 0, 0], [0, 0, s]]], dtype=float)
+        axis_cols = np.repeat(colors[list(self.axes)][:, None, :], 2, axis=1)
+        self.scene.add_line_segments("/diagram/axes", axes_pts, axis_cols, thickness=0.012 * s)
+        for k, a in enumerate(self.axes):
+            end = axes_pts[k, 1] * 1.06
+            self.scene.add_label(f"/diagram/labels/{k}", f"{diagram.robot_ids[a]} steps", position=tuple(end))
+        self.scene.add_label("/diagram/labels/title", "coordination diagram", position=(0, s * 1.1, s * 1.05))
+        self._marker = self.scene.add_icosphere(
+            "/diagram/marker", radius=0.025 * s, color=(255, 200, 0), position=(0.0, 0.0, 0.0)
+        )
+
+    def set_visible(self, visible: bool) -> None:
+        handle = self.scene.get_handle_by_name("/diagram")
+        if handle is not None:
+            handle.visible = visible
+
+    def mark(self, t: float) -> None:
+        """Put the marker at the schedule's point at plan time ``t``."""
+        if self.diagram is None or self._marker is None:
+            return
+        p = schedule_points_3d(self.diagram, self.axes, self.side, self.diagram.point_at(t))
+        if len(p):
+            self._marker.position = p[0]

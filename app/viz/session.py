@@ -1,0 +1,575 @@
+"""The shared state of the 3D scene: one :class:`Session` that every browser client sees and edits.
+
+It holds the scenario being shown, the user's edits (added obstacles, moved goals), the hidden obstacles the
+robots have discovered, one incremental D* Lite instance per robot, the spliced plans (a
+:class:`~app.viz.timeline.Timeline`) and the playback clock, all under one lock.
+
+Threads: GUI callbacks and the animation thread only *post* commands or read snapshots, so they never wait
+for planning. One session worker thread applies the commands: it builds the replanning scenario (robot starts
+= their positions at the splice time), repairs each robot's D* Lite search for the changed cells (Koenig &
+Likhachev's incremental repair), and submits the re-coordination to the shared
+:class:`~app.service.PlanningService` with those paths as hints. The job's listener only queues the finished
+result; the worker splices it into the timeline.
+
+Sensing follows Guo & Parker's map-discrepancy assumption: the scenario's hidden obstacles are occupied in
+reality but absent from the robots' map; a robot that comes within ``sensor_range`` of one discovers it, the
+cells enter the map, and the robots replan from that moment.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import queue
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from app.service import JobState, JobView, PlanningService, QueueFull, UnknownJob
+from planner import (
+    DStarLite,
+    FleetplanError,
+    InputError,
+    NoPathError,
+    PlanResult,
+    Robot,
+    Scenario,
+    ScenarioError,
+    Status,
+    Weights,
+)
+from planner.dstar import with_endpoints
+from planner.paths import make_dstar
+
+from .timeline import MotionState, Playback, Segment, Timeline, TrajectoryBundle
+
+__all__ = ["Frame", "Notice", "SceneState", "Session"]
+
+log = logging.getLogger(__name__)
+
+SPLICE_RETRY_S = 0.1  # when robots are momentarily too close to form a valid start, splice a bit later
+SPLICE_RETRIES = 30
+MAX_TICK_S = 0.25  # a stalled animation thread must not make the robots jump
+
+
+@dataclass(frozen=True)
+class Notice:
+    """A message for every client: ``level`` is "info", "warning" or "error"."""
+
+    level: str
+    title: str
+    body: str
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """What the animation draws at one instant."""
+
+    t: float
+    end: float
+    positions: npt.NDArray[np.float64]  # (N, 2) world x, y
+    states: npt.NDArray[np.int8]  # (N,) MotionState
+    segment: Segment  # the plan in force at t
+    discovered: frozenset[tuple[int, int]]  # hidden cells known to the robots at t
+    holding: bool  # the clock waits for a replan
+    version: int  # changes whenever the static scene (map, goals, plans) must be redrawn
+
+
+@dataclass(frozen=True, eq=False)
+class SceneState:
+    """A consistent snapshot of everything but the moving robots."""
+
+    version: int
+    scenario: Scenario  # as loaded (original map, starts, hidden obstacles)
+    added: frozenset[tuple[int, int]]
+    discovered: Mapping[tuple[int, int], tuple[float, str]]  # cell → (time, robot that saw it)
+    goals: npt.NDArray[np.float64]  # (N, 2)
+    method: str
+    weights: Weights
+    planning: bool
+    progress: float
+    status: str
+    timeline: Timeline
+
+
+@dataclass
+class _Pending:
+    gen: int
+    job_id: str | None
+    t: float
+    scenario: Scenario
+    hints: dict[str, npt.NDArray[np.float64]]
+
+
+@dataclass
+class _World:
+    """The session's mutable state (guarded by the session lock)."""
+
+    scenario: Scenario
+    method: str
+    weights: Weights
+    goals: dict[str, tuple[float, float]]
+    timeline: Timeline
+    clock: Playback = field(default_factory=Playback)
+    added: set[tuple[int, int]] = field(default_factory=set)
+    discovered: dict[tuple[int, int], tuple[float, str]] = field(default_factory=dict)
+    pending: _Pending | None = None
+    progress: float = 0.0
+    status: str = ""
+
+
+class Session:
+    """The scene's shared state and its worker. ``start()`` before use, ``close()`` at the end."""
+
+    def __init__(self, service: PlanningService, scenario: Scenario, *, method: str | None = None) -> None:
+        self.service = service
+        self._lock = threading.RLock()
+        self._idle = threading.Condition(self._lock)
+        self._commands: queue.Queue[tuple[Callable[..., None], tuple[Any, ...]] | None] = queue.Queue()
+        self._busy = 0
+        self._notices: deque[Notice] = deque(maxlen=100)
+        self._gen = 0
+        self._version = 0
+        self._installed = 0
+        self._dstar: dict[str, DStarLite] = {}
+        self._last_tick: float | None = None
+        self._w = self._fresh_world(scenario, method)
+        self._thread: threading.Thread | None = None
+
+    # ------------------------------------------------------------------ life
+    def start(self) -> Session:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._work, name="fleetplan-scene-session", daemon=True)
+            self._thread.start()
+            self._post(self._do_replan, "load")
+        return self
+
+    def close(self) -> None:
+        with self._lock:
+            pending = self._w.pending
+            self._w.pending = None
+            self._gen += 1
+        if pending is not None and pending.job_id is not None:
+            self._cancel(pending.job_id)
+        if self._thread is not None:
+            self._commands.put(None)
+            self._thread.join(timeout=5)
+            self._thread = None
+
+    def wait_idle(self, timeout: float = 30.0) -> bool:
+        """Block until no command is queued or running and no plan is pending (for tests and scripts)."""
+        deadline = time.monotonic() + timeout
+        with self._idle:
+            while self._busy or not self._commands.empty() or self._w.pending is not None:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._idle.wait(min(left, 0.05))
+        return True
+
+    # ------------------------------------------------------------------ commands (return at once)
+    def load(self, scenario: Scenario, method: str | None = None) -> None:
+        """Show another scenario (all edits and plans dropped) and plan it."""
+        self._post(self._do_load, scenario, method)
+
+    def toggle_obstacle(self, cell: tuple[int, int]) -> None:
+        """Add an obstacle on a free cell, or remove one the user added; then replan from now."""
+        self._post(self._do_toggle, (int(cell[0]), int(cell[1])))
+
+    def move_goal(self, robot_id: str, xy: tuple[float, float]) -> None:
+        """Move a robot's goal to the centre of the cell holding ``xy``; then replan from now."""
+        self._post(self._do_move_goal, robot_id, (float(xy[0]), float(xy[1])))
+
+    def replan(self) -> None:
+        """Re-plan from the current time with the current method and weights."""
+        self._post(self._do_replan, "replan")
+
+    def set_method(self, name: str) -> None:
+        with self._lock:
+            self._w.method = name
+
+    def set_weights(self, weights: Weights) -> None:
+        with self._lock:
+            self._w.weights = weights
+
+    def play(self, playing: bool) -> None:
+        with self._lock:
+            self._w.clock.playing = bool(playing)
+
+    def seek(self, t: float) -> None:
+        with self._lock:
+            c = self._w.clock
+            c.t = float(np.clip(t, 0.0, self._w.timeline.end))
+            if c.hold is not None:
+                c.t = min(c.t, c.hold)
+
+    def set_speed(self, speed: float) -> None:
+        with self._lock:
+            self._w.clock.speed = max(0.0, float(speed))
+
+    def set_loop(self, loop: bool) -> None:
+        with self._lock:
+            self._w.clock.loop = bool(loop)
+
+    # ------------------------------------------------------------------ readers
+    @property
+    def plans_installed(self) -> int:
+        """How many plans (or failures) have been spliced in so far."""
+        with self._lock:
+            return self._installed
+
+    def state(self) -> SceneState:
+        with self._lock:
+            w = self._w
+            return SceneState(
+                self._version,
+                w.scenario,
+                frozenset(w.added),
+                dict(w.discovered),
+                np.array([w.goals[r.id] for r in w.scenario.robots], dtype=np.float64),
+                w.method,
+                w.weights,
+                w.pending is not None,
+                w.progress,
+                w.status,
+                w.timeline,
+            )
+
+    def notices(self) -> list[Notice]:
+        """The notices since the last call (oldest first)."""
+        with self._lock:
+            out = list(self._notices)
+            self._notices.clear()
+        return out
+
+    def edited_scenario(self, name: str | None = None) -> Scenario:
+        """The scenario as edited (added obstacles in the map, moved goals, weights, method), with the
+        original starts and hidden obstacles, for saving. Raises ScenarioError if it is inconsistent."""
+        with self._lock:
+            w = self._w
+            s = w.scenario
+            robots = tuple(Robot(r.id, r.start, w.goals[r.id], r.radius, r.speed) for r in s.robots)
+            changes: dict[str, Any] = {"robots": robots, "weights": w.weights, "method": w.method}
+            if w.added:
+                changes["grid"] = s.grid.with_cells(np.array(sorted(w.added)), True)
+            if name:
+                changes["name"] = name
+            return s.replace(**changes)
+
+    # ------------------------------------------------------------------ the animation thread
+    def tick(self, now: float | None = None) -> Frame:
+        """Advance the clock to wall time ``now`` (monotonic s), sense, and return what to draw."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            w = self._w
+            dt = 0.0 if self._last_tick is None else min(MAX_TICK_S, max(0.0, now - self._last_tick))
+            self._last_tick = now
+            t = w.clock.advance(dt, w.timeline.end)
+            seg = w.timeline.at(t)
+            pos = seg.bundle.positions(t - seg.t0)
+            states = seg.bundle.states(t - seg.t0)
+            holding = w.pending is not None and w.clock.hold is not None and t >= w.clock.hold - 1e-12
+            if holding:
+                states = np.where(states == MotionState.MOVING, MotionState.HALTED, states).astype(np.int8)
+            self._sense(t, pos)
+            known = frozenset(c for c, (td, _) in w.discovered.items() if td <= t)
+            return Frame(t, w.timeline.end, pos, states, seg, known, holding, self._version)
+
+    def _sense(self, t: float, positions: npt.NDArray[np.float64]) -> None:
+        w = self._w
+        s = w.scenario
+        left = [c for c in s.hidden_obstacles if c not in w.discovered]
+        if not left:
+            return
+        cells = np.array(left, dtype=np.int64)
+        centres = s.grid.cell_center(cells)
+        half = 0.5 * s.grid.resolution
+        gap = np.maximum(np.abs(positions[:, None, :] - centres[None, :, :]) - half, 0.0)  # (N, K, 2)
+        dist = np.hypot(gap[..., 0], gap[..., 1])
+        seen = np.flatnonzero(dist.min(axis=0) <= s.sensor_range)
+        if seen.size == 0:
+            return
+        for k in seen.tolist():
+            who = s.robots[int(dist[:, k].argmin())].id
+            w.discovered[left[k]] = (t, who)
+        first = s.robots[int(dist[:, seen].min(axis=1).argmin())].id
+        where = centres[seen].mean(axis=0)
+        self._notify(
+            "warning",
+            "Obstacle discovered",
+            f"robot {first} sensed {seen.size} unmapped cell(s) near ({where[0]:.1f}, {where[1]:.1f}) at "
+            f"t = {t:.1f} s; D* Lite repairs the paths and the robots re-coordinate",
+        )
+        self._version += 1
+        self._post(self._do_replan, "sensed")
+
+    # ------------------------------------------------------------------ the worker
+    def _post(self, fn: Callable[..., None], *args: Any) -> None:
+        self._commands.put((fn, args))
+
+    def _work(self) -> None:
+        while True:
+            item = self._commands.get()
+            if item is None:
+                return
+            fn, args = item
+            with self._lock:
+                self._busy += 1
+            try:
+                fn(*args)
+            except Exception:  # the worker must survive a bug in one command
+                log.exception("scene command %s failed", getattr(fn, "__name__", fn))
+                self._notify("error", "Internal error", "a scene command failed; see the server log")
+            finally:
+                with self._idle:
+                    self._busy -= 1
+                    self._idle.notify_all()
+
+    def _fresh_world(self, scenario: Scenario, method: str | None) -> _World:
+        names = self.service.registry.names()
+        chosen = method if method in names else scenario.method if scenario.method in names else names[0]
+        starts = np.array([r.start for r in scenario.robots], dtype=np.float64)
+        goals = np.array([r.goal for r in scenario.robots], dtype=np.float64)
+        first = Segment(0.0, TrajectoryBundle.static(starts, goals))
+        return _World(scenario, chosen, scenario.weights, {r.id: r.goal for r in scenario.robots}, Timeline(first))
+
+    def _do_load(self, scenario: Scenario, method: str | None) -> None:
+        with self._lock:
+            old = self._w.pending
+            self._gen += 1
+            clock = self._w.clock
+            self._w = self._fresh_world(scenario, method)
+            self._w.clock.playing, self._w.clock.speed, self._w.clock.loop = clock.playing, clock.speed, clock.loop
+            self._dstar.clear()
+            self._version += 1
+        if old is not None and old.job_id is not None:
+            self._cancel(old.job_id)
+        self._do_replan("load")
+
+    def _do_toggle(self, cell: tuple[int, int]) -> None:
+        with self._lock:
+            w = self._w
+            if not w.scenario.grid.in_bounds(np.array(cell)):
+                return
+            if cell in w.added:
+                w.added.discard(cell)
+                undo = lambda: w.added.add(cell)  # noqa: E731
+            elif w.scenario.grid.occupancy[cell] or cell in w.discovered:
+                self._notify("info", "Map obstacle", f"cell {cell} is part of the map; only added obstacles go")
+                return
+            else:
+                w.added.add(cell)
+                undo = lambda: w.added.discard(cell)  # noqa: E731
+            self._version += 1
+        self._do_replan("edit", undo)
+
+    def _do_move_goal(self, robot_id: str, xy: tuple[float, float]) -> None:
+        with self._lock:
+            w = self._w
+            g = w.scenario.grid
+            if robot_id not in w.goals:
+                return
+            old = w.goals[robot_id]
+            self._version += 1
+            if not g.contains(np.array(xy)):
+                self._notify("warning", "Goal not moved", f"({xy[0]:.2f}, {xy[1]:.2f}) is outside the map")
+                return
+            centre = g.cell_center(g.world_to_cell(np.array(xy)))
+            w.goals[robot_id] = (float(centre[0]), float(centre[1]))
+
+            def undo() -> None:
+                w.goals[robot_id] = old
+
+        self._do_replan("goal", undo)
+
+    def _do_replan(self, why: str, undo: Callable[[], None] | None = None) -> None:
+        """Splice a new plan at the current time: valid starts, D* Lite repairs, a service job."""
+        with self._lock:
+            w = self._w
+            self._gen += 1
+            gen = self._gen
+            old = w.pending
+            t = w.clock.hold if w.clock.hold is not None else w.clock.t
+            w.clock.hold = t
+            for cell in [c for c, (td, _) in w.discovered.items() if td > t]:
+                del w.discovered[cell]  # the timeline after t is replaced, and with it these discoveries
+            goals = dict(w.goals)
+        if old is not None and old.job_id is not None:
+            self._cancel(old.job_id)
+        try:
+            t, scen = self._splice_scenario(t, goals)
+        except ScenarioError as exc:
+            self._abandon(gen, undo, "Cannot replan", _edit_message(exc, why))
+            return
+        try:
+            hints = self._repair_paths(scen)
+        except NoPathError as exc:
+            if undo is not None and why in ("edit", "goal"):
+                self._abandon(gen, undo, "Edit undone", f"{exc}: the edit would cut a robot off its goal")
+                return
+            with self._lock:
+                self._w.pending = _Pending(gen, None, t, scen, {})
+                method = self._w.method
+            self._install(gen, PlanResult.failure(Status.INFEASIBLE, method, str(exc)), None)
+            return
+        with self._lock:
+            if gen != self._gen:
+                return
+            self._w.pending = _Pending(gen, None, t, scen, hints)
+            self._w.progress = 0.0
+            method = self._w.method
+        try:
+            job = self.service.submit(scen, method, paths=hints, listener=lambda v: self._on_job(gen, v))
+        except (InputError, QueueFull) as exc:
+            self._abandon(gen, None, "Planning request refused", str(exc))
+            return
+        with self._lock:
+            if self._w.pending is not None and self._w.pending.gen == gen:
+                self._w.pending.job_id = job.id
+                self._w.status = f"planning with {method}…"
+        if gen != self._gen:  # superseded while submitting
+            self._cancel(job.id)
+
+    def _abandon(self, gen: int, undo: Callable[[], None] | None, title: str, body: str) -> None:
+        with self._lock:
+            if undo is not None:
+                undo()
+            if gen == self._gen:
+                self._w.pending = None
+                self._w.clock.hold = None
+            self._version += 1
+            self._w.status = f"{title}: {body}"
+            self._notify("warning", title, body)
+
+    def _splice_scenario(self, t: float, goals: Mapping[str, tuple[float, float]]) -> tuple[float, Scenario]:
+        """The scenario to replan at time ``t`` or, when robots are momentarily too close to be valid starts,
+        at a slightly later time on the current plan (the clock then waits there)."""
+        for attempt in range(SPLICE_RETRIES + 1):
+            with self._lock:
+                w = self._w
+                t = min(t, w.timeline.end) if attempt else t
+                pos = w.timeline.positions(t)
+                s = w.scenario
+                world = self._world_cells()
+                robots = tuple(
+                    Robot(r.id, (float(p[0]), float(p[1])), goals[r.id], r.radius, r.speed)
+                    for r, p in zip(s.robots, pos, strict=True)
+                )
+                grid = s.grid.with_cells(np.array(sorted(world), dtype=np.int64).reshape(-1, 2), True)
+                weights = w.weights
+            try:
+                scen = s.replace(grid=grid, robots=robots, weights=weights, hidden_obstacles=())
+            except ScenarioError as exc:
+                if "share a start" not in exc.message or attempt == SPLICE_RETRIES:
+                    raise
+                t += SPLICE_RETRY_S
+                with self._lock:
+                    if self._w.clock.hold is not None:
+                        self._w.clock.hold = t
+                continue
+            return t, scen
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    def _world_cells(self) -> set[tuple[int, int]]:
+        """Cells the robots know to be occupied beyond the loaded map: added and discovered ones."""
+        return set(self._w.added) | set(self._w.discovered)
+
+    def _repair_paths(self, scen: Scenario) -> dict[str, npt.NDArray[np.float64]]:
+        """Each robot's D* Lite path on the scenario's map, repaired incrementally from the last search
+        (only the changed cells are re-inflated and re-expanded). Raises NoPathError naming the robot."""
+        g = scen.grid
+        occ = g.occupancy
+        hints = {}
+        for robot in scen.robots:
+            if math.dist(robot.start, robot.goal) <= 1e-9:
+                hints[robot.id] = np.array([robot.goal], dtype=np.float64)
+                continue
+            goal_cell = tuple(int(v) for v in g.world_to_cell(robot.goal))
+            inst = self._dstar.get(robot.id)
+            c = inst.costs if inst is not None else None
+            if c is None or inst.goal != goal_cell or (c.rho, *c.alpha) != (scen.weights.rho, *scen.weights.alpha):
+                inst = make_dstar(scen, robot)
+                self._dstar[robot.id] = inst
+            else:
+                diff = np.argwhere(inst.costs.occupancy != occ)
+                if diff.size:
+                    inst.update_cells(diff, occ[diff[:, 0], diff[:, 1]])
+                inst.move_to(tuple(int(v) for v in g.world_to_cell(robot.start)))
+            try:
+                gp = inst.plan()
+            except NoPathError as exc:
+                raise NoPathError(f"robot {robot.id!r}: {exc}", robot=robot.id) from None
+            hints[robot.id] = with_endpoints(gp, robot.start, robot.goal)
+        return hints
+
+    def _on_job(self, gen: int, view: JobView) -> None:
+        """The service's listener (its supervisor thread): store progress, queue a finished result."""
+        if view.state is JobState.DONE:
+            self._post(self._install, gen, view.result, None)
+            return
+        if view.state in (JobState.FAILED, JobState.CANCELLED):
+            self._post(self._install, gen, None, view.error or f"the planning job was {view.state.value}")
+            return
+        with self._lock:
+            if gen == self._gen:
+                self._w.progress = float(view.progress)
+
+    def _install(self, gen: int, result: PlanResult | None, error: str | None) -> None:
+        """Splice a finished job's plan (or, when there is none, the robots halted at the splice point)."""
+        with self._lock:
+            w = self._w
+            p = w.pending
+            if gen != self._gen or p is None or p.gen != gen:
+                return
+            w.pending = None
+            w.clock.hold = None
+            w.progress = 1.0
+            ids = [r.id for r in p.scenario.robots]
+            if result is not None and result.solved:
+                by_id = {tr.robot_id: tr for tr in result.trajectories}
+                trajs = [by_id[i] for i in ids]
+                seg = Segment(
+                    p.t,
+                    TrajectoryBundle.from_trajectories(trajs),
+                    result,
+                    {i: np.asarray(by_id[i].xy) for i in ids},
+                    _coordination(result),
+                )
+                m = result.metrics
+                w.status = f"{result.method}: solved, makespan {m.makespan:.1f} s" if m else result.method
+            else:
+                reason = (result.reason if result is not None else None) or error or "no plan"
+                starts = np.array([r.start for r in p.scenario.robots])
+                goals = np.array([r.goal for r in p.scenario.robots])
+                seg = Segment(p.t, TrajectoryBundle.static(starts, goals), result, p.hints)
+                status = result.status.value if result is not None else "failed"
+                w.status = f"{status}: {reason}"
+                self._notify("warning", f"No plan ({status})", reason)
+            w.timeline.splice(seg)
+            self._installed += 1
+            self._version += 1
+
+    def _cancel(self, job_id: str) -> None:
+        with contextlib.suppress(UnknownJob, FleetplanError):
+            self.service.cancel(job_id)
+
+    def _notify(self, level: str, title: str, body: str) -> None:
+        with self._lock:
+            self._notices.append(Notice(level, title, body))
+
+
+def _coordination(result: PlanResult) -> Mapping[str, Any] | None:
+    diag = result.diagnostics.get("coordination") if result.diagnostics else None
+    return diag if isinstance(diag, Mapping) else None
+
+
+def _edit_message(exc: ScenarioError, why: str) -> str:
+    what = {"edit": "the obstacle was not added", "goal": "the goal was not moved"}.get(why, "no new plan")
+    return f"{exc}; {what}"

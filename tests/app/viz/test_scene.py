@@ -1,0 +1,183 @@
+"""Scene building without a browser: which nodes exist, their counts and positions for a known plan."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import viser
+
+from app.viz.layers import ADDED_RGB, StateColors
+from app.viz.library import FolderStore, ScenarioLibrary
+from app.viz.scene import SceneView
+from app.viz.session import Session
+from app.viz.timeline import MotionState
+from planner import GridMap, Robot, Scenario, grid_from_rows
+
+
+@pytest.fixture(scope="module")
+def server():
+    srv = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture
+def view_of(server, service, tmp_path):
+    made = []
+
+    def make(scen, method=None):
+        server.scene.reset()
+        session = Session(service, scen, method=method)
+        session.play(False)  # the tests move the clock themselves
+        session.start()
+        assert session.wait_idle(30)
+        view = SceneView(server, session, ScenarioLibrary(FolderStore(tmp_path)), fps=0).start()
+        made.append((view, session))
+        return view, session
+
+    yield make
+    for view, session in made:
+        view.close()
+        session.close()
+    server.gui.reset()
+
+
+def node(server, name):
+    h = server.scene.get_handle_by_name(name)
+    assert h is not None, f"no scene node {name}"
+    return h
+
+
+def test_the_scene_of_a_known_plan(server, view_of, lanes):
+    walls = lanes.replace(grid=lanes.grid.with_cells([(3, 3), (3, 4), (0, 9)], True))
+    view, _ = view_of(walls)
+    frame = view.step()
+    assert frame.segment.result.solved
+    obstacles = node(server, "/map/obstacles")
+    np.testing.assert_allclose(obstacles.batched_positions, [[9.5, 0.5, 0.5], [3.5, 3.5, 0.5], [4.5, 3.5, 0.5]])
+    np.testing.assert_allclose(obstacles.batched_scales, [[1, 1, 1]] * 3)
+    assert node(server, "/map/ground") is not None and node(server, "/map/grid").visible
+    body = node(server, "/robots/body")
+    np.testing.assert_allclose(body.batched_positions, [[0.5, 1.5, 0.0], [0.5, 4.5, 0.0]], atol=1e-6)
+    np.testing.assert_allclose(body.batched_scales[:, :2], [[0.35, 0.35], [0.35, 0.35]], rtol=1e-6)
+    path_a = node(server, "/paths/0").points
+    plan_a = frame.segment.paths["a"]
+    np.testing.assert_allclose(path_a[:, 0, :2], plan_a[:-1], rtol=1e-6)
+    np.testing.assert_allclose(path_a[:, 1, :2], plan_a[1:], rtol=1e-6)
+    assert server.scene.get_handle_by_name("/paths/2") is None
+    assert not node(server, "/conflicts/0").visible  # independent ran: no collision regions to show
+    np.testing.assert_allclose(node(server, "/markers/goals").batched_positions[:, :2], [[9.5, 1.5], [9.5, 4.5]])
+    assert node(server, "/markers/labels/b").text == "b"
+    np.testing.assert_allclose(node(server, "/goal_handles/a").position[:2], [9.5, 1.5])
+    assert "No coordination diagram" in view.panels.diagram_note.content
+    assert "**independent** solved" in view.panels.metrics.content
+    assert server.scene.get_handle_by_name("/diagram") is None
+
+
+def test_robots_move_with_the_clock_in_one_batched_node(server, view_of, lanes):
+    view, session = view_of(lanes)
+    session.play(False)
+    session.seek(3.25)
+    frame = view.step()
+    np.testing.assert_allclose(frame.positions, [[3.75, 1.5], [3.75, 4.5]])
+    np.testing.assert_allclose(node(server, "/robots/body").batched_positions[:, :2], frame.positions, rtol=1e-6)
+    lights = node(server, "/robots/light")
+    np.testing.assert_array_equal(lights.batched_colors, StateColors[[MotionState.MOVING] * 2])
+    session.seek(100.0)
+    view.step()
+    np.testing.assert_array_equal(lights.batched_colors, StateColors[[MotionState.ARRIVED] * 2])
+
+
+def test_collision_regions_and_the_2d_diagram_come_from_the_diagnostics(server, view_of, crossing):
+    view, _ = view_of(crossing)
+    frame = view.step()
+    diag = frame.segment.diagnostics
+    assert diag is not None and diag["regions"]
+    hot = node(server, "/conflicts/0")
+    assert hot.visible
+    ((s0, s1),) = diag["conflict_intervals"]["a"]
+    # robot a drives along y = 2.5 from x = 0.5: the highlighted stretch is exactly [0.5 + s0, 0.5 + s1]
+    np.testing.assert_allclose(hot.points[[0, -1], [0, 1], 0], [0.5 + s0, 0.5 + s1], rtol=1e-6)
+    np.testing.assert_allclose(hot.points[..., 1], 2.5, rtol=1e-6)
+    assert view.panels.diagram_image.visible and view.panels.diagram_image.image.shape[2] == 3
+    assert "1 collision region(s) over 2 robots" in view.panels.diagram_note.content
+    assert server.scene.get_handle_by_name("/diagram") is None  # 2 robots: the diagram is the 2D panel
+
+
+def test_three_robots_get_a_3d_diagram_beside_the_map(server, view_of, three):
+    view, _ = view_of(three)
+    view.step()
+    regions = node(server, "/diagram/regions")
+    assert len(regions.batched_positions) >= 2
+    assert node(server, "/diagram/curve").points.shape[1:] == (2, 3)
+    assert node(server, "/diagram").position[0] > three.grid.extent[1, 0]  # to the right of the map
+    assert view.panels.pair.visible and len(view.panels.pair.options) == 3
+
+
+def test_a_click_in_obstacle_mode_adds_an_obstacle_and_the_paths_avoid_it(server, view_of, lanes):
+    view, session = view_of(lanes)
+    view.set_obstacle_mode(True)
+    view._on_click(SimpleNamespace(ray_origin=(6.5, 1.5, 20.0), ray_direction=(0.0, 0.0, -1.0)))
+    assert session.wait_idle(30)
+    frame = view.step()
+    edits = node(server, "/map/edits")
+    np.testing.assert_allclose(edits.batched_positions, [[6.5, 1.5, 0.5]])
+    np.testing.assert_array_equal(edits.batched_colors, [ADDED_RGB])
+    cells = lanes.grid.world_to_cell(frame.segment.paths["a"])
+    assert not np.any(np.all(cells == [1, 6], axis=1))
+    np.testing.assert_allclose(node(server, "/paths/0").points[-1, 1, :2], [9.5, 1.5], rtol=1e-6)
+    # clicking the orange box's top removes it again
+    view._on_click(SimpleNamespace(ray_origin=(6.5, 1.5, 20.0), ray_direction=(0.0, 0.0, -1.0)))
+    assert session.wait_idle(30)
+    view.step()
+    assert not node(server, "/map/edits").visible
+    view.set_obstacle_mode(False)
+
+
+def test_dragging_a_goal_handle_moves_the_marker_then_replans(server, view_of, lanes):
+    view, session = view_of(lanes)
+    view._on_goal(1, "update", np.array([6.0, 2.2]))
+    view.step()
+    np.testing.assert_allclose(node(server, "/markers/goals").batched_positions[1, :2], [6.0, 2.2], rtol=1e-6)
+    view._on_goal(1, "end", np.array([6.2, 2.2]))
+    assert session.wait_idle(30)
+    frame = view.step()
+    np.testing.assert_allclose(frame.segment.paths["b"][-1], [6.5, 2.5])
+    np.testing.assert_allclose(node(server, "/goal_handles/b").position[:2], [6.5, 2.5])
+
+
+def test_hidden_obstacles_are_ghosts_until_discovered(server, view_of):
+    scen = Scenario(
+        "ghost",
+        grid_from_rows(["." * 12] * 5),
+        (Robot("a", (0.5, 2.5), (11.5, 2.5), 0.35),),
+        hidden_obstacles=((2, 8),),
+        sensor_range=1.5,
+    )
+    view, session = view_of(scen, "independent")
+    view.step()
+    ghost = node(server, "/map/hidden")
+    assert ghost.visible
+    np.testing.assert_allclose(ghost.batched_positions[:, :2], [[8.5, 2.5]])
+    assert not node(server, "/map/edits").visible
+    session.seek(7.0)  # within sensor range of the hidden cell
+    view.step()
+    assert session.wait_idle(30)
+    view.step()
+    assert not node(server, "/map/hidden").visible
+    np.testing.assert_allclose(node(server, "/map/edits").batched_positions[:, :2], [[8.5, 2.5]])
+    assert session.state().timeline.current.t0 > 0
+
+
+def test_terrain_maps_get_a_coloured_ground_and_robots_on_it(server, view_of):
+    hm = np.tile(np.linspace(0.0, 2.0, 8), (4, 1))
+    grid = GridMap(np.zeros((4, 8), dtype=bool), 1.0, np.zeros(2), hm)
+    scen = Scenario("slope", grid, (Robot("a", (0.5, 1.5), (7.5, 1.5), 0.35),))
+    view, _ = view_of(scen, "independent")
+    frame = view.step()
+    assert not node(server, "/map/grid").visible
+    z = node(server, "/robots/body").batched_positions[0, 2]
+    assert z == pytest.approx(hm[1, 0] * 0.75 + hm[1, 1] * 0.25, abs=1e-6)  # corner-lattice ground height
+    assert frame.segment.result.solved
