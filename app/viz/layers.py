@@ -6,9 +6,9 @@ updated per frame (plus a batched status light per robot). Node names (what the 
 for)::
 
     /map/ground /map/grid /map/obstacles /map/edits /map/hidden
-    /paths/<i> /conflicts/<i>          (i = robot index)
+    /paths/<i> /conflicts/<i> /trails/<i>     (i = robot index)
     /markers/starts /markers/goals /markers/labels/<id> /goal_handles/<id>
-    /robots/body /robots/light
+    /robots/body /robots/light /robots/sensor (scenarios with hidden obstacles)
     /diagram/regions /diagram/curve /diagram/marker /diagram/axes /diagram/labels/<k>
 """
 
@@ -155,11 +155,13 @@ class PathLayer:
         conflict_paths: Sequence[npt.NDArray[np.float64] | None] | None = None,
         *,
         faded: bool = False,
+        trails: Sequence[npt.NDArray[np.float64]] | None = None,
     ) -> None:
         """``paths[i]`` ``(M, 2)`` per robot; ``conflicts[i]`` arc-length intervals along ``conflict_paths[i]``
-        (the coordination planner's paths) or None. ``faded`` draws thinner lines (paths without a plan)."""
+        (the coordination planner's paths) or None. ``faded`` draws thinner lines (paths without a plan);
+        ``trails[i]`` is the route already driven before the current plan (thin, pale)."""
         for i in range(len(paths), self._count):
-            for prefix in ("/paths", "/conflicts"):
+            for prefix in ("/paths", "/conflicts", "/trails"):
                 handle = self.scene.get_handle_by_name(f"{prefix}/{i}")
                 if handle is not None:
                     handle.remove()
@@ -177,6 +179,12 @@ class PathLayer:
                 f"/conflicts/{i}", hot if len(hot) else np.zeros((1, 2, 3)), CONFLICT_RGB, thickness=1.8 * thick
             )
             node.visible = len(hot) > 0
+            trail = geo.path_segments(trails[i], grid, 0.5 * lift, corners) if trails is not None else np.zeros(0)
+            pale = (0.45 * colors[i] + 0.55 * 255).astype(np.uint8)
+            node = self.scene.add_line_segments(
+                f"/trails/{i}", trail if len(trail) else np.zeros((1, 2, 3)), pale, thickness=0.6 * thick
+            )
+            node.visible = len(trail) > 0
 
 
 class MarkerLayer:
@@ -299,6 +307,7 @@ class RobotLayer:
         self.body: viser.BatchedMeshHandle | None = None
         self.light: viser.BatchedMeshHandle | None = None
         self._states: npt.NDArray[np.int8] | None = None
+        self.sensor: viser.BatchedMeshHandle | None = None
         self._height = np.zeros(0)
         self._light_z = np.zeros(0)
 
@@ -307,6 +316,9 @@ class RobotLayer:
     ) -> None:
         """``radii`` ``(N,)``, ``colors`` ``(N, 3)``, ``positions`` ``(N, 3)`` (x, y, ground z)."""
         n = len(radii)
+        if self.sensor is not None:
+            self.sensor.remove()
+            self.sensor = None
         self._height = np.maximum(0.12, 0.6 * radii)
         cyl_v, cyl_f = geo.cylinder_mesh(32)
         self.body = self.scene.add_batched_meshes_simple(
@@ -334,12 +346,32 @@ class RobotLayer:
         )
         self._states = None
 
+    def draw_sensors(self, sensor_range: float, positions: npt.NDArray[np.float64]) -> None:
+        """Translucent discs of the sensor range around every robot (scenarios with hidden obstacles)."""
+        n = len(positions)
+        cyl_v, cyl_f = geo.cylinder_mesh(48)
+        self.sensor = self.scene.add_batched_meshes_simple(
+            "/robots/sensor",
+            cyl_v,
+            cyl_f,
+            batched_wxyzs=_wxyz(n),
+            batched_positions=positions,
+            batched_scales=np.tile([sensor_range, sensor_range, 0.01], (n, 1)),
+            batched_colors=np.tile(np.array(HIDDEN_RGB, dtype=np.uint8), (n, 1)),
+            opacity=0.12,
+            lod="off",
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+
     def update(self, positions: npt.NDArray[np.float64], states: npt.NDArray[np.int8]) -> None:
         """Move every robot (``positions`` ``(N, 3)``) and recolour the lights whose ``states`` ``(N,)``
         changed."""
         if self.body is None or self.light is None:
             return
         self.body.batched_positions = positions
+        if self.sensor is not None:
+            self.sensor.batched_positions = positions
         lights = positions.copy()
         lights[:, 2] += self._light_z
         self.light.batched_positions = lights
@@ -356,7 +388,7 @@ def _sphere() -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
 
 
 class DiagramLayer:
-    """The 3D coordination diagram of three robots, beside the map: region prisms, the schedule curve, and
+    """The 3D coordination diagram of three robots, behind the map: region prisms, the schedule curve, and
     a marker at the current lattice point."""
 
     def __init__(self, scene: viser.SceneApi) -> None:
@@ -379,8 +411,9 @@ class DiagramLayer:
         self.diagram = diagram
         (x0, y0), (x1, y1) = grid.extent
         span = max(x1 - x0, y1 - y0)
-        self.side = 0.7 * span
-        self.origin = np.array([x1 + 0.15 * span, y0 + 0.5 * (y1 - y0) - 0.5 * self.side, 0.0])
+        self.side = 0.6 * span
+        # behind the map as the default camera sees it (from -y), so both are in view
+        self.origin = np.array([0.5 * (x0 + x1) - 0.5 * self.side, y1 + 0.2 * span, 0.0])
         self.scene.add_frame("/diagram", show_axes=False, position=tuple(self.origin), visible=visible)
         cen, size, owner = region_boxes_3d(diagram, self.axes, self.side)
         if len(cen):

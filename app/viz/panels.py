@@ -218,6 +218,9 @@ class Panels:
         self.time.max = max(round(frame.end + 0.05, 2), 0.1)
 
     def show_progress(self, state: SceneState) -> None:
+        """The job's progress, and playback widgets in step with the clock (another client may have moved it)."""
+        pb = state.playback
+        self.play.value, self.loop.value, self.speed.value = pb.playing, pb.loop, pb.speed
         self.progress.visible = state.planning
         if state.planning:
             self.progress.value = float(np.clip(100.0 * state.progress, 0.0, 100.0))

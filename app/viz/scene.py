@@ -54,6 +54,8 @@ class SceneView:
         self.session = session
         self.fps = fps
         server.scene.set_up_direction("+z")
+        # the default environment map washes colours out; keep it for soft fill light only
+        server.scene.configure_environment_map("warehouse", environment_intensity=0.35)
         scene = server.scene
         self.map = MapLayer(scene)
         self.paths = PathLayer(scene)
@@ -219,17 +221,23 @@ class SceneView:
         self._colors = geo.robot_colors(s.n_robots)
         radii = np.array([r.radius for r in s.robots])
         xy = frame.positions
-        self.robots.draw(radii, self._colors, np.column_stack([xy, geo.ground_height(s.grid, xy, self._corners)]))
-        self._set_camera(s.grid)
+        xyz = np.column_stack([xy, geo.ground_height(s.grid, xy, self._corners)])
+        self.robots.draw(radii, self._colors, xyz)
+        if s.hidden_obstacles:
+            self.robots.draw_sensors(s.sensor_range, xyz)
+        self._set_camera(s.grid, s.n_robots)
         self.panels.run(lambda: self.panels.show_scenario(s, state))
         self._segment = None
 
-    def _set_camera(self, grid: GridMap) -> None:
+    def _set_camera(self, grid: GridMap, n_robots: int) -> None:
         (x0, y0), (x1, y1) = grid.extent
         span = max(x1 - x0, y1 - y0)
+        if n_robots == 3:  # frame the 3D coordination diagram behind the map too
+            y1 += 0.8 * span
+            span = max(x1 - x0, y1 - y0)
         # look a little right of the map's centre: the panel covers the right of the window
         centre = np.array([(x0 + x1) / 2 + 0.12 * span, (y0 + y1) / 2, 0.0])
-        position = centre + np.array([0.0, -0.62 * span, 0.72 * span])
+        position = centre + np.array([0.0, -0.7 * span, 0.8 * span])
         cam = self.server.initial_camera
         cam.position = tuple(position)
         cam.look_at = tuple(centre)
@@ -260,7 +268,10 @@ class SceneView:
         conflicts = [diagram.conflict_intervals.get(i, ()) for i in ids] if diagram else None
         cpaths = [diagram.paths.get(i) for i in ids] if diagram else None
         faded = seg.result is None or not seg.result.solved
-        self.paths.draw(s.grid, self._corners, paths, self._colors, self.map.sizes, conflicts, cpaths, faded=faded)
+        trails = state.timeline.trails(seg)
+        self.paths.draw(
+            s.grid, self._corners, paths, self._colors, self.map.sizes, conflicts, cpaths, faded=faded, trails=trails
+        )
         self._draw_diagram(diagram, note, s)
         self.panels.run(lambda: self.panels.show_plan(state, frame))
         self._segment = seg

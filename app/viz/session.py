@@ -26,7 +26,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -97,6 +97,7 @@ class SceneState:
     progress: float
     status: str
     timeline: Timeline
+    playback: Playback  # a copy
 
 
 @dataclass
@@ -240,6 +241,7 @@ class Session:
                 w.progress,
                 w.status,
                 w.timeline,
+                replace(w.clock),
             )
 
     def notices(self) -> list[Notice]:

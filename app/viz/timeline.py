@@ -170,6 +170,21 @@ class Timeline:
         seg = self.at(t)
         return seg.bundle.states(t - seg.t0)
 
+    def trails(self, upto: Segment) -> list[npt.NDArray[np.float64]]:
+        """Per robot, the ``(M, 2)`` route driven on the segments before ``upto`` (empty on the first plan):
+        what a robot has already done before its current plan took over."""
+        k = next((i for i, s in enumerate(self.segments) if s is upto), len(self.segments) - 1)
+        n = upto.bundle.n
+        parts: list[list[npt.NDArray[np.float64]]] = [[] for _ in range(n)]
+        for seg, nxt in zip(self.segments[:k], self.segments[1 : k + 1], strict=True):
+            d = nxt.t0 - seg.t0
+            b = seg.bundle
+            ends = b.positions(d)
+            for i in range(min(n, b.n)):
+                inside = b.times[i] < d
+                parts[i].append(np.vstack([b.xy[i][inside], ends[i : i + 1]]))
+        return [np.vstack(p) if p else np.zeros((0, 2)) for p in parts]
+
     def splice(self, segment: Segment) -> None:
         """Continue on ``segment`` from its t0, dropping every segment that starts at or after it."""
         self.segments = [s for s in self.segments if s.t0 < segment.t0] + [segment]

@@ -112,7 +112,7 @@ def test_three_robots_get_a_3d_diagram_beside_the_map(server, view_of, three):
     regions = node(server, "/diagram/regions")
     assert len(regions.batched_positions) >= 2
     assert node(server, "/diagram/curve").points.shape[1:] == (2, 3)
-    assert node(server, "/diagram").position[0] > three.grid.extent[1, 0]  # to the right of the map
+    assert node(server, "/diagram").position[1] > three.grid.extent[1, 1]  # behind the map
     assert view.panels.pair.visible and len(view.panels.pair.options) == 3
 
 

@@ -86,3 +86,17 @@ def test_an_empty_bundle():
     b = TrajectoryBundle.static(np.zeros((0, 2)))
     assert b.positions(1.0).shape == (0, 2) and b.states(1.0).shape == (0,)
     assert b.end_time == pytest.approx(0.0)
+
+
+def test_trails_are_the_routes_driven_before_the_current_plan():
+    first = Segment(0.0, TrajectoryBundle.from_trajectories(_trajs()))
+    tl = Timeline(first)
+    assert [len(t) for t in tl.trails(first)] == [0, 0]
+    second = Segment(2.5, TrajectoryBundle.static([[2, 0], [5, 5]]))
+    tl.splice(second)
+    third = Segment(4.0, TrajectoryBundle.static([[2, 0], [5, 5]]))
+    tl.splice(third)
+    a, b = tl.trails(third)
+    np.testing.assert_allclose(a, [[0, 0], [2, 0], [2, 0], [2, 0], [2, 0]])  # drove to (2, 0), then waited
+    np.testing.assert_allclose(b[[0, -1]], [[5, 5], [5, 5]])
+    np.testing.assert_allclose(tl.trails(second)[0], [[0, 0], [2, 0], [2, 0]])

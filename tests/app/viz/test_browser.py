@@ -1,0 +1,218 @@
+"""The scene in a real browser: Playwright drives Debian's /usr/bin/chromium (headless, SwiftShader WebGL).
+
+One page for the module (rendering is slow in software): it loads and renders the map, paths, robots and
+panels; clicking Replan produces a new plan; dragging a goal's gizmo arrow changes that robot's path; a click
+in add-obstacle mode adds an obstacle that the new paths avoid. Screenshots are written to ``tmp_path`` (set
+``FLEETPLAN_SCREENSHOTS=dir`` to keep them).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from app.settings import Settings
+from app.viz import start_scene
+from app.viz.geometry import PALETTE
+from tests.planner.helpers import scenario
+
+CHROMIUM = Path("/usr/bin/chromium")
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+VIEWPORT = {"width": 1280, "height": 800}
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium at /usr/bin/chromium (make chromium)"),
+]
+
+
+def _wait(cond, timeout=20.0, every=0.1, what="condition"):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        value = cond()
+        if value:
+            return value
+        time.sleep(every)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def shots(tmp_path_factory):
+    keep = os.environ.get("FLEETPLAN_SCREENSHOTS")
+    d = Path(keep) if keep else tmp_path_factory.mktemp("shots")
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+@pytest.fixture(scope="module")
+def scene(service, tmp_path_factory):
+    """Two robots on parallel lanes (``independent`` solves it and every edit below)."""
+    lanes = scenario(
+        ["." * 12] * 7, [("a", (0, 1), (11, 1)), ("b", (0, 5), (11, 5))], name="lanes", method="independent"
+    )
+    settings = Settings(viz_port=0, db_path=tmp_path_factory.mktemp("db") / "s.sqlite3")
+    handle = start_scene(service, settings, scenario=lanes)
+    handle.session.play(False)  # robots at their starts: the clicks below aim at fixed places
+    assert handle.session.wait_idle(30)
+    yield handle
+    handle.close()
+
+
+@pytest.fixture(scope="module")
+def page(scene):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(
+            str(Path(scene.session.service.settings.db_path).parent / "chromium"),
+            executable_path=str(CHROMIUM),
+            headless=True,
+            args=ARGS,
+            viewport=VIEWPORT,
+        )
+        pg = ctx.new_page()
+        pg.goto(scene.url)
+        pg.get_by_role("button", name="Replan").wait_for(timeout=30_000)
+        yield pg
+        ctx.close()
+
+
+def _client(scene):
+    clients = _wait(lambda: list(scene.server.get_clients().values()), what="a browser client")
+    client = clients[0]
+    _wait(lambda: client.camera.update_timestamp > 0, what="the client's camera")
+    return client
+
+
+def _look_down(scene, client, centre, height):
+    """Put the camera above ``centre`` (x, y) looking almost straight down (+y up on screen)."""
+    c = np.array([centre[0], centre[1], 0.0])
+    client.camera.position = c + np.array([0.0, -0.02 * height, height])
+    client.camera.look_at = c
+    target = c + np.array([0.0, -0.02 * height, height])
+    _wait(lambda: np.allclose(client.camera.position, target, atol=1e-3), what="the camera to move")
+    time.sleep(1.5)  # a couple of software-rendered frames
+
+
+def _pixel(client, xyz):
+    """Project a world point to canvas pixels with the client's own camera (OpenCV convention, as viser)."""
+    cam = client.camera
+    w, x, y, z = cam.wxyz
+    r = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    pc = r.T @ (np.asarray(xyz, dtype=float) - cam.position)
+    f = 0.5 * cam.image_height / np.tan(0.5 * cam.fov)
+    return (0.5 * cam.image_width + f * pc[0] / pc[2], 0.5 * cam.image_height + f * pc[1] / pc[2])
+
+
+def _hue_sat(rgb):
+    """Hue in [0, 1) and saturation of an ``(..., 3)`` RGB image."""
+    c = rgb.astype(float) / 255.0
+    mx, mn = c.max(-1), c.min(-1)
+    d = np.where(mx > mn, mx - mn, 1.0)
+    r, g, b = c[..., 0], c[..., 1], c[..., 2]
+    h = np.where(mx == r, (g - b) / d % 6, np.where(mx == g, (b - r) / d + 2, (r - g) / d + 4)) / 6.0
+    return np.where(mx > mn, h, 0.0), np.where(mx > 0, (mx - mn) / np.where(mx > 0, mx, 1.0), 0.0)
+
+
+def test_the_page_loads_and_renders_map_paths_robots_and_panels(scene, page, shots):
+    time.sleep(8)  # SwiftShader renders a few frames a second
+    out = shots / "scene.png"
+    page.screenshot(path=str(out))
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    canvas = img[:, : VIEWPORT["width"] - 340]  # left of the panel
+    assert len(np.unique(canvas.reshape(-1, 3), axis=0)) > 200  # not blank: shaded floor, grid, meshes
+    hue, sat = _hue_sat(canvas)
+    for rgb in PALETTE[:2]:  # both robots' colours (paths, bodies; lit, so compare hues) appear
+        h0, _ = _hue_sat(rgb.reshape(1, 1, 3).astype(int))
+        close = (np.abs((hue - h0[0, 0] + 0.5) % 1.0 - 0.5) < 0.03) & (sat > 0.4)
+        assert close.sum() > 200, f"too few pixels of robot colour {rgb}"
+    for text in ("Scenario", "Planning", "Playback", "Replan", "independent"):
+        assert page.get_by_text(text).first.is_visible()
+
+
+def test_clicking_replan_produces_a_new_plan(scene, page):
+    before = scene.session.plans_installed
+    page.get_by_role("button", name="Replan").click()
+    _wait(lambda: scene.session.plans_installed > before, what="a new plan")
+    assert scene.session.state().timeline.current.result.solved
+
+
+def test_dragging_a_goal_changes_that_robots_path(scene, page, shots):
+    client = _client(scene)
+    goal = scene.session.state().goals[1]  # robot b at (11.5, 5.5)
+    _look_down(scene, client, (goal[0] - 1.5, goal[1]), 5.0)
+    gizmo = scene.view.markers.handles["b"]
+    scale = float(gizmo.scale)
+    before = scene.session.plans_installed
+    z = gizmo.position[2]
+    grab = _pixel(client, (goal[0] + 0.92 * scale, goal[1], z))  # the x arrow's cone
+    drop = _pixel(client, (goal[0] + 0.92 * scale - 3.0, goal[1], z))  # three metres to the left
+    page.mouse.move(*grab)
+    page.mouse.down()
+    for k in range(1, 11):
+        page.mouse.move(grab[0] + (drop[0] - grab[0]) * k / 10, grab[1] + (drop[1] - grab[1]) * k / 10)
+        time.sleep(0.05)
+    page.mouse.up()
+    _wait(lambda: scene.session.plans_installed > before, what="the replan after the drag")
+    st = scene.session.state()
+    np.testing.assert_allclose(st.goals[1], [8.5, 5.5])
+    path_b = st.timeline.current.paths["b"]
+    np.testing.assert_allclose(path_b[-1], [8.5, 5.5])
+    np.testing.assert_allclose(st.timeline.current.paths["a"][-1], [11.5, 1.5])  # the other robot's goal stays
+    time.sleep(2)
+    page.screenshot(path=str(shots / "after-drag.png"))
+
+
+def test_a_click_in_add_obstacle_mode_adds_an_obstacle_the_new_paths_avoid(scene, page, shots):
+    client = _client(scene)
+    _look_down(scene, client, (6.0, 3.5), 11.0)
+    page.get_by_label("Add obstacle mode").check()
+    _wait(lambda: scene.view.panels.obstacle_mode.value, what="obstacle mode")
+    time.sleep(0.5)
+    before = scene.session.plans_installed
+    target = (6, 1)  # (col, row) on robot a's lane
+    page.mouse.click(*_pixel(client, (target[0] + 0.5, target[1] + 0.5, 0.0)))
+    _wait(lambda: scene.session.plans_installed > before, what="the replan after the click")
+    st = scene.session.state()
+    assert st.added == {(1, 6)}
+    cells = st.scenario.grid.world_to_cell(st.timeline.current.paths["a"])
+    assert not np.any(np.all(cells == [1, 6], axis=1))
+    assert st.timeline.current.result.solved
+    time.sleep(3)
+    page.screenshot(path=str(shots / "after-obstacle.png"))
+
+
+def test_a_second_client_sees_the_same_scene(scene, page, shots):
+    audience = page.context.new_page()
+    audience.goto(scene.url)
+    audience.get_by_role("button", name="Replan").wait_for(timeout=30_000)
+    _wait(lambda: len(scene.server.get_clients()) == 2, what="the second client")
+    m = scene.session.state().timeline.current.result.metrics
+    audience.get_by_text(f"makespan {m.makespan:.2f} s").wait_for(timeout=10_000)  # the same plan
+    assert audience.get_by_label("Add obstacle mode").is_checked()  # the same panels
+    scene.session.seek(2.0)
+    want = f"t = {2.0:.2f} s"
+    audience.get_by_text(want).first.wait_for(timeout=10_000)  # one clock for everyone
+    page.get_by_text(want).first.wait_for(timeout=10_000)
+    time.sleep(4)
+    audience.screenshot(path=str(shots / "audience.png"))
+    audience.close()
