@@ -38,6 +38,7 @@ HELP = (
 STATE_NAMES = {MotionState.MOVING: "moving", MotionState.HALTED: "halted", MotionState.ARRIVED: "arrived"}
 TABLE_ROWS = 12
 SEEK_QUIET_S = 0.6  # after a user moves the time slider, the server leaves it alone this long
+SYNC_QUIET_S = 1.0  # likewise for the playback widgets the server keeps in step with the clock
 
 
 def _blank(size: int = 300) -> np.ndarray:
@@ -100,9 +101,9 @@ class Panels:
             self.speed = gui.add_slider("Speed (×)", min=0.25, max=4.0, step=0.25, initial_value=1.0)
             self.clock = gui.add_markdown("")
             self.table = gui.add_markdown("")
-        self.play.on_update(lambda e: self.session.play(e.target.value))
-        self.loop.on_update(lambda e: self.session.set_loop(e.target.value))
-        self.speed.on_update(lambda e: self.session.set_speed(e.target.value))
+        self.play.on_update(lambda e: e.client is not None and self.session.play(e.target.value))
+        self.loop.on_update(lambda e: e.client is not None and self.session.set_loop(e.target.value))
+        self.speed.on_update(lambda e: e.client is not None and self.session.set_speed(e.target.value))
         self.time.on_update(self._on_seek)
 
     def _build_edit(self, gui: viser.GuiApi, state: SceneState) -> None:
@@ -143,7 +144,7 @@ class Panels:
         except FleetplanError as exc:
             self.tell(event.client, "Cannot load scenario", str(exc), "red")
             return
-        self.session.load(scenario, self.method.value)
+        self.session.load(scenario)  # its own method if registered, else the first
         self.save_name.value = f"{scenario.name}-edited"
 
     def _on_save(self, event: viser.GuiEvent) -> None:
@@ -220,7 +221,9 @@ class Panels:
     def show_progress(self, state: SceneState) -> None:
         """The job's progress, and playback widgets in step with the clock (another client may have moved it)."""
         pb = state.playback
-        self.play.value, self.loop.value, self.speed.value = pb.playing, pb.loop, pb.speed
+        for handle, value in ((self.play, pb.playing), (self.loop, pb.loop), (self.speed, pb.speed)):
+            if time.time() - handle.update_timestamp > SYNC_QUIET_S:  # never overwrite a click in flight
+                handle.value = value
         self.progress.visible = state.planning
         if state.planning:
             self.progress.value = float(np.clip(100.0 * state.progress, 0.0, 100.0))

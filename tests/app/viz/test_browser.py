@@ -98,17 +98,31 @@ def _client(scene):
 
 
 def _look_down(scene, client, centre, height):
-    """Put the camera above ``centre`` (x, y) looking almost straight down (+y up on screen)."""
+    """Put the camera above ``centre`` (x, y) looking almost straight down (+y up on screen), and wait until the
+    browser reports that camera back, steady (its controls may animate the move)."""
     c = np.array([centre[0], centre[1], 0.0])
-    client.camera.position = c + np.array([0.0, -0.02 * height, height])
-    client.camera.look_at = c
     target = c + np.array([0.0, -0.02 * height, height])
-    _wait(lambda: np.allclose(client.camera.position, target, atol=1e-3), what="the camera to move")
-    time.sleep(1.5)  # a couple of software-rendered frames
+    cam = client.camera
+    t_set = time.time()
+    cam.position = target
+    cam.look_at = c
+    seen: list[np.ndarray] = []
+
+    def steady():
+        if cam.update_timestamp <= t_set + 1e-3:
+            return False  # no report from the browser since the move
+        seen.append(np.array(cam.position, dtype=float))
+        return len(seen) >= 3 and np.allclose(seen[-1], target, atol=1e-2) and np.allclose(seen[-1], seen[-3])
+
+    _wait(steady, every=0.25, what="the browser's camera to settle")
+    time.sleep(1.0)  # a couple of software-rendered frames
 
 
-def _pixel(client, xyz):
-    """Project a world point to canvas pixels with the client's own camera (OpenCV convention, as viser)."""
+def _pixel(page, client, xyz):
+    """Project a world point to page pixels with the client's own camera (OpenCV convention, as viser).
+
+    The camera reports its render size, which viser lowers when frames are slow; the projection is done in
+    normalised coordinates and scaled to the canvas element's size on the page."""
     cam = client.camera
     w, x, y, z = cam.wxyz
     r = np.array(
@@ -119,8 +133,9 @@ def _pixel(client, xyz):
         ]
     )
     pc = r.T @ (np.asarray(xyz, dtype=float) - cam.position)
-    f = 0.5 * cam.image_height / np.tan(0.5 * cam.fov)
-    return (0.5 * cam.image_width + f * pc[0] / pc[2], 0.5 * cam.image_height + f * pc[1] / pc[2])
+    box = page.locator("canvas").first.bounding_box()
+    f = 0.5 * box["height"] / np.tan(0.5 * cam.fov)
+    return (box["x"] + 0.5 * box["width"] + f * pc[0] / pc[2], box["y"] + 0.5 * box["height"] + f * pc[1] / pc[2])
 
 
 def _hue_sat(rgb):
@@ -164,8 +179,8 @@ def test_dragging_a_goal_changes_that_robots_path(scene, page, shots):
     scale = float(gizmo.scale)
     before = scene.session.plans_installed
     z = gizmo.position[2]
-    grab = _pixel(client, (goal[0] + 0.92 * scale, goal[1], z))  # the x arrow's cone
-    drop = _pixel(client, (goal[0] + 0.92 * scale - 3.0, goal[1], z))  # three metres to the left
+    grab = _pixel(page, client, (goal[0] + 0.92 * scale, goal[1], z))  # the x arrow's cone
+    drop = _pixel(page, client, (goal[0] + 0.92 * scale - 3.0, goal[1], z))  # three metres to the left
     page.mouse.move(*grab)
     page.mouse.down()
     for k in range(1, 11):
@@ -190,7 +205,7 @@ def test_a_click_in_add_obstacle_mode_adds_an_obstacle_the_new_paths_avoid(scene
     time.sleep(0.5)
     before = scene.session.plans_installed
     target = (6, 1)  # (col, row) on robot a's lane
-    page.mouse.click(*_pixel(client, (target[0] + 0.5, target[1] + 0.5, 0.0)))
+    page.mouse.click(*_pixel(page, client, (target[0] + 0.5, target[1] + 0.5, 0.0)))
     _wait(lambda: scene.session.plans_installed > before, what="the replan after the click")
     st = scene.session.state()
     assert st.added == {(1, 6)}

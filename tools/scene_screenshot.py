@@ -1,0 +1,85 @@
+"""Screenshot of the 3D scene in headless Chromium (for the README's docs/screenshot.png).
+
+Starts a planning service and the scene on a free port, waits for the plan, moves the clock to ``--time``
+(paused there), opens Debian's /usr/bin/chromium through Playwright, waits for the software renderer, closes
+the "software WebGL" notice and saves the page::
+
+    python tools/scene_screenshot.py --scenario crossing --time 6 --out docs/screenshot.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from playwright.sync_api import sync_playwright
+
+from app.service import PlanningService
+from app.settings import Settings
+from app.viz import start_scene
+
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="crossing", help="shipped name, saved id or scenario JSON file")
+    ap.add_argument("--method", help="planning method (default: the scenario's if registered, else the first)")
+    ap.add_argument("--time", type=float, help="pause the animation at this time (s); default: let it play")
+    ap.add_argument("--out", default="docs/screenshot.png")
+    ap.add_argument("--width", type=int, default=1400)
+    ap.add_argument("--height", type=int, default=860)
+    ap.add_argument("--wait", type=float, default=10.0, help="seconds to let the software renderer draw")
+    args = ap.parse_args()
+
+    tmp = Path(tempfile.mkdtemp())
+    settings = Settings(viz_port=0, workers=1, default_scenario=args.scenario, db_path=tmp / "s.sqlite3")
+    with PlanningService(settings) as service:
+        handle = start_scene(service, settings)
+        try:
+            if args.method:
+                handle.session.set_method(args.method)
+                handle.session.replan()
+            handle.session.wait_idle(60)
+            if args.time is not None:
+                handle.session.play(False)
+                handle.session.seek(args.time)
+            with sync_playwright() as p:
+                ctx = p.chromium.launch_persistent_context(
+                    str(tmp / "chromium"),
+                    executable_path="/usr/bin/chromium",
+                    headless=True,
+                    args=ARGS,
+                    viewport={"width": args.width, "height": args.height},
+                )
+                page = ctx.new_page()
+                page.goto(handle.url)
+                page.get_by_role("button", name="Replan").wait_for(timeout=30_000)
+                time.sleep(2)
+                for button in page.locator(".mantine-Notification-root button").all():
+                    button.click()  # the "software WebGL rendering" notice
+                time.sleep(args.wait)
+                Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+                page.screenshot(path=args.out)
+                ctx.close()
+            state = handle.session.state()
+            result = state.timeline.current.result
+            print(f"{args.out}: scenario {state.scenario.name}, {result.method if result else '-'}: {state.status}")
+        finally:
+            handle.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
