@@ -39,6 +39,7 @@ test: $(STAMP) chromium lint
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_dstar.py
+	$(PY) benchmarks/bench_viz.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -5,6 +5,7 @@ Starts a planning service and the scene on a free port, waits for the plan, move
 the "software WebGL" notice and saves the page::
 
     python tools/scene_screenshot.py --scenario crossing --time 6 --out docs/screenshot.png
+    python tools/scene_screenshot.py --scenario arena --obstacle 9,5 --edit-at 2 --time 5.5
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ def main() -> int:
     ap.add_argument("--scenario", default="crossing", help="shipped name, saved id or scenario JSON file")
     ap.add_argument("--method", help="planning method (default: the scenario's if registered, else the first)")
     ap.add_argument("--time", type=float, help="pause the animation at this time (s); default: let it play")
+    ap.add_argument("--obstacle", action="append", default=[], metavar="ROW,COL", help="add an obstacle (repeatable)")
+    ap.add_argument("--edit-at", type=float, default=0.0, help="time (s) at which the obstacles are added")
     ap.add_argument("--out", default="docs/screenshot.png")
     ap.add_argument("--width", type=int, default=1400)
     ap.add_argument("--height", type=int, default=860)
@@ -52,6 +55,14 @@ def main() -> int:
                 handle.session.set_method(args.method)
                 handle.session.replan()
             handle.session.wait_idle(60)
+            if args.obstacle:
+                handle.session.play(False)
+                handle.session.seek(args.edit_at)
+                for spec in args.obstacle:
+                    row, col = (int(v) for v in spec.split(","))
+                    handle.session.toggle_obstacle((row, col))
+                    handle.session.wait_idle(60)
+                handle.session.play(True)
             if args.time is not None:
                 handle.session.play(False)
                 handle.session.seek(args.time)

@@ -194,9 +194,12 @@ def pair_image(diagram: Diagram, i: int, j: int, *, size: int = 300) -> PairImag
         raise ValueError(f"need two different robot indices below {diagram.n}, got {i} and {j}")
     left, bottom, top, right = 30, 26, 8, 10
     plot = size - max(left + right, top + bottom)
-    mask = diagram.pair_mask(i, j)  # rows k_i, cols k_j
-    raster = np.where(mask.T[::-1, :, None], np.array(REGION_RGB, np.uint8), np.array(FREE_RGB, np.uint8))
-    tile = Image.fromarray(raster.astype(np.uint8)).resize((plot, plot), Image.Resampling.NEAREST)
+    mask = diagram.pair_mask(i, j).T[::-1]  # image rows: k_j from the top down; columns: k_i
+    if max(mask.shape) > plot:  # shrinking: a pixel shows a region if any lattice point under it collides
+        hit = np.asarray(Image.fromarray(mask.astype(np.float32)).resize((plot, plot), Image.Resampling.BOX)) > 0
+    else:
+        hit = np.asarray(Image.fromarray(mask.astype(np.uint8)).resize((plot, plot), Image.Resampling.NEAREST)) > 0
+    tile = Image.fromarray(np.where(hit[:, :, None], np.uint8(REGION_RGB), np.uint8(FREE_RGB)).astype(np.uint8))
     img = Image.new("RGB", (left + plot + right, top + plot + bottom), (255, 255, 255))
     img.paste(tile, (left, top))
     out = PairImage(

@@ -132,11 +132,17 @@ def ground_height(grid: GridMap, xy: npt.ArrayLike, corners: npt.NDArray[np.floa
 def terrain_mesh(grid: GridMap, color_by: str = "height") -> trimesh.Trimesh:
     """The ground as one triangle mesh over the cell corners, vertex-coloured by height or slope.
 
-    A flat map gives a flat grey floor of the map's extent. ``color_by`` is ``"height"`` or ``"slope"``.
+    A flat map gives a flat grey floor of the map's extent (two triangles). ``color_by`` is ``"height"`` or
+    ``"slope"``.
     """
     if color_by not in ("height", "slope"):
         raise ValueError(f"color_by must be 'height' or 'slope', got {color_by!r}")
     h, w = grid.shape
+    if grid.heightmap is None:  # one quad is enough for a flat floor
+        (x0, y0), (x1, y1) = grid.extent
+        verts = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
+        rgba = np.tile(np.array([222, 224, 228, 255], dtype=np.uint8), (4, 1))
+        return trimesh.Trimesh(verts, np.array([[0, 1, 2], [0, 2, 3]]), vertex_colors=rgba, process=False)
     zc = corner_heights(grid)
     jj, ii = np.meshgrid(np.arange(w + 1), np.arange(h + 1))
     verts = np.column_stack(
@@ -145,9 +151,7 @@ def terrain_mesh(grid: GridMap, color_by: str = "height") -> trimesh.Trimesh:
     idx = np.arange((h + 1) * (w + 1)).reshape(h + 1, w + 1)
     a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
     faces = np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])  # counter-clockwise: +Z up
-    if grid.heightmap is None:
-        colors = np.tile(np.array([222, 224, 228], dtype=np.uint8), (len(verts), 1))
-    elif color_by == "height":
+    if color_by == "height":
         span = float(np.ptp(zc))
         colors = _ramp((zc.ravel() - zc.min()) / span if span > 0 else np.zeros(zc.size), _HEIGHT_RAMP)
     else:

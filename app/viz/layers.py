@@ -30,8 +30,8 @@ from .timeline import MotionState
 __all__ = ["DiagramLayer", "MapLayer", "MarkerLayer", "PathLayer", "RobotLayer", "StateColors", "scene_scale"]
 
 OBSTACLE_RGB = (96, 102, 116)
-ADDED_RGB = (240, 150, 40)
-DISCOVERED_RGB = (200, 40, 40)
+ADDED_RGB = (255, 115, 0)
+DISCOVERED_RGB = (215, 15, 25)
 HIDDEN_RGB = (150, 60, 200)
 CONFLICT_RGB = (230, 30, 30)
 CURVE_RGB = (30, 90, 200)
@@ -252,6 +252,14 @@ class MarkerLayer:
         goals: npt.NDArray[np.float64],
         on_goal: Callable[[int, str, npt.NDArray[np.float64]], None] | None,
     ) -> None:
+        ids = [r.id for r in scenario.robots]
+        if on_goal is not None and list(self.handles) == ids:
+            # keep the gizmos (one may be in a user's hand); move only those whose goal moved
+            for k, rid in enumerate(ids):
+                h = self.handles[rid]
+                if not np.allclose(h.position[:2], goals[k], atol=1e-9):
+                    h.position = (goals[k, 0], goals[k, 1], self._z[k] + 0.05)
+            return
         for h in self.handles.values():
             h.remove()
         self.handles = {}

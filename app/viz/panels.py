@@ -33,7 +33,10 @@ HELP = (
     "**Drag** a goal's arrows to move it; the robot replans when you let go.  \n"
     "**Add obstacle mode**: click the floor to drop an obstacle (each robot's D\\* Lite repairs its path, the "
     "fleet re-coordinates, the animation goes on from now); click an orange obstacle to remove it.  \n"
-    "Purple ghosts are **hidden obstacles** the robots do not know; they discover them within sensor range."
+    "**Legend**: grey boxes are the map, orange ones yours, red ones discovered; purple ghosts are **hidden "
+    "obstacles** the robots do not know until one comes within sensor range (purple disc). Red stretches of a path "
+    "lie in a collision region; pale lines are the routes already driven. Lights on the robots: green moving, "
+    "amber halted, blue arrived."
 )
 STATE_NAMES = {MotionState.MOVING: "moving", MotionState.HALTED: "halted", MotionState.ARRIVED: "arrived"}
 TABLE_ROWS = 12

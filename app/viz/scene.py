@@ -237,7 +237,7 @@ class SceneView:
             span = max(x1 - x0, y1 - y0)
         # look a little right of the map's centre: the panel covers the right of the window
         centre = np.array([(x0 + x1) / 2 + 0.12 * span, (y0 + y1) / 2, 0.0])
-        position = centre + np.array([0.0, -0.7 * span, 0.8 * span])
+        position = centre + np.array([0.0, -0.62 * span, 0.72 * span])
         cam = self.server.initial_camera
         cam.position = tuple(position)
         cam.look_at = tuple(centre)
@@ -250,7 +250,7 @@ class SceneView:
             show_hidden = bool(self._opts["hidden"])
         s = state.scenario
         known = sorted(frame.discovered)
-        hidden = [c for c in s.hidden_obstacles if c not in frame.discovered]
+        hidden = [c for c in s.hidden_obstacles if c not in frame.discovered and c not in state.added]
         self.map.draw_changes(sorted(state.added), known, hidden, show_hidden)
         occ = np.array(s.grid.occupancy, copy=True)
         for c in [*state.added, *known]:

@@ -329,6 +329,9 @@ class Session:
             except Exception:  # the worker must survive a bug in one command
                 log.exception("scene command %s failed", getattr(fn, "__name__", fn))
                 self._notify("error", "Internal error", "a scene command failed; see the server log")
+                with self._lock:
+                    if self._w.pending is None:
+                        self._w.clock.hold = None  # never leave the clock frozen for a replan that will not come
             finally:
                 with self._idle:
                     self._busy -= 1

@@ -145,3 +145,19 @@ def test_malformed_diagnostics_are_reported(change, match):
         Diagram.from_diagnostics({**DIAG, **change})
     with pytest.raises(DiagramFormatError):
         Diagram.from_diagnostics(["not", "a", "dict"])
+
+
+def test_a_large_diagram_keeps_thin_regions_when_shrunk():
+    n = 900
+    diag = {
+        **DIAG,
+        "steps": {"a": n, "b": n},
+        "regions": [{"robots": ["a", "b"], "lo": [450, 0], "mask": ["1" * (n + 1)]}],  # one row: k_a = 450
+        "schedule": [],
+    }
+    pic = pair_image(Diagram.from_diagnostics(diag), 0, 1, size=300)
+    x, _ = pic.pixel(450, 0)  # continuous pixel coordinates: pixel i spans [i, i + 1)
+    red = (pic.image == np.array(REGION_RGB, np.uint8)).all(axis=2)
+    cols = np.flatnonzero(red.any(axis=0))
+    assert len(cols) == 1 and abs(cols[0] + 0.5 - x) <= 1.0  # one thin line where k_a = 450 ...
+    assert red[:, cols[0]].sum() == red.sum() > 200  # ... over the whole height

@@ -214,3 +214,16 @@ def test_loading_another_scenario_resets_the_session(session_of, lanes):
     st = s.state()
     assert st.scenario is arena and st.added == frozenset() and len(st.timeline.segments) == 1
     assert st.timeline.current.result.solved
+
+
+def test_a_splice_where_two_robots_share_a_cell_waits_until_they_do_not(session_of):
+    grid = ascii_grid(*["." * 8] * 5)
+    robots = (Robot("a", (0.5, 2.5), (7.5, 2.5), 0.2), Robot("b", (2.5, 3.5), (2.5, 0.5), 0.2, 0.9))
+    s = session_of(Scenario("share", grid, robots), "independent")
+    s.play(False)
+    s.seek(1.55)  # both robots are inside cell (2, 2), apart: not a valid pair of starts
+    s.replan()
+    assert s.wait_idle(30)
+    seg = s.state().timeline.current
+    assert seg.result.solved and seg.t0 == pytest.approx(1.75)  # 0.1 s steps until they are in two cells
+    assert s.tick(0.0).t == pytest.approx(1.55)  # paused: the clock stays; playing, it would wait at 1.75
