@@ -119,7 +119,6 @@ class Panels:
             self.colouring = gui.add_dropdown(
                 "Terrain colours", ("height", "slope"), visible=state.scenario.grid.heightmap is not None
             )
-            gui.add_markdown(HELP)
         self.obstacle_mode.on_update(lambda e: self.view.set_obstacle_mode(bool(e.target.value)))
         self.handles.on_update(lambda e: self.view.set_option("handles", bool(e.target.value)))
         self.hidden.on_update(lambda e: self.view.set_option("hidden", bool(e.target.value)))
@@ -131,6 +130,8 @@ class Panels:
             self.pair = gui.add_dropdown("Pair", ("—",), visible=False)
             self.diagram_image = gui.add_image(_blank(), format="png", visible=False)
             self.diagram_3d = gui.add_checkbox("3D diagram in the scene", True, visible=False)
+        with gui.add_folder("Help", expand_by_default=False):
+            gui.add_markdown(HELP)
         self.pair.on_update(lambda e: self.view.set_option("pair", str(e.target.value)))
         self.diagram_3d.on_update(lambda e: self.view.set_option("diagram_3d", bool(e.target.value)))
 

@@ -36,6 +36,7 @@ from app.service import JobState, JobView, PlanningService, QueueFull, UnknownJo
 from planner import (
     DStarLite,
     FleetplanError,
+    GridMap,
     InputError,
     NoPathError,
     PlanResult,
@@ -46,6 +47,7 @@ from planner import (
     Weights,
 )
 from planner.dstar import with_endpoints
+from planner.geometry import segment_clearance
 from planner.paths import make_dstar
 
 from .timeline import MotionState, Playback, Segment, Timeline, TrajectoryBundle
@@ -511,7 +513,7 @@ class Session:
                 gp = inst.plan()
             except NoPathError as exc:
                 raise NoPathError(f"robot {robot.id!r}: {exc}", robot=robot.id) from None
-            hints[robot.id] = with_endpoints(gp, robot.start, robot.goal)
+            hints[robot.id] = _no_reversal(g, with_endpoints(gp, robot.start, robot.goal), scen.clearance(robot))
         return hints
 
     def _on_job(self, gen: int, view: JobView) -> None:
@@ -568,6 +570,16 @@ class Session:
     def _notify(self, level: str, title: str, body: str) -> None:
         with self._lock:
             self._notices.append(Notice(level, title, body))
+
+
+def _no_reversal(grid: GridMap, pts: npt.NDArray[np.float64], clearance: float) -> npt.NDArray[np.float64]:
+    """A path from a splice point mid-move runs first to its cell's centre, which may lie behind the robot:
+    go straight to the next centre instead when that does not double back through a tighter spot."""
+    if len(pts) < 3 or float(np.dot(pts[1] - pts[0], pts[2] - pts[1])) >= 0:
+        return pts
+    if segment_clearance(grid, pts[0], pts[2], search_radius=clearance)[0] < clearance:
+        return pts
+    return np.vstack([pts[:1], pts[2:]])
 
 
 def _coordination(result: PlanResult) -> Mapping[str, Any] | None:

@@ -227,3 +227,15 @@ def test_a_splice_where_two_robots_share_a_cell_waits_until_they_do_not(session_
     seg = s.state().timeline.current
     assert seg.result.solved and seg.t0 == pytest.approx(1.75)  # 0.1 s steps until they are in two cells
     assert s.tick(0.0).t == pytest.approx(1.55)  # paused: the clock stays; playing, it would wait at 1.75
+
+
+def test_a_robot_spliced_mid_move_does_not_drive_back_to_its_cell_centre(session_of, lanes):
+    s = session_of(lanes)
+    s.play(False)
+    s.seek(2.3)  # robot a at x = 2.8, past the centre 2.5 of its cell
+    s.replan()
+    assert s.wait_idle(30)
+    path = s.state().timeline.current.paths["a"]
+    np.testing.assert_allclose(path[:2], [[2.8, 1.5], [3.5, 1.5]])
+    assert np.all(np.diff(path[:, 0]) > 0)  # forward all the way
+    validate_plan(_replan_scenario(lanes, s.state().timeline.current, s), s.state().timeline.current.result)
