@@ -2,14 +2,44 @@
 
 from __future__ import annotations
 
-from . import independent
+from . import auto, coordination, independent, prioritized, priority_search
 from .registry import MethodInfo, Registry
 
 
 def register_all(reg: Registry) -> None:
     reg.add(
         MethodInfo(
-            "independent",
+            coordination.METHOD,
+            coordination.solve,
+            "D* Lite paths + coordination-diagram velocity planning (move or halt), distributed selection of "
+            "the lowest-Γ candidate (Guo & Parker 2002)",
+            max_robots=coordination.MAX_ROBOTS,
+        )
+    )
+    reg.add(
+        MethodInfo(
+            prioritized.METHOD,
+            prioritized.solve,
+            "robots plan one by one in space-time (longest path first), avoiding the higher-priority robots",
+        )
+    )
+    reg.add(
+        MethodInfo(
+            priority_search.METHOD,
+            priority_search.solve,
+            "prioritized planning with a seeded hill-climbing search over priority orders (anytime, objective Γ)",
+        )
+    )
+    reg.add(
+        MethodInfo(
+            auto.METHOD,
+            auto.solve,
+            "coordination when the robots fit its limit and their fixed paths admit a schedule, else hill climbing",
+        )
+    )
+    reg.add(
+        MethodInfo(
+            independent.METHOD,
             independent.solve,
             "each robot drives its own D* Lite path at full speed; solved only if the paths never collide",
         )

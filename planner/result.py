@@ -119,7 +119,8 @@ def compute_metrics(trajectories: Sequence[Trajectory], weights: Weights, planni
 
 @dataclass(frozen=True, eq=False)
 class PlanResult:
-    """What every planner returns. Anything but ``SOLVED`` has a human-readable ``reason``."""
+    """What every planner returns. Anything but ``SOLVED`` has a human-readable ``reason``; ``note`` is an
+    optional remark for the user (e.g. why ``auto`` chose the method that ran)."""
 
     status: Status
     method: str
@@ -127,6 +128,7 @@ class PlanResult:
     trajectories: tuple[Trajectory, ...] = ()
     metrics: Metrics | None = None
     diagnostics: Mapping[str, Any] = field(default_factory=dict)
+    note: str | None = None
 
     @property
     def solved(self) -> bool:
@@ -171,6 +173,8 @@ class PlanResult:
     def to_dict(self, *, diagnostics: bool = False) -> dict[str, Any]:
         """The plan JSON object; ``diagnostics=True`` adds the planner's diagnostics (an extension)."""
         out: dict[str, Any] = {"status": self.status.value, "method": self.method, "reason": self.reason}
+        if self.note:
+            out["note"] = self.note
         if self.metrics is not None:
             m = self.metrics
             out["metrics"] = {
@@ -229,7 +233,8 @@ class PlanResult:
                 metrics = Metrics(**{k: float(m[k]) for k in Metrics.__dataclass_fields__ if k in m})
             except TypeError:
                 metrics = None
-        return cls(status, str(data.get("method", "")), data.get("reason"), tuple(trajs), metrics, {})
+        note = data.get("note") if isinstance(data.get("note"), str) else None
+        return cls(status, str(data.get("method", "")), data.get("reason"), tuple(trajs), metrics, {}, note)
 
 
 def to_jsonable(obj: Any) -> Any:

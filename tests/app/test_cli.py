@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -124,3 +125,114 @@ def test_the_console_script_runs_as_a_process(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["status"] == "solved"
+
+
+def test_coordination_solves_a_crossing_and_the_plan_validates(tmp_path, capsys):
+    s = _scenario(
+        tmp_path,
+        [
+            {"id": "a", "start": [0.5, 1.5], "goal": [5.5, 1.5]},
+            {"id": "b", "start": [2.5, 0.5], "goal": [2.5, 2.5]},
+        ],
+    )
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(s), "--method", "coordination", "--out", str(out), "--diagnostics"]) == 0
+    plan = json.loads(out.read_text())
+    assert plan["status"] == "solved" and plan["method"] == "coordination"
+    assert plan["metrics"]["total_idle_time"] > 0  # one of them waits for the other
+    assert plan["diagnostics"]["coordination"]["selected"] in ("a", "b")
+    capsys.readouterr()
+    assert main(["validate", str(s), str(out)]) == 0
+
+
+def test_coordination_corridor_swap_exits_2_with_the_reason(tmp_path, capsys):
+    s = _scenario(
+        tmp_path,
+        [
+            {"id": "a", "start": [0.5, 1.5], "goal": [5.5, 1.5]},
+            {"id": "b", "start": [5.5, 1.5], "goal": [0.5, 1.5]},
+        ],
+        rows=("@@@@@@", "......", "@@@@@@"),
+    )
+    assert main(["plan", str(s), "--method", "coordination"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fleetplan: infeasible: deadlock: robots 'a' and 'b'") and "near (3.00, 1.50)" in err
+
+
+def test_methods_lists_coordination(capsys):
+    assert main(["methods"]) == 0
+    assert "coordination" in capsys.readouterr().out.split()
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (
+            ["serve", "--scenario", "atlantis"],
+            "unknown scenario 'atlantis'; shipped: arena-9, arena, corridor-bay, crossing",
+        ),
+        (["serve", "--port", "70000"], "port: Input should be less than or equal to 65535"),
+        (["serve", "--workers", "0"], "workers: Input should be greater than or equal to 1"),
+    ],
+)
+def test_serve_refuses_bad_settings_with_one_line(argv, words, capsys):
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0]
+
+
+def test_serve_refuses_a_port_in_use(capsys):
+    import socket
+
+    with socket.create_server(("127.0.0.1", 0)) as taken:
+        assert main(["serve", "--port", str(taken.getsockname()[1])]) == 1
+    assert "cannot listen on 127.0.0.1:" in capsys.readouterr().err
+
+
+def test_serve_runs_the_api_prints_its_url_and_stops_on_ctrl_c(tmp_path):
+    import signal
+    import threading
+
+    import httpx
+
+    env = {**os.environ, "FLEETPLAN_DB_PATH": str(tmp_path / "s.sqlite3")}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--port", "0", "--workers", "1", "--scenario", "arena"],
+        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        first: list[str] = []
+        reader = threading.Thread(target=lambda: first.append(proc.stdout.readline()), daemon=True)
+        reader.start()
+        reader.join(timeout=60)
+        assert first and first[0].startswith("fleetplan: REST API on http://127.0.0.1:"), first
+        assert "scenario 'arena'" in first[0] and "1 planning worker on local processes" in first[0]
+        base = first[0].split(" on ", 1)[1].split("/api", 1)[0]
+        assert httpx.get(f"{base}/api/health", timeout=10).json()["status"] == "ok"
+        body = {"map": {"rows": ["....."]}, "robots": [{"id": "a", "start": [0.5, 0.5], "goal": [4.5, 0.5]}]}
+        plan = httpx.post(f"{base}/api/plan", json={**body, "method": "independent"}, timeout=30)
+        assert plan.status_code == 200 and plan.json()["status"] == "solved"
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) in (0, 130)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_serve_exits_1_when_the_service_cannot_start(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("FLEETPLAN_DB_PATH", str(tmp_path))  # a folder: SQLite cannot open it
+    assert main(["serve", "--port", "0"]) == 1
+    assert "the service did not start" in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_the_listening_socket_gets_tcp_nodelay_connections():
+    """asyncio sets TCP_NODELAY only on IPPROTO_TCP sockets; without it keep-alive answers wait ~40 ms."""
+    import socket
+
+    from app.cli import listen_socket
+
+    with listen_socket("127.0.0.1", 0) as sock, socket.create_connection(sock.getsockname()) as peer:
+        conn, _ = sock.accept()
+        with conn:
+            assert conn.proto == socket.IPPROTO_TCP and peer.proto == socket.IPPROTO_TCP
