@@ -26,18 +26,18 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import tempfile
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import viser
 import websockets.sync.client
 
+from app.catalog import MapCatalog, catalog_dirs
 from app.service import PlanningService
 from app.settings import Settings
-from app.viz import FolderStore, ScenarioLibrary, SceneView, Session
+from app.store import ScenarioStore
+from app.viz import ScenarioLibrary, SceneView, Session
 from app.viz import geometry as geo
 from app.viz.layers import RobotLayer, StateColors
 from app.viz.timeline import TrajectoryBundle
@@ -209,7 +209,7 @@ def run_scene(server: viser.ViserServer, scen: Scenario, frames: int) -> dict:
         try:
             if not session.wait_idle(60) or not session.state().timeline.current.result.solved:
                 raise SystemExit("the benchmark scenario did not plan")
-            library = ScenarioLibrary(FolderStore(Path(tempfile.mkdtemp())))
+            library = ScenarioLibrary(MapCatalog(catalog_dirs()), ScenarioStore(":memory:"))
             view = SceneView(server, session, library, fps=0).start()
             end = session.state().timeline.end
             return run(lambda t: view.step(), frames, 30.0, end)

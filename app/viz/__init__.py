@@ -7,16 +7,15 @@ stand-alone. Pure geometry lives in :mod:`app.viz.geometry`, :mod:`app.viz.timel
 browser client sees; :mod:`app.viz.scene` draws it.
 """
 
-from .library import FolderStore, ScenarioLibrary, ScenarioStore
+from .library import Entry, ScenarioLibrary
 from .scene import SceneHandle, SceneView, start_scene
 from .session import Frame, Notice, SceneState, Session
 
 __all__ = [
-    "FolderStore",
+    "Entry",
     "Frame",
     "Notice",
     "ScenarioLibrary",
-    "ScenarioStore",
     "SceneHandle",
     "SceneState",
     "SceneView",

@@ -11,8 +11,8 @@ This module reads exactly the coordination planner's ``result.diagnostics["coord
      "conflict_intervals": {id: [[s0, s1], ...]}, "schedule": [[k_1..k_N], ...], "selected": id, ...}
 
 (mask rows over k_i from k_i0, one character per k_j from k_j0, "1" = collision) and turns it into pictures:
-a 2D image of one pair's diagram with the schedule curve and the current point, and, for three robots, boxes
-and a curve for a 3D view. Pure numpy/Pillow: no viser.
+a 2D image of one pair's diagram with the schedule curve and the current point, and, for three robots, region
+prisms and a curve for a 3D view. Pure numpy/Pillow: no viser.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ __all__ = [
     "PairImage",
     "Region",
     "pair_image",
-    "region_boxes_3d",
+    "region_prism_mesh",
     "schedule_points_3d",
 ]
 
@@ -226,47 +226,66 @@ def pair_image(diagram: Diagram, i: int, j: int, *, size: int = 300) -> PairImag
 
 
 # ---------------------------------------------------------------------------------------------- 3D view
-def _runs(row: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
-    """Maximal runs [b0, b1] (inclusive) of True in a bool row."""
-    d = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1).tolist(), (np.flatnonzero(d == -1) - 1).tolist(), strict=True))
+_QUAD = np.array([[0, 1, 2], [0, 2, 3]])
 
 
-def region_boxes_3d(
-    diagram: Diagram, axes: tuple[int, int, int], side: float
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.int64]]:
-    """Boxes of the pairwise regions in the 3D diagram of robots ``axes`` (a cube of edge ``side`` m).
+def _side_quads(mask: npt.NDArray[np.bool_], axis: int, step: int) -> npt.NDArray[np.float64]:
+    """``(Q, 2, 2)`` ends (e0, e1), in (a, b) lattice units, of the cell edges where a collision cell of
+    ``mask`` meets a free cell (or the mask's border) in direction ``step`` (±1) along ``axis``, ordered so
+    that the extruded quad e0, e1, e1 + c, e0 + c faces outwards (its normal is e1 − e0 turned clockwise)."""
+    pad = np.pad(mask, 1)
+    inner = pad[1:-1, 1:-1]
+    shifted = np.roll(pad, -step, axis=axis)[1:-1, 1:-1]
+    a, b = np.nonzero(inner & ~shifted)
+    if axis == 0:
+        x = a + (step > 0)
+        e0, e1 = np.stack([x, b], 1), np.stack([x, b + 1], 1)
+    else:
+        y = b + (step > 0)
+        e0, e1 = np.stack([a, y], 1), np.stack([a + 1, y], 1)
+    if (axis == 0) == (step < 0):
+        e0, e1 = e1, e0
+    return np.stack([e0, e1], 1).astype(np.float64)
 
-    A region of robots (i, j) is a prism along the third robot's axis. Runs of collision cells are merged
-    (along k_j, then identical runs over consecutive k_i) to keep the box count low. Returns centres
-    ``(B, 3)``, sizes ``(B, 3)`` and the index of the region each box belongs to ``(B,)``.
+
+def region_prism_mesh(
+    diagram: Diagram, region: int, axes: tuple[int, int, int], side: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """The closed surface of one pairwise region in the 3D diagram of robots ``axes`` (a cube of edge
+    ``side`` m): the region's cells extruded along the third robot's whole axis. Only boundary faces (no
+    faces between neighbouring cells, so translucency shows no inner stripes), outward normals.
+
+    Lattice point k occupies [k, k + 1) · side / (K + 1) along its axis. Returns vertices ``(V, 3)`` and
+    faces ``(F, 3)`` (empty when a robot of the region is not among ``axes``).
     """
+    r = diagram.regions[region]
+    if r.i not in axes or r.j not in axes:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
     k = np.array([diagram.steps[a] for a in axes], dtype=np.float64)
-    unit = side / (k + 1)  # lattice point k occupies [k, k + 1) · unit along its axis
-    centres, sizes, owner = [], [], []
-    for idx, r in enumerate(diagram.regions):
-        if r.i not in axes or r.j not in axes:
-            continue
-        ai, aj = axes.index(r.i), axes.index(r.j)
-        ak = 3 - ai - aj
-        open_runs: dict[tuple[int, int], int] = {}  # run → first row
-        rows = [_runs(row) for row in r.mask] + [[]]
-        for a, runs in enumerate(rows):
-            for run in [x for x in open_runs if x not in runs]:
-                a0 = open_runs.pop(run)
-                lo = np.zeros(3)
-                hi = np.zeros(3)
-                lo[ai], hi[ai] = r.lo[0] + a0, r.lo[0] + a
-                lo[aj], hi[aj] = r.lo[1] + run[0], r.lo[1] + run[1] + 1
-                lo[ak], hi[ak] = 0, k[ak] + 1
-                centres.append(0.5 * (lo + hi) * unit)
-                sizes.append((hi - lo) * unit)
-                owner.append(idx)
-            for run in runs:
-                open_runs.setdefault(run, a)
-    if not centres:
-        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-    return np.array(centres), np.array(sizes), np.array(owner, dtype=np.int64)
+    unit = side / (k + 1)
+    ai, aj = axes.index(r.i), axes.index(r.j)
+    ak = 3 - ai - aj
+    height = k[ak] + 1
+    quads = []  # (Q, 4, 3) in (a, b, c) lattice coordinates, counter-clockwise from outside
+    for axis, step in ((0, 1), (0, -1), (1, 1), (1, -1)):
+        e = _side_quads(r.mask, axis, step)
+        lo, hi = np.zeros((len(e), 1)), np.full((len(e), 1), height)
+        quads.append(np.stack([np.hstack([e[:, 0], lo]), np.hstack([e[:, 1], lo]),
+                               np.hstack([e[:, 1], hi]), np.hstack([e[:, 0], hi])], 1))  # fmt: skip
+    a, b = np.nonzero(r.mask)
+    cells = [np.stack([a, b], 1), np.stack([a + 1, b], 1), np.stack([a + 1, b + 1], 1), np.stack([a, b + 1], 1)]
+    top = np.stack([np.hstack([c, np.full((len(a), 1), height)]) for c in cells], 1)
+    bottom = np.stack([np.hstack([c, np.zeros((len(a), 1))]) for c in cells[::-1]], 1)
+    q = np.concatenate([*quads, top, bottom]).astype(np.float64)
+    q[..., 0] += r.lo[0]
+    q[..., 1] += r.lo[1]
+    verts = np.zeros(q.shape)
+    for src, dst in ((0, ai), (1, aj), (2, ak)):
+        verts[..., dst] = q[..., src] * unit[dst]
+    faces = (np.arange(len(q))[:, None, None] * 4 + _QUAD[None]).reshape(-1, 3)
+    if np.linalg.det(np.eye(3)[[ai, aj, ak]]) < 0:  # an odd axis permutation mirrors: keep normals outward
+        faces = faces[:, ::-1]
+    return verts.reshape(-1, 3), faces.astype(np.int64)
 
 
 def schedule_points_3d(

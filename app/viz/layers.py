@@ -9,7 +9,7 @@ for)::
     /paths/<i> /conflicts/<i> /trails/<i>     (i = robot index)
     /markers/starts /markers/goals /markers/labels/<id> /goal_handles/<id>
     /robots/body /robots/light /robots/sensor (scenarios with hidden obstacles)
-    /diagram/regions /diagram/curve /diagram/marker /diagram/axes /diagram/labels/<k>
+    /diagram/regions/<k> /diagram/curve /diagram/marker /diagram/axes /diagram/labels/<k>
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import viser
 from planner import GridMap, Scenario
 
 from . import geometry as geo
-from .diagram import Diagram, region_boxes_3d, schedule_points_3d
+from .diagram import Diagram, region_prism_mesh, schedule_points_3d
 from .timeline import MotionState
 
 __all__ = ["DiagramLayer", "MapLayer", "MarkerLayer", "PathLayer", "RobotLayer", "StateColors", "scene_scale"]
@@ -423,13 +423,14 @@ class DiagramLayer:
         # behind the map as the default camera sees it (from -y), so both are in view
         self.origin = np.array([0.5 * (x0 + x1) - 0.5 * self.side, y1 + 0.2 * span, 0.0])
         self.scene.add_frame("/diagram", show_axes=False, position=tuple(self.origin), visible=visible)
-        cen, size, owner = region_boxes_3d(diagram, self.axes, self.side)
-        if len(cen):
-            # a region's colour is its two robots' colours mixed, so one sees which pair collides where
-            pair_rgb = np.array(
-                [(colors[r.i].astype(float) + colors[r.j]) / 2 for r in diagram.regions], dtype=np.uint8
-            ).reshape(-1, 3)
-            _batched_boxes(self.scene, "/diagram/regions", cen, size, pair_rgb[owner], opacity=0.4)
+        for k, r in enumerate(diagram.regions):
+            verts, faces = region_prism_mesh(diagram, k, self.axes, self.side)
+            if len(faces):
+                # a region's colour is its two robots' colours mixed, so one sees which pair collides where
+                rgb = tuple(int(v) for v in (colors[r.i].astype(float) + colors[r.j]) / 2)
+                self.scene.add_mesh_simple(
+                    f"/diagram/regions/{k}", verts, faces, color=rgb, opacity=0.45, side="double", flat_shading=True
+                )
         curve = schedule_points_3d(diagram, self.axes, self.side)
         if len(curve) > 1:
             self.scene.add_line_segments(
@@ -444,7 +445,7 @@ class DiagramLayer:
             self.scene.add_label(f"/diagram/labels/{k}", f"{diagram.robot_ids[a]} steps", position=tuple(end))
         self.scene.add_label("/diagram/labels/title", "coordination diagram", position=(0, s * 1.1, s * 1.05))
         self._marker = self.scene.add_icosphere(
-            "/diagram/marker", radius=0.025 * s, color=(255, 200, 0), position=(0.0, 0.0, 0.0)
+            "/diagram/marker", radius=0.04 * s, color=(255, 200, 0), position=(0.0, 0.0, 0.0)
         )
 
     def set_visible(self, visible: bool) -> None:

@@ -9,6 +9,7 @@ Values the animation thread writes back (the time slider, the method after a sce
 from __future__ import annotations
 
 import logging
+import sqlite3
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -16,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import viser
 
-from planner import FleetplanError, Scenario, ScenarioError, Weights, scenario_to_dict
+from planner import FleetplanError, Scenario, ScenarioError, Weights
 
 from .library import Entry, ScenarioLibrary
 from .session import Frame, SceneState, Session
@@ -154,14 +155,14 @@ class Panels:
     def _on_save(self, event: viser.GuiEvent) -> None:
         name = str(self.save_name.value).strip()
         try:
-            scenario = self.session.edited_scenario(name)
-            sid = self.library.store.save(name, scenario_to_dict(scenario))
-        except (FleetplanError, OSError) as exc:
+            sid = self.library.save(self.session.edited_scenario(name))
+        except (FleetplanError, OSError, sqlite3.Error) as exc:
             self.tell(event.client, "Not saved", str(exc), "red")
             return
         self._entries = self.library.entries()
         self.scenario.options = [e.label for e in self._entries]
-        self.tell(event.client, "Scenario saved", f"saved as {sid!r}; it is in the scenario picker now", "green")
+        body = f"saved as {sid!r}: in the picker, and under /api/scenarios"
+        self.tell(event.client, "Scenario saved", body, "green")
 
     def _on_method(self, event: viser.GuiEvent) -> None:
         if event.client is not None:
@@ -217,6 +218,9 @@ class Panels:
             )
             if seg.t0 > 0:
                 text += f"  \nspliced in at t = {seg.t0:.2f} s"
+            auto = r.diagnostics.get("auto") if r.diagnostics else None
+            if isinstance(auto, dict) and auto.get("why"):
+                text += f"  \n*auto chose {auto.get('ran', r.method)}: {_escape(str(auto['why']))}*"
         else:
             text = f"**{r.method}**: {r.status.value}  \n{_escape(r.reason or '')}"
         self.metrics.content = text

@@ -8,6 +8,8 @@ batched update inside ``server.atomic()``. GUI callbacks only post to the sessio
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import threading
 import time
@@ -18,14 +20,16 @@ import numpy as np
 import numpy.typing as npt
 import viser
 
+from app.catalog import MapCatalog, catalog_dirs
 from app.service import PlanningService
 from app.settings import Settings
+from app.store import ScenarioStore
 from planner import GridMap, Scenario
 
 from . import geometry as geo
 from .diagram import Diagram, DiagramFormatError, PairImage, pair_image
 from .layers import DiagramLayer, MapLayer, MarkerLayer, PathLayer, RobotLayer, scene_scale
-from .library import FolderStore, ScenarioLibrary, ScenarioStore
+from .library import ScenarioLibrary
 from .panels import Panels
 from .session import Frame, SceneState, Session
 
@@ -334,11 +338,14 @@ class SceneHandle:
     server: viser.ViserServer
     session: Session
     view: SceneView
+    owned_store: ScenarioStore | None = None
 
     def close(self) -> None:
         self.view.close()
         self.session.close()
         self.server.stop()
+        if self.owned_store is not None:
+            self.owned_store.close()
 
 
 def start_scene(
@@ -352,19 +359,30 @@ def start_scene(
     """Start the viser scene on ``settings.viz_port`` beside a started planning service.
 
     Loads ``scenario`` (default: ``settings.default_scenario``, a shipped name, a saved id or a JSON path),
-    plans it through ``service`` and starts the animation thread. Saved scenarios go to ``store`` (default: a
-    folder ``saved_scenarios/`` beside ``settings.db_path``). Raises InputError for an unknown scenario.
+    plans it through ``service`` and starts the animation thread. Saved scenarios go to ``store`` (default: the
+    SQLite store at ``settings.db_path``, the one the REST API serves). Raises InputError for an unknown
+    scenario.
     """
-    library = ScenarioLibrary(store or FolderStore(settings.db_path.parent / "saved_scenarios"), settings.map_dirs)
-    scen = scenario if scenario is not None else library.resolve(settings.default_scenario)
-    server = viser.ViserServer(host=settings.host, port=settings.viz_port, verbose=False)
+    own = ScenarioStore(settings.db_path) if store is None else None
+    library = ScenarioLibrary(MapCatalog(catalog_dirs(settings.map_dirs)), store or own)
+    try:
+        scen = scenario if scenario is not None else library.resolve(settings.default_scenario)
+        # viser 1.1.1 prints a banner on stdout whatever `verbose` says; keep `fleetplan serve`'s stdout clean
+        with contextlib.redirect_stdout(io.StringIO()):
+            server = viser.ViserServer(host=settings.host, port=settings.viz_port, verbose=False)
+    except BaseException:
+        if own is not None:
+            own.close()
+        raise
     try:
         session = Session(service, scen).start()
         view = SceneView(server, session, library, fps=fps).start()
     except BaseException:
         server.stop()
+        if own is not None:
+            own.close()
         raise
     host = "127.0.0.1" if settings.host in ("0.0.0.0", "::", "") else settings.host
     url = f"http://{host}:{server.get_port()}"
     log.info("3D scene at %s", url)
-    return SceneHandle(url, server, session, view)
+    return SceneHandle(url, server, session, view, own)

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from app.service import JobState, JobView, PlanningService, QueueFull, UnknownJob
+from app.service import JobState, JobView, PlanningService, QueueFull, ServiceUnavailable, UnknownJob
 from planner import (
     DStarLite,
     FleetplanError,
@@ -282,6 +282,9 @@ class Session:
             holding = w.pending is not None and w.clock.hold is not None and t >= w.clock.hold - 1e-12
             if holding:
                 states = np.where(states == MotionState.MOVING, MotionState.HALTED, states).astype(np.int8)
+            goals = np.array([w.goals[r.id] for r in w.scenario.robots], dtype=np.float64)
+            away = np.hypot(*(pos - goals).T) > 1e-6  # e.g. parked short of a goal it cannot reach
+            states = np.where((states == MotionState.ARRIVED) & away, MotionState.HALTED, states).astype(np.int8)
             self._sense(t, pos)
             known = frozenset(c for c, (td, _) in w.discovered.items() if td <= t)
             return Frame(t, w.timeline.end, pos, states, seg, known, holding, self._version)
@@ -416,7 +419,14 @@ class Session:
             self._abandon(gen, undo, "Cannot replan", _edit_message(exc, why))
             return
         try:
-            hints = self._repair_paths(scen)
+            # after a discovery (or on request) a robot cut off from its goal waits where it is; an edit that
+            # cuts one off is undone instead, and a scenario loaded without a way through is reported
+            hints, parked = self._repair_paths(scen, park=why in ("sensed", "replan"))
+            if parked:
+                scen = self._park(scen, parked)
+        except ScenarioError as exc:
+            self._abandon(gen, None, "Cannot replan", str(exc))
+            return
         except NoPathError as exc:
             if undo is not None and why in ("edit", "goal"):
                 self._abandon(gen, undo, "Edit undone", f"{exc}: the edit would cut a robot off its goal")
@@ -434,7 +444,7 @@ class Session:
             method = self._w.method
         try:
             job = self.service.submit(scen, method, paths=hints, listener=lambda v: self._on_job(gen, v))
-        except (InputError, QueueFull) as exc:
+        except (InputError, QueueFull, ServiceUnavailable) as exc:
             self._abandon(gen, None, "Planning request refused", str(exc))
             return
         with self._lock:
@@ -484,16 +494,35 @@ class Session:
             return t, scen
         raise AssertionError("unreachable")  # pragma: no cover
 
+    def _park(self, scen: Scenario, parked: list[str]) -> Scenario:
+        """The scenario with the cut-off robots' goals at their current positions (they wait there)."""
+        robots = tuple(
+            Robot(r.id, r.start, r.start if r.id in parked else r.goal, r.radius, r.speed) for r in scen.robots
+        )
+        who = ", ".join(parked)
+        self._notify(
+            "warning",
+            "No way to the goal",
+            f"robot(s) {who} cannot reach their goals on the map the robots know now; they wait where they are "
+            "while the others go on (remove an obstacle or move a goal to free them)",
+        )
+        return scen.replace(robots=robots)
+
     def _world_cells(self) -> set[tuple[int, int]]:
         """Cells the robots know to be occupied beyond the loaded map: added and discovered ones."""
         return set(self._w.added) | set(self._w.discovered)
 
-    def _repair_paths(self, scen: Scenario) -> dict[str, npt.NDArray[np.float64]]:
+    def _repair_paths(self, scen: Scenario, *, park: bool) -> tuple[dict[str, npt.NDArray[np.float64]], list[str]]:
         """Each robot's D* Lite path on the scenario's map, repaired incrementally from the last search
-        (only the changed cells are re-inflated and re-expanded). Raises NoPathError naming the robot."""
+        (only the changed cells are re-inflated and re-expanded), and the ids of the robots that have no path.
+
+        With ``park`` a robot without a path stays where it is (its hint is its start); otherwise NoPathError
+        names it.
+        """
         g = scen.grid
         occ = g.occupancy
-        hints = {}
+        hints: dict[str, npt.NDArray[np.float64]] = {}
+        parked: list[str] = []
         for robot in scen.robots:
             if math.dist(robot.start, robot.goal) <= 1e-9:
                 hints[robot.id] = np.array([robot.goal], dtype=np.float64)
@@ -512,9 +541,13 @@ class Session:
             try:
                 gp = inst.plan()
             except NoPathError as exc:
-                raise NoPathError(f"robot {robot.id!r}: {exc}", robot=robot.id) from None
+                if not park:
+                    raise NoPathError(f"robot {robot.id!r}: {exc}", robot=robot.id) from None
+                hints[robot.id] = np.array([robot.start], dtype=np.float64)
+                parked.append(robot.id)
+                continue
             hints[robot.id] = _no_reversal(g, with_endpoints(gp, robot.start, robot.goal), scen.clearance(robot))
-        return hints
+        return hints, parked
 
     def _on_job(self, gen: int, view: JobView) -> None:
         """The service's listener (its supervisor thread): store progress, queue a finished result."""

@@ -59,10 +59,8 @@ def shots(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def scene(service, tmp_path_factory):
-    """Two robots on parallel lanes (``independent`` solves it and every edit below)."""
-    lanes = scenario(
-        ["." * 12] * 7, [("a", (0, 1), (11, 1)), ("b", (0, 5), (11, 5))], name="lanes", method="independent"
-    )
+    """Two robots on parallel lanes, planned by ``auto`` (the coordination planner)."""
+    lanes = scenario(["." * 12] * 7, [("a", (0, 1), (11, 1)), ("b", (0, 5), (11, 5))], name="lanes", method="auto")
     settings = Settings(viz_port=0, db_path=tmp_path_factory.mktemp("db") / "s.sqlite3")
     handle = start_scene(service, settings, scenario=lanes)
     handle.session.play(False)  # robots at their starts: the clicks below aim at fixed places
@@ -160,7 +158,7 @@ def test_the_page_loads_and_renders_map_paths_robots_and_panels(scene, page, sho
         h0, _ = _hue_sat(rgb.reshape(1, 1, 3).astype(int))
         close = (np.abs((hue - h0[0, 0] + 0.5) % 1.0 - 0.5) < 0.03) & (sat > 0.4)
         assert close.sum() > 200, f"too few pixels of robot colour {rgb}"
-    for text in ("Scenario", "Planning", "Playback", "Replan", "independent"):
+    for text in ("Scenario", "Planning", "Playback", "Replan", "coordination"):  # the method auto ran
         assert page.get_by_text(text).first.is_visible()
 
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import copy
+import itertools
 
 import numpy as np
 import pytest
+import trimesh
 
 from app.viz.diagram import (
     CURVE_RGB,
@@ -15,7 +17,7 @@ from app.viz.diagram import (
     Diagram,
     DiagramFormatError,
     pair_image,
-    region_boxes_3d,
+    region_prism_mesh,
     schedule_points_3d,
 )
 
@@ -98,25 +100,33 @@ def _three():
     diag["step_length"]["c"] = 0.5
     diag["schedule"] = [[k, min(k, 4), k] for k in range(7)]
     diag["regions"].append({"robots": ["a", "c"], "lo": [0, 0], "mask": ["11", "11"]})
+    diag["regions"].append({"robots": ["c", "b"], "lo": [1, 1], "mask": ["111", "101", "111"]})  # a ring: a hole
     return Diagram.from_diagnostics(diag)
 
 
-def test_3d_region_boxes_are_prisms_along_the_third_axis_with_runs_merged():
+@pytest.mark.parametrize("axes", list(itertools.permutations(range(3))))
+def test_3d_regions_are_closed_prisms_along_the_third_axis(axes):
     d = _three()
-    cen, size, owner = region_boxes_3d(d, (0, 1, 2), side=7.0)
-    unit = 7.0 / np.array([7, 5, 10])  # side / (K + 1) per axis
-    lo_hi = sorted(
-        (tuple(np.round((c - s / 2) / unit, 9)), tuple(np.round((c + s / 2) / unit, 9)), int(o))
-        for c, s, o in zip(cen, size, owner, strict=True)
-    )
-    assert lo_hi == sorted(
-        [
-            ((2, 2, 0), (3, 4, 10), 0),  # row k_a = 2: run k_b 2..3
-            ((3, 1, 0), (4, 4, 10), 0),  # row k_a = 3: run k_b 1..3
-            ((5, 0, 0), (6, 1, 10), 1),  # the reversed region
-            ((0, 0, 0), (2, 5, 2), 2),  # a x c: two identical rows merged into one box, prism along b
-        ]
-    )
+    k = np.array([d.steps[a] for a in axes], dtype=float)
+    unit = 7.0 / (k + 1)
+    for idx, r in enumerate(d.regions):
+        v, f = region_prism_mesh(d, idx, axes, side=7.0)
+        mesh = trimesh.Trimesh(v, f, process=True)  # merges the quads' shared corners
+        ai, aj = axes.index(r.i), axes.index(r.j)
+        ak = 3 - ai - aj
+        assert mesh.is_watertight and mesh.is_winding_consistent
+        expected = r.mask.sum() * unit[ai] * unit[aj] * (k[ak] + 1) * unit[ak]
+        assert mesh.volume == pytest.approx(expected)  # positive: the normals point outwards
+        lo = np.zeros(3)
+        lo[[ai, aj]] = np.array(r.lo) + np.argwhere(r.mask).min(axis=0)
+        np.testing.assert_allclose(mesh.bounds[0], lo * unit, atol=1e-9)
+        assert mesh.bounds[1][ak] == pytest.approx(7.0)  # the whole third axis
+
+
+def test_a_region_without_two_of_the_axes_robots_has_no_prism():
+    d = _three()
+    v, f = region_prism_mesh(d, 2, (0, 1, 1), side=7.0)  # region a x c with c not on an axis
+    assert v.shape == (0, 3) and f.shape == (0, 3)
 
 
 def test_3d_schedule_points():

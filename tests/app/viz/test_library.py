@@ -1,41 +1,51 @@
-"""The scenario picker's library: shipped scenarios, a folder store of saved ones, name resolution."""
+"""The scenario picker's library: shipped scenarios (the map catalog), saved ones (the SQLite store)."""
 
 from __future__ import annotations
 
-import json
-
 import pytest
 
-from app.viz.library import Entry, FolderStore, ScenarioLibrary
-from planner import InputError, load_scenario, scenario_to_dict
+from app.catalog import MapCatalog, catalog_dirs
+from app.store import ScenarioStore
+from app.viz.library import Entry, ScenarioLibrary
+from planner import InputError, load_scenario
 
 
-def test_shipped_scenarios_are_listed_and_load(tmp_path):
-    lib = ScenarioLibrary(FolderStore(tmp_path))
+@pytest.fixture
+def lib(tmp_path):
+    store = ScenarioStore(tmp_path / "s.sqlite3")
+    yield ScenarioLibrary(MapCatalog(catalog_dirs()), store)
+    store.close()
+
+
+def test_shipped_scenarios_are_listed_and_load(lib):
     names = [e.label for e in lib.entries()]
     assert {"crossing", "office", "arena", "hills", "warehouse", "arena-9"} <= set(names)
     office = lib.load(Entry("office", "shipped", "office"))
     assert office.name == "office" and office.hidden_obstacles
 
 
-def test_saving_lists_and_loads_a_scenario(tmp_path):
-    store = FolderStore(tmp_path / "saved")
-    lib = ScenarioLibrary(store)
+def test_saving_lists_loads_and_replaces_by_name(lib):
     arena = load_scenario("static_maps/arena.json")
-    sid = store.save("my arena / v2", scenario_to_dict(arena.replace(name="my arena / v2")))
-    assert sid == "my-arena-v2"
-    assert store.list() == [("my-arena-v2", "my arena / v2")]
+    sid = lib.save(arena.replace(name="my arena"))
     saved = [e for e in lib.entries() if e.kind == "saved"]
-    assert saved == [Entry("saved: my arena / v2", "saved", "my-arena-v2")]
+    assert saved == [Entry("saved: my arena", "saved", sid)]
     again = lib.load(saved[0])
-    assert again.name == "my arena / v2" and again.n_robots == 2
-    assert not list((tmp_path / "saved").glob(".*.tmp"))  # written atomically
-    store.save("my arena / v2", {**json.loads((tmp_path / "saved" / "my-arena-v2.json").read_text()), "seed": 3})
-    assert lib.resolve("my-arena-v2").seed == 3  # replaced, by id
+    assert again.name == "my arena" and again.n_robots == 2
+    assert lib.save(arena.replace(name="my arena", seed=3)) == sid  # the same name replaces it
+    assert lib.resolve(sid).seed == 3
+    assert lib.store.get(sid).doc["seed"] == 3  # the REST API's store: GET /api/scenarios/{id} sees it
 
 
-def test_resolve_by_name_id_or_path_and_unknown_names(tmp_path):
-    lib = ScenarioLibrary(FolderStore(tmp_path))
+def test_equal_names_of_other_clients_get_distinct_labels(lib):
+    from planner import scenario_to_dict
+
+    doc = scenario_to_dict(load_scenario("static_maps/arena.json"))
+    a, b = lib.store.create(doc), lib.store.create(doc)  # e.g. two POSTs to /api/scenarios
+    labels = [e.label for e in lib.entries() if e.kind == "saved"]
+    assert labels == [f"saved: arena ({a.id})", f"saved: arena ({b.id})"]
+
+
+def test_resolve_by_name_id_or_path_and_unknown_names(lib):
     assert lib.resolve("crossing").name == "crossing"
     assert lib.resolve("static_maps/arena.json").name == "arena"
     with pytest.raises(InputError, match="unknown scenario 'nope'") as err:
@@ -43,5 +53,5 @@ def test_resolve_by_name_id_or_path_and_unknown_names(tmp_path):
     assert err.value.field == "scenario"
     with pytest.raises(InputError, match="no saved scenario"):
         lib.load(Entry("x", "saved", "x"))
-    with pytest.raises(InputError, match="needs a name"):
-        FolderStore.slug(" / ")
+    with pytest.raises(InputError, match="no shipped scenario"):
+        lib.load(Entry("x", "shipped", "x"))

@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 import viser
 
+from app.catalog import MapCatalog, catalog_dirs
+from app.store import ScenarioStore
 from app.viz.layers import ADDED_RGB, StateColors
-from app.viz.library import FolderStore, ScenarioLibrary
+from app.viz.library import ScenarioLibrary
 from app.viz.scene import SceneView
 from app.viz.session import Session
 from app.viz.timeline import MotionState
@@ -33,7 +35,8 @@ def view_of(server, service, tmp_path):
         session.play(False)  # the tests move the clock themselves
         session.start()
         assert session.wait_idle(30)
-        view = SceneView(server, session, ScenarioLibrary(FolderStore(tmp_path)), fps=0).start()
+        library = ScenarioLibrary(MapCatalog(catalog_dirs()), ScenarioStore(":memory:"))
+        view = SceneView(server, session, library, fps=0).start()
         made.append((view, session))
         return view, session
 
@@ -109,8 +112,10 @@ def test_collision_regions_and_the_2d_diagram_come_from_the_diagnostics(server, 
 def test_three_robots_get_a_3d_diagram_beside_the_map(server, view_of, three):
     view, _ = view_of(three)
     view.step()
-    regions = node(server, "/diagram/regions")
-    assert len(regions.batched_positions) >= 2
+    diagram = view.diagram3d.diagram
+    assert diagram is not None and len(diagram.regions) == 2  # a x b and b x c cross
+    for k in range(len(diagram.regions)):
+        assert len(node(server, f"/diagram/regions/{k}").vertices) > 0
     assert node(server, "/diagram/curve").points.shape[1:] == (2, 3)
     assert node(server, "/diagram").position[1] > three.grid.extent[1, 1]  # behind the map
     assert view.panels.pair.visible and len(view.panels.pair.options) == 3
@@ -181,3 +186,20 @@ def test_terrain_maps_get_a_coloured_ground_and_robots_on_it(server, view_of):
     z = node(server, "/robots/body").batched_positions[0, 2]
     assert z == pytest.approx(hm[1, 0] * 0.75 + hm[1, 1] * 0.25, abs=1e-6)  # corner-lattice ground height
     assert frame.segment.result.solved
+
+
+def test_the_coordination_planners_own_diagnostics_are_drawn(server, view_of, crossing):
+    view, _ = view_of(crossing, "coordination")
+    frame = view.step()
+    seg = frame.segment
+    assert seg.result.solved and seg.result.method == "coordination"
+    diag = seg.diagnostics
+    assert diag is not None and diag["regions"]
+    for k, rid in enumerate(["a", "b"]):
+        hot = node(server, f"/conflicts/{k}")
+        assert hot.visible == bool(diag["conflict_intervals"][rid])
+    (s0, _), *_ = diag["conflict_intervals"]["a"]
+    hot = node(server, "/conflicts/0").points
+    np.testing.assert_allclose(hot[0, 0, :2], [0.5 + s0, 2.5], atol=1e-6)  # robot a drives along y = 2.5 from x = 0.5
+    assert "collision region(s) over 2 robots" in view.panels.diagram_note.content
+    assert view.panels.diagram_image.visible

@@ -239,3 +239,25 @@ def test_a_robot_spliced_mid_move_does_not_drive_back_to_its_cell_centre(session
     np.testing.assert_allclose(path[:2], [[2.8, 1.5], [3.5, 1.5]])
     assert np.all(np.diff(path[:, 0]) > 0)  # forward all the way
     validate_plan(_replan_scenario(lanes, s.state().timeline.current, s), s.state().timeline.current.result)
+
+
+def test_a_robot_cut_off_by_a_discovery_waits_and_the_others_go_on(session_of):
+    grid = ascii_grid("..........", "@@@@.@@@@@", "..........", "..........", "..........")
+    robots = (Robot("a", (0.5, 0.5), (9.5, 2.5), 0.35), Robot("b", (0.5, 4.5), (9.5, 4.5), 0.35))
+    scen = Scenario("gap", grid, robots, hidden_obstacles=((1, 4),), sensor_range=1.2)
+    s = session_of(scen, "independent")
+    now = 0.0
+    while not s.state().discovered and now < 20:  # a drives to the gap, which is closed
+        now += 0.25
+        s.tick(now)
+    assert s.wait_idle(30)
+    st = s.state()
+    seg = st.timeline.current
+    assert seg.result.solved and seg.t0 > 0
+    np.testing.assert_allclose(seg.paths["a"], [seg.bundle.positions(0.0)[0]])  # a waits where it is ...
+    np.testing.assert_allclose(seg.paths["b"][-1], [9.5, 4.5])  # ... b goes on to its goal
+    np.testing.assert_allclose(st.goals[0], [9.5, 2.5])  # a's goal is still its goal
+    s.seek(1e9)  # the end of the plan
+    f = s.tick(now + 0.1)
+    assert list(f.states) == [MotionState.HALTED, MotionState.ARRIVED]  # a has not arrived
+    assert any(n.title == "No way to the goal" and "a" in n.body for n in s.notices())
