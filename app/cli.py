@@ -155,8 +155,12 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _scene_factory(settings):
-    """The visualiser's scene factory for ``serve`` (``app.viz``), or None while there is none."""
-    return None
+    """The visualiser's scene factory for ``serve`` (``app.viz.start_scene``), or None with ``FLEETPLAN_VIZ=false``."""
+    if not settings.viz:
+        return None
+    from .viz import start_scene  # viser is imported only when a scene is wanted
+
+    return start_scene
 
 
 def _serve_settings(args: argparse.Namespace):

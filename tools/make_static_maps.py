@@ -86,7 +86,7 @@ def office() -> None:
                 {"id": "guide", "start": c(2, 16), "goal": c(45, 15), "radius": 0.3},
             ],
             # A trolley left in the corridor, not on the robots' map: found by sensing during playback.
-            "hidden_obstacles": [c(col, row) for col in (20, 21) for row in (14, 15)],
+            "hidden_obstacles": [c(col, 14) for col in (20, 21)],
             "sensor_range": 2.0,
             "method": "auto",
             "time_limit_s": 10.0,

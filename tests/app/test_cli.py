@@ -189,29 +189,59 @@ def test_serve_refuses_a_port_in_use(capsys):
     assert "cannot listen on 127.0.0.1:" in capsys.readouterr().err
 
 
-def test_serve_runs_the_api_prints_its_url_and_stops_on_ctrl_c(tmp_path):
-    import signal
+def _serve(tmp_path, *extra, viz: bool):
+    env = {**os.environ, "FLEETPLAN_DB_PATH": str(tmp_path / "s.sqlite3"), "FLEETPLAN_VIZ": str(viz).lower()}
+    return subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--port", "0", "--workers", "1", "--scenario", "arena", *extra],
+        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+
+
+def _banner_lines(proc, timeout=90.0) -> list[str]:
+    """stdout lines up to and including the REST API's banner."""
     import threading
+
+    lines: list[str] = []
+
+    def read():
+        for line in proc.stdout:
+            lines.append(line)
+            if line.startswith("fleetplan: REST API on"):
+                return
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    reader.join(timeout=timeout)
+    return lines
+
+
+@pytest.mark.parametrize("viz", [False, True], ids=["api-only", "with-scene"])
+def test_serve_runs_the_api_prints_its_url_and_stops_on_ctrl_c(tmp_path, viz):
+    import signal
 
     import httpx
 
-    env = {**os.environ, "FLEETPLAN_DB_PATH": str(tmp_path / "s.sqlite3")}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--port", "0", "--workers", "1", "--scenario", "arena"],
-        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+    proc = _serve(tmp_path, "--viz-port", "0", viz=viz)
     try:
-        first: list[str] = []
-        reader = threading.Thread(target=lambda: first.append(proc.stdout.readline()), daemon=True)
-        reader.start()
-        reader.join(timeout=60)
-        assert first and first[0].startswith("fleetplan: REST API on http://127.0.0.1:"), first
-        assert "scenario 'arena'" in first[0] and "1 planning worker on local processes" in first[0]
-        base = first[0].split(" on ", 1)[1].split("/api", 1)[0]
+        lines = _banner_lines(proc)
+        assert lines and lines[-1].startswith("fleetplan: REST API on http://127.0.0.1:"), lines
+        banner = lines[-1]
+        assert "scenario 'arena'" in banner and "1 planning worker on local processes" in banner
+        base = banner.split(" on ", 1)[1].split("/api", 1)[0]
         assert httpx.get(f"{base}/api/health", timeout=10).json()["status"] == "ok"
         body = {"map": {"rows": ["....."]}, "robots": [{"id": "a", "start": [0.5, 0.5], "goal": [4.5, 0.5]}]}
         plan = httpx.post(f"{base}/api/plan", json={**body, "method": "independent"}, timeout=30)
         assert plan.status_code == 200 and plan.json()["status"] == "solved"
+        home = httpx.get(f"{base}/", timeout=10, follow_redirects=False)
+        assert home.status_code == 307
+        if viz:
+            scene = [ln for ln in lines if ln.startswith("fleetplan: 3D scene on ")]
+            assert len(scene) == 1, lines
+            url = scene[0].split(" on ", 1)[1].strip()
+            assert home.headers["location"].rstrip("/") == url.rstrip("/")
+            assert httpx.get(url, timeout=10).status_code == 200  # viser serves its page
+        else:
+            assert home.headers["location"].endswith("/docs")
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=30) in (0, 130)
     finally:

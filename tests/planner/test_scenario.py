@@ -138,7 +138,7 @@ def test_movingai_instances_load_as_mapf_scenarios():
 
 def test_hidden_obstacles_and_sensor_range_round_trip():
     office = load_scenario(STATIC / "office.json")
-    assert len(office.hidden_obstacles) == 4 and office.sensor_range == 2.0
+    assert len(office.hidden_obstacles) == 2 and office.sensor_range == 2.0
     assert not any(office.grid.occupancy[c] for c in office.hidden_obstacles)  # not on the robots' map
     again = scenario_from_dict(scenario_to_dict(office), base_dir=STATIC)
     assert again.hidden_obstacles == office.hidden_obstacles
