@@ -35,7 +35,7 @@ from planner.mapio import default_map_dirs
 __all__ = ["COLUMNS", "MapSource", "RunSpec", "plan_runs", "run_one", "sweep", "write_plots", "write_table"]
 
 ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_MOVINGAI = ROOT.parent / "shared" / "movingai"
+DEFAULT_MOVINGAI = ROOT / "static_maps" / "movingai"
 
 COLUMNS = [
     "map",

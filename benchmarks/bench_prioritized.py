@@ -38,7 +38,7 @@ from planner import (
 from planner.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_DIR = ROOT.parent / "shared" / "movingai"
+DEFAULT_DIR = ROOT / "static_maps" / "movingai"
 # ../shared/movingai/README.md: (CBS, ECBS w=1.5, LaCAM3, PIBT) sums of costs, None where not given
 REFERENCE = {
     ("random-32-32-10", 32): (770, 771, 771, 791),

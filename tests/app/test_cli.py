@@ -14,7 +14,7 @@ import pytest
 from app.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
-SHARED = ROOT.parent / "shared" / "movingai"
+SHARED = ROOT / "static_maps" / "movingai"
 
 
 def _scenario(tmp_path: Path, robots, rows=("......", "......", "......")) -> Path:

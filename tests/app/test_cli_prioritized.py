@@ -12,7 +12,7 @@ from app.cli import main
 from planner.prioritized import warm_up
 
 ROOT = Path(__file__).resolve().parents[2]
-SHARED = ROOT.parent / "shared" / "movingai"
+SHARED = ROOT / "static_maps" / "movingai"
 MAP, SCEN = SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen"
 
 

@@ -21,7 +21,7 @@ from planner import (
     write_movingai_map,
 )
 
-SHARED = Path(__file__).resolve().parents[3] / "shared" / "movingai"
+SHARED = Path(__file__).resolve().parents[2] / "static_maps" / "movingai"
 STATIC = Path(__file__).resolve().parents[2] / "static_maps"
 
 

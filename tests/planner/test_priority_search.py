@@ -14,7 +14,7 @@ from planner.prioritized import PrioritizedPlanner, warm_up
 from .helpers import scenario
 from .test_prioritized import BAY, BAY_ROBOTS, MAPF, random_scenarios
 
-SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "movingai"
+SHARED = Path(__file__).resolve().parents[2] / "static_maps" / "movingai"
 
 
 @pytest.fixture(autouse=True, scope="module")

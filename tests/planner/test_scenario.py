@@ -21,7 +21,7 @@ from planner import (
 )
 
 STATIC = Path(__file__).resolve().parents[2] / "static_maps"
-SHARED = Path(__file__).resolve().parents[3] / "shared" / "movingai"
+SHARED = Path(__file__).resolve().parents[2] / "static_maps" / "movingai"
 
 BASE = {
     "name": "t",
