@@ -207,6 +207,10 @@ class DaskPool:
                 return i
         return None
 
+    def ready_count(self) -> int:
+        """Dask workers warm up inside their first task; every slot takes work at once."""
+        return self.capacity
+
     def launch(self, slot: int, job: Job) -> None:
         args = (job.id, job.scenario, job.method, job.time_limit_s, job.paths, self._make_registry, self._topic)
         future = self._client.submit(run_job, *args, pure=False, key=f"fleetplan-job-{job.id}")

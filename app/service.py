@@ -167,14 +167,21 @@ class Job:
 
 # ---------------------------------------------------------------------------------------------- workers
 def _worker_main(
-    tasks: Any, results: Any, cancel: Any, candidate_workers: int, parent: int, make_registry: Callable[[], Registry]
+    tasks: Any,
+    results: Any,
+    cancel: Any,
+    candidate_workers: int,
+    parent: int,
+    make_registry: Callable[[], Registry],
+    token: str,
 ) -> None:
-    """A worker process: plan the jobs it is given, one at a time, until told to stop."""
+    """A worker process: warm up, say it is ready, then plan the jobs it is given, one at a time."""
     from planner import ProcessExecutor, SerialExecutor, SolveContext, solve
 
     logging.basicConfig(level=logging.WARNING)
     registry = make_registry()
     warm_up()  # the shipped planners (they honour time limits), not the test registries
+    results.put(("ready", token))
     executor = ProcessExecutor(candidate_workers) if candidate_workers > 1 else SerialExecutor()
     while True:
         try:
@@ -222,6 +229,7 @@ class Pool(Protocol):
     capacity: int
 
     def idle_slot(self) -> int | None: ...
+    def ready_count(self) -> int: ...
     def launch(self, slot: int, job: Job) -> None: ...
     def release(self, slot: int) -> None: ...
     def alive(self, slot: int) -> bool: ...
@@ -232,7 +240,11 @@ class Pool(Protocol):
 
 
 class ProcessPool:
-    """``capacity`` local worker processes (spawn), each with its own task queue and cancel flag."""
+    """``capacity`` local worker processes (spawn), each with its own task queue and cancel flag.
+
+    A new worker first loads the planners' compiled code (seconds in a fresh install); it gets jobs only once
+    it has said it is ready, so no job's time limit is spent compiling.
+    """
 
     def __init__(
         self, capacity: int, *, candidate_workers: int = 1, make_registry: Callable[[], Registry] = default_registry
@@ -247,20 +259,24 @@ class ProcessPool:
     def _spawn(self) -> dict[str, Any]:
         tasks = self._ctx.Queue()
         cancel = self._ctx.Value("b", 0)
+        token = uuid.uuid4().hex
         proc = self._ctx.Process(
             target=_worker_main,
-            args=(tasks, self._results, cancel, self._candidate_workers, os.getpid(), self._make_registry),
+            args=(tasks, self._results, cancel, self._candidate_workers, os.getpid(), self._make_registry, token),
             daemon=self._candidate_workers == 1,  # daemons may not start their own pools
             name="fleetplan-worker",
         )
         proc.start()
-        return {"proc": proc, "tasks": tasks, "cancel": cancel, "busy": False}
+        return {"proc": proc, "tasks": tasks, "cancel": cancel, "busy": False, "token": token, "ready": False}
 
     def idle_slot(self) -> int | None:
         for i, s in enumerate(self._slots):
-            if not s["busy"]:
+            if s["ready"] and not s["busy"]:
                 return i
         return None
+
+    def ready_count(self) -> int:
+        return sum(1 for s in self._slots if s["ready"])
 
     def launch(self, slot: int, job: Job) -> None:
         s = self._slots[slot]
@@ -283,13 +299,22 @@ class ProcessPool:
         self._slots[slot] = self._spawn()
 
     def messages(self, timeout: float) -> list[tuple]:
-        out = []
+        """Job messages for the service; a worker's "ready" is handled here."""
+        got = []
         try:
-            out.append(self._results.get(timeout=timeout))
+            got.append(self._results.get(timeout=timeout))
             while True:
-                out.append(self._results.get_nowait())
+                got.append(self._results.get_nowait())
         except queue.Empty:
             pass
+        out = []
+        for m in got:
+            if m[0] == "ready":
+                for s in self._slots:
+                    if s["token"] == m[1]:
+                        s["ready"] = True
+            else:
+                out.append(m)
         return out
 
     def close(self) -> None:
@@ -406,8 +431,8 @@ class PlanningService:
         with self._lock:
             if self._pool is None or self._stop.is_set():
                 raise ServiceUnavailable("the planning service is not running", retry_after=self.settings.retry_after_s)
-            idle = len(self._running) < self._pool.capacity
-            if not idle and len(self._queue) >= self.settings.queue_size:
+            # A job that no ready worker takes at once waits in the bounded queue (also while workers warm up).
+            if len(self._queue) >= self.settings.queue_size and self._pool.idle_slot() is None:
                 raise QueueFull(
                     f"{len(self._queue)} jobs are already waiting for {self._pool.capacity} workers",
                     retry_after=self.settings.retry_after_s,
@@ -454,7 +479,17 @@ class PlanningService:
     def load(self) -> dict[str, int]:
         with self._lock:
             cap = self._pool.capacity if self._pool else 0
-            return {"running": len(self._running), "queued": len(self._queue), "workers": cap}
+            ready = self._pool.ready_count() if self._pool else 0
+            return {"running": len(self._running), "queued": len(self._queue), "workers": cap, "ready": ready}
+
+    def wait_ready(self, timeout: float | None = None) -> bool:
+        """Block until every worker has loaded the planners (True) or the timeout passes (False)."""
+        t_end = None if timeout is None else time.monotonic() + timeout
+        while self._pool is None or self._pool.ready_count() < self._pool.capacity:
+            if self._stop.is_set() or (t_end is not None and time.monotonic() > t_end):
+                return False
+            time.sleep(0.05)
+        return True
 
     # ------------------------------------------------------------------ supervisor
     def _supervise(self) -> None:

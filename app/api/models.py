@@ -122,6 +122,7 @@ class MessageOut(BaseModel):
 class HealthOut(BaseModel):
     status: Literal["ok"] = "ok"
     workers: int = Field(description="job slots of the worker pool")
+    ready: int = Field(description="workers that have loaded the planners and take jobs")
     running: int
     queued: int
 

@@ -18,7 +18,15 @@ from .slow_methods import make_registry
 def service():
     svc = PlanningService(Settings(workers=2, queue_size=2, max_robots=20), make_registry=make_registry)
     with svc:
+        assert svc.wait_ready(timeout=300), "the workers did not warm up"
         yield svc
+
+
+@pytest.fixture(autouse=True)
+def warm(request):
+    """Tests that kill a worker leave a fresh one warming up: wait until the pool is ready again."""
+    if "service" in request.fixturenames:
+        assert request.getfixturevalue("service").wait_ready(timeout=120)
 
 
 @pytest.fixture(scope="module")
@@ -130,6 +138,7 @@ def test_listeners_added_later_hear_the_end_and_views_carry_the_capped_limit(ser
 
 def test_stop_tells_waiters_and_a_stopped_service_refuses_work_until_started_again(arena):
     svc = PlanningService(Settings(workers=1, queue_size=1), make_registry=make_registry).start()
+    assert svc.wait_ready(timeout=300)
     heard = []
     running = svc.submit(arena, "patient", time_limit_s=30, listener=lambda v: heard.append(v.state))
     queued = svc.submit(arena, "patient", time_limit_s=30, listener=lambda v: heard.append(v.state))
@@ -150,3 +159,15 @@ def test_coordination_asked_for_more_robots_than_its_limit_is_an_input_error():
         svc.check(_many_robots(limit + 1), "coordination")
     assert err.value.field == "robots"
     assert svc.check(_many_robots(limit), "coordination")[0] == "coordination"
+
+
+def test_jobs_wait_for_warm_workers():
+    svc = PlanningService(Settings(workers=1, queue_size=2), make_registry=make_registry).start()
+    try:
+        assert svc.load["ready"] == 0  # still loading the planners
+        job = svc.submit(load_scenario("static_maps/arena.json"), "independent")
+        assert svc.wait_ready(timeout=300) and svc.load["ready"] == 1
+        assert job.wait(timeout=30) and job.view().result.solved
+        assert job.view().started >= job.view().created
+    finally:
+        svc.stop()

@@ -29,6 +29,7 @@ def service_settings(**changes) -> Settings:
 @pytest.fixture(scope="session")
 def service() -> Iterator[PlanningService]:
     with PlanningService(service_settings(), make_registry=make_registry) as svc:
+        assert svc.wait_ready(timeout=300), "the workers did not warm up"
         yield svc
 
 

@@ -13,7 +13,7 @@ STATIC = Path(__file__).resolve().parents[3] / "static_maps"
 def test_health_reports_ok_and_the_pool(client):
     r = client.get("/api/health")
     assert r.status_code == 200
-    assert r.json() == {"status": "ok", "workers": 2, "running": 0, "queued": 0}
+    assert r.json() == {"status": "ok", "workers": 2, "ready": 2, "running": 0, "queued": 0}
 
 
 def test_methods_are_the_registry_names(client):

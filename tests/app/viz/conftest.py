@@ -15,6 +15,7 @@ from .fake_methods import make_registry
 def service():
     svc = PlanningService(Settings(workers=1, queue_size=4), make_registry=make_registry)
     with svc:
+        assert svc.wait_ready(timeout=300), "the worker did not warm up"
         yield svc
 
 
