@@ -25,6 +25,7 @@ from planner import (
     InputError,
     ProcessExecutor,
     SerialExecutor,
+    SolveContext,
     load_movingai_scenario,
     load_scenario,
     solve,
@@ -125,7 +126,9 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     try:
         scenario = build_scenario(spec)
         lb = lower_bounds(scenario)
-        result = solve(scenario, method=spec.method, time_limit_s=spec.time_limit_s, seed=spec.seed)
+        # One core per run: the sweep itself is the parallel part (no nested candidate processes).
+        ctx = SolveContext(executor=SerialExecutor())
+        result = solve(scenario, method=spec.method, time_limit_s=spec.time_limit_s, seed=spec.seed, context=ctx)
     except InputError as exc:
         return {**row, "status": "error", "reason": str(exc)}
     row.update(
