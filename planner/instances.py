@@ -37,7 +37,8 @@ def random_instance(
 ) -> Scenario:
     """``n_robots`` robots with random starts and goals (cell centres) on ``grid``; deterministic in ``seed``.
 
-    Starts are pairwise distinct, goals too, each goal reachable from its start for the robot's clearance.
+    Starts are at least 3 radii apart (centre to centre), goals too, each goal reachable from its start for the
+    robot's clearance.
     Raises InputError when the map has too little free space.
     """
     r = 0.35 * grid.resolution if radius is None else float(radius)
@@ -53,14 +54,26 @@ def random_instance(
     if cap.sum() < n_robots:
         raise InputError(f"only {int(cap.sum())} robots fit on this map with distinct starts and goals", field="robots")
     comp_of = rng.choice(np.repeat(np.arange(1, n_labels + 1), cap), size=n_robots, replace=False)
+    # Starts (and goals) at least 3 radii apart, centre to centre: room for every method's safety margins.
+    k = int(np.ceil(3 * r / grid.resolution))
+    dr, dc = np.mgrid[-k : k + 1, -k : k + 1]
+    near = np.hypot(dr, dc) * grid.resolution < 3 * r
+    offsets = np.stack([dr[near], dc[near]], axis=1)
+    taken = {"start": np.zeros(grid.shape, dtype=bool), "goal": np.zeros(grid.shape, dtype=bool)}
+    orders = {c: rng.permutation(np.argwhere(labels == c)) for c in np.unique(comp_of)}
     starts: list[tuple[int, int]] = []
     goals: list[tuple[int, int]] = []
-    for comp in np.unique(comp_of):
-        cells = np.argwhere(labels == comp)
-        k = int(np.count_nonzero(comp_of == comp))
-        pick = rng.choice(len(cells), size=2 * k, replace=False)
-        starts += [tuple(c) for c in cells[pick[:k]].tolist()]
-        goals += [tuple(c) for c in cells[pick[k:]].tolist()]
+    for comp in comp_of:
+        for kind, out in (("start", starts), ("goal", goals)):
+            cell = _first_untaken(orders[comp], taken[kind], starts[len(goals)] if kind == "goal" else None)
+            if cell is None:
+                raise InputError(
+                    f"only {len(goals)} robots fit on this map with starts and goals 3 radii apart", field="robots"
+                )
+            out.append(cell)
+            nb = offsets + cell
+            inside = (nb[:, 0] >= 0) & (nb[:, 0] < grid.shape[0]) & (nb[:, 1] >= 0) & (nb[:, 1] < grid.shape[1])
+            taken[kind][nb[inside, 0], nb[inside, 1]] = True
     order = rng.permutation(n_robots)
     robots = tuple(
         Robot(
@@ -83,6 +96,13 @@ def random_instance(
         seed=seed,
         connectivity=connectivity,
     )
+
+
+def _first_untaken(cells: np.ndarray, taken: np.ndarray, other_than: tuple[int, int] | None) -> tuple[int, int] | None:
+    for r, c in cells:
+        if not taken[r, c] and (int(r), int(c)) != other_than:
+            return (int(r), int(c))
+    return None
 
 
 @dataclass(frozen=True)

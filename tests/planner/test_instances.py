@@ -38,3 +38,12 @@ def test_lower_bounds_are_the_lone_shortest_paths():
     direct = [math.dist(r.start, r.goal) for r in s.robots]
     assert lb.soc >= sum(direct) - 1e-9 and lb.makespan >= max(direct) - 1e-9
     assert lb.performance_index == pytest.approx(s.weights.gamma[0] * lb.makespan)
+
+
+def test_starts_and_goals_are_three_radii_apart():
+    s = load_scenario("static_maps/crossing.json")
+    inst = random_instance(s.grid, 10, seed=4, radius=0.3)
+    for key in ("start", "goal"):
+        pts = [getattr(r, key) for r in inst.robots]
+        gaps = [math.dist(a, b) for i, a in enumerate(pts) for b in pts[i + 1 :]]
+        assert min(gaps) >= 3 * 0.3 - 1e-9
