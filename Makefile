@@ -39,7 +39,10 @@ test: $(STAMP) chromium lint
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_dstar.py
+	$(PY) benchmarks/bench_coordination.py
+	$(PY) benchmarks/bench_prioritized.py
 	$(PY) benchmarks/bench_viz.py
+	$(PY) benchmarks/bench_service.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

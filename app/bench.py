@@ -308,12 +308,14 @@ def write_plots(rows: Sequence[dict[str, Any]], out_dir: Path) -> list[Path]:
     ]
     for mp in sorted({s["map"] for s in summary}):
         fig, axes = plt.subplots(1, 4, figsize=(16, 3.6), constrained_layout=True)
+        methods = sorted({s["method"] for s in summary if s["map"] == mp})
         for ax, (key, label, log) in zip(axes, panels, strict=True):
-            for meth in sorted({s["method"] for s in summary if s["map"] == mp}):
+            for n, meth in enumerate(methods):
                 pts = [(s["robots"], s[key]) for s in summary if s["map"] == mp and s["method"] == meth]
                 pts = [(k, v) for k, v in pts if v is not None]
-                if pts:
-                    ax.plot(*zip(*pts, strict=True), marker="o", label=meth)
+                if pts:  # distinct markers and dashes: methods often coincide (auto runs one of the others)
+                    ax.plot(*zip(*pts, strict=True), marker="osD^v<>p"[n % 8], linestyle=("-", "--", ":", "-.")[n % 4],
+                            markersize=7 - n, alpha=0.85, label=meth)  # fmt: skip
             ax.set_xlabel("robots")
             ax.set_xticks(sorted({s["robots"] for s in summary if s["map"] == mp}))
             ax.set_title(label)
