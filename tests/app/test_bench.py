@@ -18,24 +18,26 @@ def _rows(path):
 
 def test_a_tiny_sweep_writes_csv_table_and_plots(tmp_path, capsys):
     out = tmp_path / "b"
-    argv = ["bench", "--methods", "independent", "--maps", "arena", "--robots", "2,3", "--seeds", "0,1",
+    argv = ["bench", "--methods", "independent,prioritized", "--maps", "arena", "--robots", "2,3", "--seeds", "0,1",
             "--time-limit", "5", "--out", str(out), "--workers", "1", "--no-progress"]  # fmt: skip
     assert main(argv) == 0
     rows = _rows(out / "results.csv")
     assert [(r["map"], r["robots"], r["method"], r["seed"]) for r in rows] == [
-        ("arena", "2", "independent", "0"),
-        ("arena", "2", "independent", "1"),
-        ("arena", "3", "independent", "0"),
-        ("arena", "3", "independent", "1"),
+        ("arena", str(k), m, str(s)) for k in (2, 3) for m in ("independent", "prioritized") for s in (0, 1)
     ]
     for r in rows:
         assert r["status"] in ("solved", "infeasible") and r["validation_error"] == ""
         assert float(r["lb_sum_of_costs"]) > 0
-        if r["status"] == "solved":  # independent paths at full speed are the lower bound itself
-            assert float(r["soc_ratio"]) == pytest.approx(1.0)
+        if r["status"] == "solved":
+            assert float(r["soc_ratio"]) >= 1.0 - 1e-9  # never below the lower bound
+            if r["method"] == "independent":  # independent paths at full speed are the lower bound itself
+                assert float(r["soc_ratio"]) == pytest.approx(1.0)
+    assert all(r["status"] == "solved" for r in rows if r["method"] == "prioritized")
     table = (out / "results.md").read_text().splitlines()
     assert table[0].startswith("| map | robots | method | solved")
-    assert len(table) == 2 + 2 and "| arena | 2 | independent |" in table[2]
+    assert (
+        len(table) == 2 + 4 and "| arena | 2 | independent |" in table[2] and "| arena | 3 | prioritized |" in table[5]
+    )
     png = out / "bench-arena.png"
     assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # Resumable: a second run plans nothing new and gives the same file.
