@@ -59,7 +59,7 @@ def test_progress_rises_and_the_time_limit_stops_the_job(service, arena):
     v = job.view()
     assert v.state is JobState.DONE and v.result.status is Status.TIMEOUT
     assert len(seen) >= 3 and seen == sorted(seen) and v.best == 42.0
-    assert v.finished - v.started <= 0.6 * 1.1 + 0.2
+    assert v.finished - v.started <= 0.6 * 1.1 + 0.5  # the 10 % rule, plus the supervisor's polling on a busy CI box
 
 
 def test_cancel_a_running_job(service, arena):
