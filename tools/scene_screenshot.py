@@ -21,16 +21,7 @@ from playwright.sync_api import sync_playwright
 from app.service import PlanningService
 from app.settings import Settings
 from app.viz import start_scene
-
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+from app.viz.headless import CHROMIUM, CHROMIUM_ARGS
 
 
 def main() -> int:
@@ -69,9 +60,9 @@ def main() -> int:
             with sync_playwright() as p:
                 ctx = p.chromium.launch_persistent_context(
                     str(tmp / "chromium"),
-                    executable_path="/usr/bin/chromium",
+                    executable_path=str(CHROMIUM),
                     headless=True,
-                    args=ARGS,
+                    args=CHROMIUM_ARGS,
                     viewport={"width": args.width, "height": args.height},
                 )
                 page = ctx.new_page()

@@ -19,18 +19,9 @@ from PIL import Image
 from app.settings import Settings
 from app.viz import start_scene
 from app.viz.geometry import PALETTE
+from app.viz.headless import CHROMIUM, CHROMIUM_ARGS
 from tests.planner.helpers import scenario
 
-CHROMIUM = Path("/usr/bin/chromium")
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 VIEWPORT = {"width": 1280, "height": 800}
 
 pytestmark = [
@@ -78,7 +69,7 @@ def page(scene):
             str(Path(scene.session.service.settings.db_path).parent / "chromium"),
             executable_path=str(CHROMIUM),
             headless=True,
-            args=ARGS,
+            args=CHROMIUM_ARGS,
             viewport=VIEWPORT,
         )
         pg = ctx.new_page()
