@@ -184,25 +184,9 @@ def _serve_settings(args: argparse.Namespace):
         raise _Usage(f"{where}: {err['msg']}") from None
 
 
-def listen_socket(host: str, port: int):
-    """A listening TCP socket for uvicorn (``port`` 0 picks a free one). Made with ``IPPROTO_TCP`` so that
-    asyncio sets ``TCP_NODELAY`` on its connections (``socket.create_server``'s protocol 0 does not, and every
-    keep-alive response then waits ~40 ms for a delayed ACK)."""
-    import socket
-
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        sock.bind((host, port))
-        sock.listen(2048)
-    except OSError:
-        sock.close()
-        raise
-    return sock
-
-
 def _listen(host: str, port: int):
+    from .api.serving import listen_socket
+
     try:
         return listen_socket(host, port)
     except OSError as exc:

@@ -27,11 +27,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import statistics
 import time
 from pathlib import Path
 
 import numpy as np
+from _timing import median_time
 from scipy.sparse.csgraph import dijkstra
 
 from planner import GridMap, Robot, Scenario, default_registry, load_scenario, solve
@@ -115,8 +115,8 @@ def _versus_dijkstra(name: str, problem: CoordinationProblem, runs: int) -> dict
         return CoordinationSearch(problem, 0).run()
 
     res = astar()  # warm-up: compiles
-    t_astar = statistics.median(_timed(astar) for _ in range(runs))
-    t_dij = statistics.median(_timed(lambda: dijkstra(graph, directed=True, indices=src)) for _ in range(runs))
+    t_astar = median_time(astar, runs)
+    t_dij = median_time(lambda: dijkstra(graph, directed=True, indices=src), runs)
     ref = float(dijkstra(graph, directed=True, indices=src)[dst])
     assert math.isclose(ref, res.cost, rel_tol=1e-9), (ref, res.cost)
     return {
@@ -130,12 +130,6 @@ def _versus_dijkstra(name: str, problem: CoordinationProblem, runs: int) -> dict
         "expanded": res.expanded,
         "ratio": round(t_astar / t_dij, 5),
     }
-
-
-def _timed(fn) -> float:
-    t0 = time.perf_counter()
-    fn()
-    return time.perf_counter() - t0
 
 
 def main() -> None:

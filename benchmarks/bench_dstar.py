@@ -22,20 +22,12 @@ import statistics
 import time
 
 import numpy as np
+from _timing import median_time
 from scipy.sparse.csgraph import dijkstra
 
 from planner.costgrid import CostGrid
 from planner.dstar import DStarLite
 from planner.maps import GridMap
-
-
-def _median_time(fn, runs: int) -> float:
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def make_problem(size: int, density: float, seed: int) -> tuple[GridMap, tuple[int, int], tuple[int, int]]:
@@ -67,8 +59,8 @@ def main() -> None:
 
     path = first_plan()  # warm-up: compiles
     dijkstra(graph, directed=True, indices=src)
-    t_dstar = _median_time(first_plan, args.runs)
-    t_scipy = _median_time(lambda: dijkstra(graph, directed=True, indices=src), args.runs)
+    t_dstar = median_time(first_plan, args.runs)
+    t_scipy = median_time(lambda: dijkstra(graph, directed=True, indices=src), args.runs)
     ref = dijkstra(graph, directed=True, indices=src)[int(costs.index(goal))]
     assert np.isclose(ref, path.cost), (ref, path.cost)
 
@@ -100,7 +92,7 @@ def main() -> None:
     fresh()
     inc_runs = [incremental() for _ in range(args.runs)]
     t_inc = statistics.median(t for t, _ in inc_runs)
-    t_fresh = _median_time(fresh, args.runs)
+    t_fresh = median_time(fresh, args.runs)
     p_inc, p_fresh = inc_runs[0][1], fresh()
     assert np.isclose(p_inc.cost, p_fresh.cost), (p_inc.cost, p_fresh.cost)
 

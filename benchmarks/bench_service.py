@@ -15,20 +15,17 @@ Run: ``python benchmarks/bench_service.py [--json] [--dask]``; with ``--json`` t
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import statistics
 import tempfile
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import httpx
-import uvicorn
+from _timing import median_time
 
 from app.api import create_app
-from app.cli import listen_socket
+from app.api.serving import serve_in_thread
 from app.service import PlanningService
 from app.settings import Settings
 from planner import load_scenario, scenario_to_dict, solve
@@ -36,40 +33,16 @@ from planner import load_scenario, scenario_to_dict, solve
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _median_time(fn, runs: int) -> float:
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
-@contextlib.contextmanager
-def _served(app):
-    sock = listen_socket("127.0.0.1", 0)
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on"))
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    while not server.started:
-        time.sleep(0.01)
-    try:
-        yield f"http://127.0.0.1:{sock.getsockname()[1]}"
-    finally:
-        server.should_exit = True
-        thread.join(timeout=10)
-
-
 def _http(service, body, args, db: Path) -> tuple[float, float]:
     app = create_app(service.settings.model_copy(update={"db_path": db}), service=service)
-    with _served(app) as url, httpx.Client(base_url=url, timeout=60) as client:
+    with serve_in_thread(app) as url, httpx.Client(base_url=url, timeout=60) as client:
 
         def one() -> None:
             r = client.post("/api/plan", json=body)
             r.raise_for_status()
 
         one()
-        latency = _median_time(one, args.runs)
+        latency = median_time(one, args.runs)
         clients = [httpx.Client(base_url=url, timeout=60) for _ in range(args.clients)]
 
         def post_many(c: httpx.Client) -> list[int]:  # one keep-alive connection per client thread
@@ -95,7 +68,7 @@ def _dask(scenario, method: str, runs: int) -> float:
         PlanningService(Settings(workers=2), pool=DaskPool(client, 2)) as svc,
     ):
         svc.solve(scenario, method)
-        return _median_time(lambda: svc.solve(scenario, method), runs)
+        return median_time(lambda: svc.solve(scenario, method), runs)
 
 
 def main() -> None:
@@ -112,13 +85,13 @@ def main() -> None:
     scenario = load_scenario(ROOT / "static_maps" / f"{args.scenario}.json")
     body = {**scenario_to_dict(scenario), "method": args.method}
     solve(scenario, method=args.method)  # warm-up: compiles
-    t_direct = _median_time(lambda: solve(scenario, method=args.method), args.runs)
+    t_direct = median_time(lambda: solve(scenario, method=args.method), args.runs)
 
     settings = Settings(workers=args.workers, queue_size=4 * args.clients)
     with PlanningService(settings) as service, tempfile.TemporaryDirectory() as tmp:
         for _ in range(args.workers):
             service.solve(scenario, args.method)  # every worker has warmed up
-        t_job = _median_time(lambda: service.solve(scenario, args.method), args.runs)
+        t_job = median_time(lambda: service.solve(scenario, args.method), args.runs)
         t_http, rate = _http(service, body, args, Path(tmp) / "bench.sqlite3")
 
     ideal = args.workers / t_direct

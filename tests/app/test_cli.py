@@ -260,7 +260,7 @@ def test_the_listening_socket_gets_tcp_nodelay_connections():
     """asyncio sets TCP_NODELAY only on IPPROTO_TCP sockets; without it keep-alive answers wait ~40 ms."""
     import socket
 
-    from app.cli import listen_socket
+    from app.api.serving import listen_socket
 
     with listen_socket("127.0.0.1", 0) as sock, socket.create_connection(sock.getsockname()) as peer:
         conn, _ = sock.accept()

@@ -3,17 +3,14 @@ the whole session, apps built on it around a fresh SQLite file, and a live uvico
 
 from __future__ import annotations
 
-import contextlib
-import threading
 import time
 from collections.abc import Iterator
 
 import pytest
-import uvicorn
 from fastapi.testclient import TestClient
 
 from app.api import create_app
-from app.cli import listen_socket
+from app.api.serving import serve_in_thread
 from app.service import PlanningService
 from app.settings import Settings
 
@@ -57,24 +54,9 @@ def idle(service: PlanningService, timeout: float = 10.0) -> None:
         time.sleep(0.02)
 
 
-@contextlib.contextmanager
-def live_server(app) -> Iterator[str]:
-    """``app`` served by uvicorn in a thread on 127.0.0.1 (a free port); yields the base URL."""
-    sock = listen_socket("127.0.0.1", 0)
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on"))
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    t0 = time.monotonic()
-    while not server.started:
-        if not thread.is_alive() or time.monotonic() - t0 > 30:
-            raise RuntimeError("uvicorn did not start")
-        time.sleep(0.01)
-    try:
-        yield f"http://127.0.0.1:{sock.getsockname()[1]}"
-    finally:
-        server.should_exit = True
-        thread.join(timeout=10)
-        sock.close()
+def live_server(app):
+    """``app`` served by uvicorn on the loopback (a free port); a context manager yielding the base URL."""
+    return serve_in_thread(app)
 
 
 def tiny(method: str = "independent", **changes) -> dict:
