@@ -4,8 +4,9 @@ table and PNG plots (success rate, Γ / lower bound, sum of costs / lower bound,
 Maps are the shipped ``static_maps`` (random, seeded starts and goals for each robot count, robots sized as in
 the map's scenario) and the MovingAI instances (the first K agents of ``<map>-random-1.scen``, MAPF mode).
 Every plan goes through :func:`planner.solve`, which validates it: a failed validation is a bug and is reported
-loudly (stderr, the CSV's ``validation_error`` column, exit status 3). Runs go to local worker processes by
-default or to a Dask cluster. Deterministic given the seeds; resumable: runs already in the CSV are skipped.
+loudly (stderr, the CSV's ``validation_error`` column, exit status 3), and so is a planner that raises (status
+``crash``). Runs go to local worker processes by default or to a Dask cluster. Deterministic given the seeds;
+resumable: runs already in the CSV are skipped.
 """
 
 from __future__ import annotations
@@ -131,6 +132,8 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         result = solve(scenario, method=spec.method, time_limit_s=spec.time_limit_s, seed=spec.seed, context=ctx)
     except InputError as exc:
         return {**row, "status": "error", "reason": str(exc)}
+    except Exception as exc:  # a planner bug: recorded (and reported as one), the sweep goes on
+        return {**row, "status": "crash", "reason": f"internal error: {exc.__class__.__name__}: {exc}"}
     row.update(
         status=result.status.value,
         reason=result.reason or "",
@@ -205,10 +208,14 @@ def sweep(
             done[(row["map"], row["robots"], row["method"], row["seed"])] = {
                 k: row.get(k, "" if k in ("reason", "validation_error") else None) for k in COLUMNS
             }
-            if row.get("validation_error"):
+            if is_bug(row):
+                what = (
+                    f"produced an unsafe plan: {row['validation_error']}"
+                    if row.get("validation_error")
+                    else f"crashed: {row['reason']}"
+                )
                 print(
-                    f"BUG: {row['method']} on {row['map']} with {row['robots']} robots (seed {row['seed']}) "
-                    f"produced an unsafe plan: {row['validation_error']}",
+                    f"BUG: {row['method']} on {row['map']} with {row['robots']} robots (seed {row['seed']}) {what}",
                     file=sys.stderr,
                 )
             bar.update(1)
@@ -219,6 +226,11 @@ def sweep(
     )
     _rewrite_sorted(csv_path, done)
     return rows
+
+
+def is_bug(row: dict[str, Any]) -> bool:
+    """A plan that failed validation, or a planner that raised: never an acceptable outcome."""
+    return bool(row.get("validation_error")) or row.get("status") == "crash"
 
 
 def _rewrite_sorted(csv_path: Path, done: dict) -> None:
@@ -264,7 +276,7 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 "sum_of_costs": mean("sum_of_costs"),
                 "time_mean_s": statistics.fmean(times) if times else None,
                 "time_max_s": max(times) if times else None,
-                "bugs": sum(1 for r in rs if r.get("validation_error")),
+                "bugs": sum(1 for r in rs if is_bug(r)),
             }
         )
     return out
@@ -281,7 +293,7 @@ def write_table(rows: Sequence[dict[str, Any]], path: Path) -> str:
         "|---|---:|---|---:|---:|---:|---:|---:|---:|",
     ]
     for s in summarise(rows):
-        bug = " **BUG: unsafe plan**" if s["bugs"] else ""
+        bug = " **BUG: unsafe plan or crash**" if s["bugs"] else ""
         lines.append(
             f"| {s['map']} | {s['robots']} | {s['method']}{bug} | {s['solved']}/{s['runs']} | {f(s['gamma_ratio'])} "
             f"| {f(s['soc_ratio'])} | {f(s['sum_of_costs'], 1)} | {f(s['time_mean_s'])} | {f(s['time_max_s'])} |"
@@ -389,8 +401,8 @@ def run(args: Any, method_names: Sequence[str]) -> int:
     plots = write_plots(rows, out)
     print(table)
     print(f"wrote {out / 'results.csv'}, {out / 'results.md'} and {', '.join(str(p) for p in plots)}")
-    bugs = sum(1 for r in rows if r.get("validation_error"))
+    bugs = sum(1 for r in rows if is_bug(r))
     if bugs:
-        print(f"fleetplan bench: BUG: {bugs} plan(s) failed validation", file=sys.stderr)
+        print(f"fleetplan bench: BUG: {bugs} run(s) produced an unsafe plan or crashed", file=sys.stderr)
         return 3
     return 0

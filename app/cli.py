@@ -106,8 +106,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     result = solve(scenario, method=args.method, time_limit_s=args.time_limit, seed=args.seed)
     doc = json.dumps(result.to_dict(diagnostics=args.diagnostics), indent=None if args.out is None else 2)
     if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(doc + "\n")
+        try:
+            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.out).write_text(doc + "\n")
+        except OSError as exc:
+            raise _Usage(f"cannot write {args.out}: {exc.strerror or exc}") from None
         print(_summary(scenario, result, args.out))
     else:
         print(doc)

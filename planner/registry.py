@@ -104,6 +104,8 @@ def solve(
     limit = scenario.time_limit_s if time_limit_s is None else float(time_limit_s)
     if not limit > 0:
         raise InputError(f"must be positive, got {limit}", field="time_limit_s")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise InputError(f"must be an integer >= 0, got {seed!r}", field="seed")
     ctx = (context or SolveContext()).start(limit)
     t0 = time.perf_counter()
     try:

@@ -77,6 +77,18 @@ def test_an_unsafe_plan_is_reported_loudly(tmp_path, monkeypatch, capsys):
     assert "BUG: unsafe plan" in (tmp_path / "results.md").read_text()
 
 
+def test_a_crashing_planner_is_a_bug_and_the_sweep_goes_on(tmp_path, monkeypatch, capsys):
+    def crash(scenario, **kw):
+        raise ZeroDivisionError("planner bug")
+
+    monkeypatch.setattr(bench, "solve", crash)
+    argv = ["bench", "--methods", "independent", "--maps", "arena", "--robots", "2,3", "--seeds", "0",
+            "--out", str(tmp_path), "--workers", "1", "--no-progress"]  # fmt: skip
+    assert main(argv) == 3
+    assert capsys.readouterr().err.count("crashed: internal error: ZeroDivisionError") == 2
+    assert [r["status"] for r in _rows(tmp_path / "results.csv")] == ["crash", "crash"]
+
+
 @pytest.mark.parametrize(
     "extra, words",
     [

@@ -266,3 +266,14 @@ def test_the_listening_socket_gets_tcp_nodelay_connections():
         conn, _ = sock.accept()
         with conn:
             assert conn.proto == socket.IPPROTO_TCP and peer.proto == socket.IPPROTO_TCP
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [(["--seed", "-1"], "seed: must be an integer >= 0"), (["--out", "/proc/none/p.json"], "cannot write")],
+)
+def test_a_bad_seed_or_an_unwritable_output_is_bad_input(tmp_path, capsys, extra, words):
+    s = _scenario(tmp_path, [{"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5]}])
+    assert main(["plan", str(s), "--method", "independent", *extra]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0]
