@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from planner import FleetplanError, load_heightmap, load_scenario, map_from_spec
-from planner.mapio import default_map_dirs
+from planner.mapio import default_map_dirs, rows_from_grid
 
 __all__ = ["CatalogEntry", "MapCatalog", "UnknownMap", "catalog_dirs"]
 
@@ -129,7 +129,7 @@ class MapCatalog:
             "map": {"path": path.name},
             "origin": [float(v) for v in grid.origin],
             "obstacle_cells": int(np.count_nonzero(occ)),
-            "rows": ["".join("@" if v else "." for v in row) for row in occ],
+            "rows": rows_from_grid(occ),
         }
         h, w = grid.shape
         return CatalogEntry(path.name, kind, path.name, (h, w), grid.resolution, None, f"{h}x{w} grid map", detail)

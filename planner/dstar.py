@@ -203,11 +203,31 @@ def plan_path(
 
 
 def with_endpoints(path: GridPath, start_xy: npt.ArrayLike, goal_xy: npt.ArrayLike) -> npt.NDArray[np.float64]:
-    """``(M, 2)`` world polyline: the exact start, the path's cell centres, the exact goal (no repeats)."""
-    pts = np.vstack([np.asarray(start_xy, float)[None], path.points, np.asarray(goal_xy, float)[None]])
+    """``(M, 2)`` world polyline: the exact start, the path's cell centres, the exact goal (no repeats).
+
+    A start (goal) that lies on the first (last) move between two centres, e.g. a robot stopped mid-move,
+    joins that move directly instead of doubling back to its own cell's centre: the shortened segment is part
+    of the move, so it is exactly as clear of obstacles.
+    """
+    start, goal = np.asarray(start_xy, float), np.asarray(goal_xy, float)
+    centres = path.points
+    if len(centres) >= 2 and _on_segment(start, centres[0], centres[1]):
+        centres = centres[1:]
+    if len(centres) >= 2 and _on_segment(goal, centres[-1], centres[-2]):
+        centres = centres[:-1]
+    pts = np.vstack([start[None], centres, goal[None]])
     keep = np.ones(len(pts), dtype=bool)
     keep[1:] = np.any(np.abs(np.diff(pts, axis=0)) > 1e-12, axis=1)
     return pts[keep]
+
+
+def _on_segment(p: npt.NDArray[np.float64], a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> bool:
+    """Whether ``p`` lies on the segment a→b (strictly past a, up to b)."""
+    ab, ap = b - a, p - a
+    ll = float(ab @ ab)
+    t = float(ap @ ab) / ll if ll > 0 else 0.0
+    cross = abs(float(ab[0] * ap[1] - ab[1] * ap[0]))
+    return 0.0 < t <= 1.0 and cross <= 1e-9 * ll
 
 
 def _polyline_length(points: npt.NDArray[np.float64]) -> float:

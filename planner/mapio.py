@@ -33,6 +33,7 @@ __all__ = [
     "load_ros_map",
     "map_from_spec",
     "resolve_map_path",
+    "rows_from_grid",
     "write_movingai_map",
 ]
 
@@ -80,6 +81,12 @@ def grid_from_rows(
     return _grid(occ, resolution, origin, heightmap, "map")
 
 
+def rows_from_grid(grid: GridMap | npt.ArrayLike) -> list[str]:
+    """Inline ASCII rows (``.`` free, ``@`` obstacle) of a grid: the inverse of :func:`grid_from_rows`."""
+    occ = np.asarray(grid.occupancy if isinstance(grid, GridMap) else grid, dtype=bool)
+    return ["".join("@" if v else "." for v in row) for row in occ]
+
+
 def load_movingai_map(path: str | Path) -> npt.NDArray[np.bool_]:
     """Occupancy ``(H, W)`` of a MovingAI ``.map`` file (header ``type``/``height``/``width``/``map``)."""
     p = Path(path)
@@ -110,9 +117,9 @@ def load_movingai_map(path: str | Path) -> npt.NDArray[np.bool_]:
 
 def write_movingai_map(grid: GridMap | npt.ArrayLike, path: str | Path) -> None:
     """Write a MovingAI octile ``.map`` (``.`` free, ``@`` obstacle); row r is the r-th map line."""
-    occ = np.asarray(grid.occupancy if isinstance(grid, GridMap) else grid, dtype=bool)
-    body = "\n".join("".join("@" if v else "." for v in row) for row in occ)
-    Path(path).write_text(f"type octile\nheight {occ.shape[0]}\nwidth {occ.shape[1]}\nmap\n{body}\n")
+    rows = rows_from_grid(grid)
+    body = "\n".join(rows)
+    Path(path).write_text(f"type octile\nheight {len(rows)}\nwidth {len(rows[0])}\nmap\n{body}\n")
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,14 @@ import numpy as np
 
 from .errors import InputError, ScenarioError
 from .geometry import segment_clearance
-from .mapio import default_map_dirs, load_movingai_map, load_movingai_scen, map_from_spec, resolve_map_path
+from .mapio import (
+    default_map_dirs,
+    load_movingai_map,
+    load_movingai_scen,
+    map_from_spec,
+    resolve_map_path,
+    rows_from_grid,
+)
 from .maps import GridMap
 
 __all__ = [
@@ -46,6 +53,21 @@ class Robot:
     radius: float
     speed: float = DEFAULT_SPEED
 
+    def __post_init__(self) -> None:
+        # Plain floats (not ints or numpy scalars): the compiled planners are typed by their arguments.
+        try:
+            for key in ("start", "goal"):
+                object.__setattr__(self, key, tuple(float(v) for v in getattr(self, key)))
+            for key in ("radius", "speed"):
+                if not isinstance(getattr(self, key), bool):
+                    object.__setattr__(self, key, float(getattr(self, key)))
+        except (TypeError, ValueError):
+            raise ScenarioError(f"{key} must be numbers", field=key, robot=str(self.id)) from None
+
+
+#: Largest weight accepted: beyond it Γ and the path costs lose their meaning (and overflow to infinity).
+MAX_WEIGHT = 1e9
+
 
 @dataclass(frozen=True)
 class Weights:
@@ -65,11 +87,11 @@ class Weights:
             v = tuple(float(x) for x in getattr(self, name))
             if len(v) != n:
                 raise ScenarioError(f"needs {n} numbers, got {len(v)}", field=f"weights.{name}")
-            if not all(math.isfinite(x) and x >= 0 for x in v):
-                raise ScenarioError(f"must be finite and >= 0, got {list(v)}", field=f"weights.{name}")
+            if not all(math.isfinite(x) and 0 <= x <= MAX_WEIGHT for x in v):
+                raise ScenarioError(f"must be in [0, {MAX_WEIGHT:g}], got {list(v)}", field=f"weights.{name}")
             object.__setattr__(self, name, v)
-        if not (math.isfinite(self.rho) and self.rho > 0):
-            raise ScenarioError(f"must be a positive finite number, got {self.rho}", field="weights.rho")
+        if not (math.isfinite(self.rho) and 0 < self.rho <= 1e6 * MAX_WEIGHT):
+            raise ScenarioError(f"must be in (0, {1e6 * MAX_WEIGHT:g}], got {self.rho}", field="weights.rho")
         object.__setattr__(self, "rho", float(self.rho))
 
     def performance_index(self, makespan: float, total_idle: float) -> float:
@@ -104,6 +126,10 @@ class Scenario:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "robots", tuple(self.robots))
+        for key in ("safety_margin", "time_limit_s", "sensor_range"):
+            v = getattr(self, key)
+            if isinstance(v, int | np.integer) and not isinstance(v, bool):
+                object.__setattr__(self, key, float(v))  # the compiled planners are typed by their arguments
         object.__setattr__(
             self, "hidden_obstacles", tuple(sorted({(int(r), int(c)) for r, c in self.hidden_obstacles}))
         )
@@ -241,7 +267,7 @@ def _finite_positive(v: Any, where: str, robot: str | None = None) -> None:
 
 def _inline_spec(grid: GridMap) -> dict[str, Any]:
     spec: dict[str, Any] = {
-        "rows": ["".join("@" if v else "." for v in row) for row in grid.occupancy],
+        "rows": rows_from_grid(grid),
         "resolution": grid.resolution,
         "origin": [float(grid.origin[0]), float(grid.origin[1])],
     }

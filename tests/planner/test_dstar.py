@@ -238,3 +238,15 @@ def test_turn_weight_reduces_the_number_of_turns():
     turns0 = sum(p.grid_path.n_turns for p in plan_paths(warehouse))
     turns1 = sum(p.grid_path.n_turns for p in plan_paths(w_turn))
     assert turns1 < turns0
+
+
+def test_a_start_on_the_first_move_joins_it_instead_of_doubling_back():
+    from planner.dstar import with_endpoints
+
+    p = plan_path(ascii_grid("....."), (0, 0), (0, 4), clearance=0.0)
+    # a robot stopped between the centres of cells (0, 0) and (0, 1), and a goal short of the last centre
+    pts = with_endpoints(p, (0.8, 0.5), (4.2, 0.5))
+    np.testing.assert_allclose(pts, [[0.8, 0.5], [1.5, 0.5], [2.5, 0.5], [3.5, 0.5], [4.2, 0.5]])
+    # off the move's line: go to the cell's centre first
+    pts = with_endpoints(p, (0.5, 0.7), (4.5, 0.5))
+    np.testing.assert_allclose(pts[:2], [[0.5, 0.7], [0.5, 0.5]])

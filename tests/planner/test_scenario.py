@@ -7,6 +7,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from planner import (
@@ -100,7 +101,8 @@ _DELETE = object()
         (_with("robots", []), "robots", None, "at least one robot"),
         (_with("robots", "r1"), "robots", None, "list"),
         (_with("weights", {"alpha": [1, 0]}), "weights.alpha", None, "3 numbers"),
-        (_with("weights", {"beta": [1, -1, 0]}), "weights.beta", None, ">= 0"),
+        (_with("weights", {"beta": [1, -1, 0]}), "weights.beta", None, "must be in [0, 1e+09]"),
+        (_with("weights", {"gamma": [1e308, 1e308]}), "weights.gamma", None, "must be in [0, 1e+09]"),
         (_with("time_limit_s", 0), "time_limit_s", None, "positive"),
         (_with("connectivity", 6), "connectivity", None, "4 or 8"),
         (_with("seed", 1.5), "seed", None, "integer"),
@@ -149,3 +151,16 @@ def test_hidden_obstacles_and_sensor_range_round_trip():
         scenario_from_dict({**BASE, "hidden_obstacles": [[60.0, 0.4]]})
     with pytest.raises(ScenarioError, match="positive"):
         scenario_from_dict({**BASE, "sensor_range": 0})
+
+
+def test_numbers_become_plain_floats_so_compiled_planners_see_one_signature():
+    from planner import GridMap, Robot, Scenario
+
+    r = Robot("a", (0, 0.5), (np.float32(4.5), 0), 1, speed=2)
+    assert all(type(v) is float for v in (*r.start, *r.goal, r.radius, r.speed))
+    s = Scenario("t", GridMap(np.zeros((3, 6), dtype=bool)), (Robot("a", (0.5, 1.5), (5.5, 1.5), 0.3),),
+                 safety_margin=0, time_limit_s=5)  # fmt: skip
+    assert type(s.safety_margin) is float and type(s.time_limit_s) is float
+    with pytest.raises(ScenarioError, match="radius must be numbers") as err:
+        Robot("b", (0, 0), (1, 1), "wide")
+    assert err.value.robot == "b"
