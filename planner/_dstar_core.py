@@ -1,7 +1,8 @@
 """Compiled core of D* Lite (Koenig & Likhachev 2002, the optimised version with the key modifier k_m).
 
 Private: use :mod:`planner.dstar`. All state lives in arrays owned by the caller, so a search can be
-repaired and re-queried. The graph is the padded 8- (or 4-) connected grid of :class:`planner.costgrid.
+repaired and re-queried. The entry points release the GIL (``nogil``): the visualiser repairs paths in a thread
+of the web process. The graph is the padded 8- (or 4-) connected grid of :class:`planner.costgrid.
 CostGrid`: cell index ``i = (row + 1) · Wp + (col + 1)``; ``kind[i]`` is 0 free, 1 blocked (inflated
 obstacle, costs ρ), 2 outside the map (no edge). A search state is ``i · nh + h`` where ``h`` is the
 heading of the move that entered the cell (``nh = 9``: 8 headings + "none" for the start) when turns cost,
@@ -187,7 +188,7 @@ def _update_vertex(s, s_start_cell, km, wp, nh, res, a1, eight, g, rhs, pos, hk1
         heap_remove(hk1, hk2, hs, pos, hsize, s)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def init_search(goal_cell, s_start_cell, nh, dirs, wp, res, a1, eight, g, rhs, pos, hk1, hk2, hs, hsize):
     """Reset all state and seed the queue with the goal state(s) (every heading at the goal cell)."""
     g[:] = INF
@@ -207,7 +208,7 @@ def init_search(goal_cell, s_start_cell, nh, dirs, wp, res, a1, eight, g, rhs, p
     _update_vertex(s, s_start_cell, 0.0, wp, nh, res, a1, eight, g, rhs, pos, hk1, hk2, hs, hsize)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def compute_shortest_path(
     s_start, goal_cell, km, kind, slope, wp, nh, dirs, res, rho, a1, a2, a3, eight,
     g, rhs, pos, hk1, hk2, hs, hsize, max_expansions,
@@ -280,7 +281,7 @@ def compute_shortest_path(
     return expansions
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def repair(
     changed, s_start, goal_cell, km, kind, slope, wp, nh, dirs, res, rho, a1, a2, a3, eight,
     g, rhs, pos, hk1, hk2, hs, hsize,
@@ -316,7 +317,7 @@ def repair(
     return touched
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def extract_path(s_start, goal_cell, kind, slope, wp, nh, dirs, res, rho, a1, a2, a3, g):
     """Greedy descent on g from the start: (padded cells, headings, cost), or an empty path when the goal
     is unreachable. Ties keep the current heading (fewer needless turns)."""
@@ -361,7 +362,7 @@ def extract_path(s_start, goal_cell, kind, slope, wp, nh, dirs, res, rho, a1, a2
     return cells[:n].copy(), total
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def collect_edges(kind, slope, wp, nh, dirs, res, rho, a1, a2, a3):
     """Every edge of the search graph as (source state, target state, cost), for a scipy.sparse.csgraph
     baseline on exactly the graph D* Lite searches."""
@@ -388,7 +389,7 @@ def collect_edges(kind, slope, wp, nh, dirs, res, rho, a1, a2, a3):
     return src[:m].copy(), dst[:m].copy(), cost[:m].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def reinflate(occ, kind, hp, wp, r0, r1, c0, c1, fdr, fdc):
     """Recompute ``kind`` (0 free / 1 blocked) of the padded cells in rows r0..r1, cols c0..c1 from the raw
     padded occupancy ``occ`` (the ring is occupied): blocked when an occupied cell lies at one of the footprint
