@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from . import auto, coordination, independent, prioritized, priority_search
+from . import auto, coordination, independent, lacam, prioritized, priority_search
 from .registry import MethodInfo, Registry
 
 
@@ -35,6 +35,14 @@ def register_all(reg: Registry) -> None:
             auto.METHOD,
             auto.solve,
             "coordination when the robots fit its limit and their fixed paths admit a schedule, else hill climbing",
+        )
+    )
+    reg.add(
+        MethodInfo(
+            lacam.METHOD,
+            lacam.solve,
+            "LaCAM* with PIBT: complete search over joint configurations, anytime towards optimal (scales to "
+            "1000 robots)",
         )
     )
     reg.add(

@@ -1,0 +1,771 @@
+"""Compiled core of LaCAM* with PIBT: a depth-first search over joint configurations (method ``lacam``).
+
+Private: use :mod:`planner.lacam`. All state lives in arrays owned by the caller (the explored-configuration
+table, the search stack, the low-level constraint trees), so the search runs in bounded chunks of iterations:
+the caller checks its deadline between chunks and grows the arrays when :func:`search` asks for room.
+
+Algorithm (Okumura, "LaCAM: Search-Based Algorithm for Quick Multi-Agent Pathfinding", AAAI 2023;
+"Improving LaCAM for Scalable Eventually Optimal Multi-Agent Pathfinding", IJCAI 2023; "Engineering LaCAM*",
+AAMAS 2024). A high-level node is a configuration Q (one vertex per agent) with its PIBT priorities and agent
+order. Each node owns a breadth-first tree of low-level constraints "agent order[d] goes to vertex v at the
+next step", generated lazily, one node per visit; PIBT (Okumura et al., AIJ 2022) completes each constraint set
+to a successor configuration. Because every combination of constraints is eventually tried, every valid
+successor of every explored configuration is eventually generated: when the stack empties without reaching
+the goal configuration, none is reachable (a proof of infeasibility). LaCAM* keeps searching after the first
+solution: known configurations are linked as neighbours, their costs g (sum over steps of agents not resting
+at their goals) are relaxed Dijkstra-style on every rediscovery, and nodes with g + h >= the incumbent's cost
+are pruned; the search is then eventually optimal for that cost.
+
+PIBT here has LaCAM3's swap emulation (a pusher that must pass a puller in a corridor pulls it instead), and
+PIBT_NUM randomised runs per low-level node keep the successor of least g + h.
+
+Collision model: the vertex and swap conflicts of MAPF. Disc mode (see :mod:`planner.lacam`) adds a
+per-move conflict table ``near`` of vertex pairs that two robots may not occupy at one step, and of moves
+that may not be driven at one step; it is empty in MAPF mode.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._spacetime_core import _too_close
+
+NIL = np.int32(-1)
+INF_DIST = np.int32(1 << 30)
+
+# counters (int64 array ``cnt``)
+C_NH, C_NE, C_NL, C_NOPEN, C_GOAL, C_ITER, C_NONEW, C_SKIPPED, C_INVALID, C_TRIES = range(10)
+N_COUNTERS = 10
+# statuses of search()
+RUNNING, GROW, FIRST, EXHAUSTED = 0, 1, 2, 3
+
+_FNV = np.uint64(0x100000001B3)
+_SEED = np.uint64(0xCBF29CE484222325)
+
+
+# ---------------------------------------------------------------------------------------------- random
+@njit(cache=True, inline="always")
+def _rand(rng):
+    """xorshift64*: a float in [0, 1)."""
+    x = rng[0]
+    x ^= x >> np.uint64(12)
+    x ^= x << np.uint64(25)
+    x ^= x >> np.uint64(27)
+    rng[0] = x
+    return float((x * np.uint64(0x2545F4914F6CDD1D)) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+# ---------------------------------------------------------------------------------------------- distances
+@njit(cache=True)
+def bfs_from(nbr, deg, emask, free, goal, out):
+    """Unit-cost BFS distances to ``goal`` along the moves allowed by ``emask`` (bit k of ``emask[v]``: the
+    move v → nbr[v, k]; symmetric), over vertices with ``free`` set; INF_DIST elsewhere."""
+    out[:] = INF_DIST
+    if not free[goal]:
+        return
+    q = np.empty(out.size, dtype=np.int32)
+    qh, qt = 0, 1
+    out[goal] = 0
+    q[0] = goal
+    while qh < qt:
+        v = q[qh]
+        qh += 1
+        dv = out[v] + 1
+        m = emask[v]
+        for k in range(deg[v]):
+            if (m >> k) & 1:
+                u = nbr[v, k]
+                if out[u] == INF_DIST:
+                    out[u] = dv
+                    q[qt] = u
+                    qt += 1
+
+
+@njit(cache=True)
+def bfs_all(nbr, deg, emask, free, group, goals, dist):
+    """``dist[i]``: BFS distances to agent i's goal on the moves of its clearance group."""
+    for i in range(goals.size):
+        g = group[i]
+        bfs_from(nbr, deg, emask[g], free[g], goals[i], dist[i])
+
+
+# ---------------------------------------------------------------------------------------------- configs
+@njit(cache=True)
+def config_hash(q):
+    h = _SEED
+    for i in range(q.size):
+        h ^= np.uint64(q[i] + 1)
+        h *= _FNV
+    h ^= h >> np.uint64(31)
+    return h
+
+
+@njit(cache=True)
+def _same(hC, n, N, q):
+    base = n * N
+    for i in range(N):
+        if hC[base + i] != q[i]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _find(tab, hhash, hC, N, q, h):
+    mask = tab.size - 1
+    s = np.int64(h & np.uint64(mask))
+    while True:
+        n = tab[s]
+        if n == NIL:
+            return NIL, s
+        if hhash[n] == h and _same(hC, n, N, q):
+            return n, s
+        s = (s + 1) & mask
+
+
+@njit(cache=True)
+def rehash(tab_size, hhash, n_nodes):
+    tab = np.full(tab_size, NIL, dtype=np.int32)
+    mask = tab_size - 1
+    for n in range(n_nodes):
+        s = np.int64(hhash[n] & np.uint64(mask))
+        while tab[s] != NIL:
+            s = (s + 1) & mask
+        tab[s] = n
+    return tab
+
+
+@njit(cache=True)
+def edge_cost(hC, a, N, q, goals):
+    """Agents not resting at their goals on the step from node ``a`` to configuration ``q``."""
+    c = 0
+    base = a * N
+    for i in range(N):
+        if hC[base + i] != goals[i] or q[i] != goals[i]:
+            c += 1
+    return c
+
+
+@njit(cache=True)
+def heuristic(dist, q):
+    h = 0
+    for i in range(q.size):
+        h += dist[i, q[i]]
+    return h
+
+
+# ---------------------------------------------------------------------------------------------- nodes
+@njit(cache=True)
+def new_node(q, parent, g, h, hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, lag, lvx, ldep, lnext, cnt, dist):
+    """Append a high-level node for configuration ``q`` (the caller checked capacity); returns its index."""
+    N = q.size
+    n = cnt[C_NH]
+    cnt[C_NH] += 1
+    base = n * N
+    for i in range(N):
+        hC[base + i] = q[i]
+    pri = np.empty(N, dtype=np.float32)
+    if parent == NIL:
+        for i in range(N):
+            pri[i] = np.float32(dist[i, q[i]]) / np.float32(N)
+    else:
+        pb = parent * N
+        for i in range(N):
+            p = hP[pb + i]
+            pri[i] = p + np.float32(1.0) if dist[i, q[i]] != 0 else p - np.float32(np.floor(p))
+    order = np.argsort(-pri, kind="mergesort")
+    for i in range(N):
+        hP[base + i] = pri[i]
+        hO[base + i] = order[i]
+    hpar[n] = parent
+    hg[n] = g
+    hh[n] = h
+    hhash[n] = config_hash(q)
+    hnb[n] = NIL
+    # the root of its low-level tree: no constraint
+    ln = cnt[C_NL]
+    cnt[C_NL] += 1
+    lpar[ln] = NIL
+    lag[ln] = NIL
+    lvx[ln] = NIL
+    ldep[ln] = 0
+    lnext[ln] = NIL
+    hlq[2 * n] = ln
+    hlq[2 * n + 1] = ln
+    return n
+
+
+@njit(cache=True)
+def _add_edge(a, b, hnb, eto, enext, cnt):
+    e = hnb[a]
+    while e != NIL:
+        if eto[e] == b:
+            return
+        e = enext[e]
+    e = cnt[C_NE]
+    cnt[C_NE] += 1
+    eto[e] = b
+    enext[e] = hnb[a]
+    hnb[a] = e
+
+
+# ---------------------------------------------------------------------------------------------- PIBT
+# gr = (nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap): the problem
+# ws = (qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur): scratch
+BMAX = 16  # unassigned robots one disc move may have to push away
+
+
+@njit(cache=True)
+def _swap_required(pusher, puller, vp0, vl0, nbr, deg, dist, occ_now, goals):
+    vp, vl, tmp = vp0, vl0, NIL
+    guard = deg.size
+    while dist[pusher, vl] < dist[pusher, vp] and guard > 0:
+        guard -= 1
+        n = deg[vl]
+        for k in range(deg[vl]):
+            u = nbr[vl, k]
+            a = occ_now[u]
+            if u == vp or (deg[u] == 1 and a != NIL and goals[a] == u):
+                n -= 1
+            else:
+                tmp = u
+        if n >= 2:
+            return False
+        if n <= 0:
+            break
+        vp, vl = vl, tmp
+    return dist[puller, vp] < dist[puller, vl] and (dist[pusher, vp] == 0 or dist[pusher, vl] < dist[pusher, vp])
+
+
+@njit(cache=True)
+def _swap_possible(vp0, vl0, nbr, deg, occ_now, goals):
+    vp, vl, tmp = vp0, vl0, NIL
+    guard = deg.size
+    while vl != vp0 and guard > 0:
+        guard -= 1
+        n = deg[vl]
+        for k in range(deg[vl]):
+            u = nbr[vl, k]
+            a = occ_now[u]
+            if u == vp or (deg[u] == 1 and a != NIL and goals[a] == u):
+                n -= 1
+            else:
+                tmp = u
+        if n >= 2:
+            return True
+        if n <= 0:
+            return False
+        vp, vl = vl, tmp
+    return False
+
+
+@njit(cache=True)
+def _swap_agent(i, gr, ws):
+    """LaCAM3's swap emulation: the agent that agent i should pull rather than push, or NIL."""
+    nbr, deg, dist, goals = gr[0], gr[1], gr[2], gr[3]
+    qf, qto, occ_now, cand = ws[0], ws[1], ws[3], ws[6]
+    c0 = cand[i * (nbr.shape[1] + 1)]
+    aj = occ_now[c0]
+    if aj != NIL and aj != i and qto[aj] == NIL:
+        if _swap_required(i, aj, qf[i], qf[aj], nbr, deg, dist, occ_now, goals):
+            if _swap_possible(qf[aj], qf[i], nbr, deg, occ_now, goals):
+                return aj
+    v = qf[i]
+    for k in range(deg[v]):
+        ak = occ_now[nbr[v, k]]
+        if ak == NIL or c0 == qf[ak]:
+            continue
+        if _swap_required(ak, i, qf[i], c0, nbr, deg, dist, occ_now, goals):
+            if _swap_possible(c0, qf[i], nbr, deg, occ_now, goals):
+                return ak
+    return NIL
+
+
+@njit(cache=True)
+def _init_agent(i, gr, ws, rng):
+    """Agent i's candidate next vertices: the neighbours it may enter and its own, nearest to its goal first
+    (ties at random); reversed when a swap must be emulated."""
+    nbr, deg, dist, emask, group, flg_swap = gr[0], gr[1], gr[2], gr[4], gr[5], gr[12]
+    qf, cand, ncand, kidx, swp = ws[0], ws[6], ws[7], ws[8], ws[9]
+    D1 = nbr.shape[1] + 1
+    v = qf[i]
+    base = i * D1
+    keys = np.empty(D1, dtype=np.float64)
+    n = 0
+    m = emask[group[i], v]
+    for k in range(deg[v]):
+        if (m >> k) & 1:
+            u = nbr[v, k]
+            cand[base + n] = u
+            keys[n] = dist[i, u] + _rand(rng)
+            n += 1
+    cand[base + n] = v
+    keys[n] = dist[i, v] + _rand(rng)
+    n += 1
+    for a in range(1, n):  # insertion sort, n <= 9
+        kv, cv = keys[a], cand[base + a]
+        b = a - 1
+        while b >= 0 and keys[b] > kv:
+            keys[b + 1] = keys[b]
+            cand[base + b + 1] = cand[base + b]
+            b -= 1
+        keys[b + 1] = kv
+        cand[base + b + 1] = cv
+    ncand[i] = n
+    kidx[i] = 0
+    swp[i] = NIL
+    if flg_swap:
+        s = _swap_agent(i, gr, ws)
+        if s != NIL:
+            swp[i] = s
+            for a in range(n // 2):
+                t = cand[base + a]
+                cand[base + a] = cand[base + n - 1 - a]
+                cand[base + n - 1 - a] = t
+
+
+@njit(cache=True, inline="always")
+def _reserve(u, i, occ_next, touched, nt):
+    occ_next[u] = i
+    touched[nt] = u
+    return nt + 1
+
+
+@njit(cache=True)
+def _pibt_mapf(i0, gr, ws, nt, rng):
+    """PIBT (priority inheritance with backtracking) for agent ``i0`` under vertex and swap conflicts, without
+    recursion (an explicit stack). Returns (success, number of touched vertices)."""
+    nbr, flg_swap = gr[0], gr[12]
+    qf, qto, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack = (
+        ws[0], ws[1], ws[3], ws[4], ws[5], ws[6], ws[7], ws[8], ws[9], ws[10]
+    )  # fmt: skip
+    D1 = nbr.shape[1] + 1
+    _init_agent(i0, gr, ws, rng)
+    sp = 1
+    stack[0] = i0
+    ret = -1  # result of the agent just popped: -1 none, 0 failed, 1 succeeded
+    while sp > 0:
+        i = stack[sp - 1]
+        base = i * D1
+        if ret == 0:
+            kidx[i] += 1
+        if ret != 1:
+            ret = -1
+            pushed = False
+            while kidx[i] < ncand[i]:
+                u = cand[base + kidx[i]]
+                if occ_next[u] != NIL:
+                    kidx[i] += 1
+                    continue
+                j = occ_now[u]
+                if j != NIL and qto[j] == qf[i]:
+                    kidx[i] += 1
+                    continue
+                nt = _reserve(u, i, occ_next, touched, nt)
+                qto[i] = u
+                if j != NIL and u != qf[i] and qto[j] == NIL:
+                    _init_agent(j, gr, ws, rng)
+                    stack[sp] = j
+                    sp += 1
+                    pushed = True
+                    break
+                ret = 1
+                break
+            if pushed:
+                continue
+            if ret == -1:  # no candidate left: stay, and report failure to the pusher
+                nt = _reserve(qf[i], i, occ_next, touched, nt)
+                qto[i] = qf[i]
+                sp -= 1
+                ret = 0
+                continue
+        # agent i succeeded at candidate kidx[i]: pull the swap partner into the vacated vertex
+        s = swp[i]
+        if flg_swap and kidx[i] == 0 and s != NIL and qto[s] == NIL and occ_next[qf[i]] == NIL:
+            nt = _reserve(qf[i], s, occ_next, touched, nt)
+            qto[s] = qf[i]
+        sp -= 1
+        ret = 1
+    return ret == 1, nt
+
+
+@njit(cache=True, inline="always")
+def _moves_clash(i, a, b, j, c, d, vx, vy, rad, margin):
+    """Robot i driving a → b and robot j driving c → d during the same step come closer than
+    r_i + r_j + margin (exact closest approach of two linear motions, the space-time planner's test)."""
+    return _too_close(vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], vx[d], vy[d], rad[i] + rad[j] + margin)
+
+
+@njit(cache=True)
+def _disc_check(i, u, gr, ws):
+    """Robot i driving qf[i] → u: -1 when it clashes with an assigned robot's move (or would push more than
+    BMAX robots); otherwise the number of unassigned robots it clashes with if they stayed put, written to
+    blk[i]."""
+    vx, vy, rad, woff, margin = gr[6], gr[7], gr[8], gr[9], gr[10]
+    qf, qto, occ_now, blk = ws[0], ws[1], ws[3], ws[11]
+    a = qf[i]
+    nb = 0
+    for o in range(woff.size):
+        w = a + woff[o]
+        j = occ_now[w]
+        if j == NIL or j == i:
+            continue
+        if qto[j] != NIL:
+            if _moves_clash(i, a, u, j, w, qto[j], vx, vy, rad, margin):
+                return -1
+        elif _moves_clash(i, a, u, j, w, w, vx, vy, rad, margin):
+            if nb >= BMAX:
+                return -1
+            blk[i * BMAX + nb] = j
+            nb += 1
+    return nb
+
+
+@njit(cache=True)
+def _pibt_disc(i0, gr, ws, rng):
+    """PIBT for disc robots: a move is checked against every assigned robot's move by exact geometry, and every
+    unassigned robot that could not stay put beside it inherits the priority (in turn). Explicit stack."""
+    nbr = gr[0]
+    qf, qto, cand, ncand, kidx, stack, nblk, bcur, blk = (
+        ws[0],
+        ws[1],
+        ws[6],
+        ws[7],
+        ws[8],
+        ws[10],
+        ws[12],
+        ws[13],
+        ws[11],
+    )
+    D1 = nbr.shape[1] + 1
+    _init_agent(i0, gr, ws, rng)
+    sp = 1
+    stack[0] = i0
+    ret = -1
+    while sp > 0:
+        i = stack[sp - 1]
+        if ret == 1:
+            bcur[i] += 1
+        elif ret == 0:  # a pushed robot could not move away: drop this candidate
+            qto[i] = NIL
+            kidx[i] += 1
+        ret = -1
+        if qto[i] == NIL:
+            while kidx[i] < ncand[i]:
+                u = cand[i * D1 + kidx[i]]
+                nb = _disc_check(i, u, gr, ws)
+                if nb < 0:
+                    kidx[i] += 1
+                    continue
+                qto[i] = u
+                nblk[i] = nb
+                bcur[i] = 0
+                break
+            if qto[i] == NIL:  # nothing left: stay (the final check decides whether that is safe)
+                qto[i] = qf[i]
+                sp -= 1
+                ret = 0
+                continue
+        pushed = False
+        while bcur[i] < nblk[i]:
+            j = blk[i * BMAX + bcur[i]]
+            if qto[j] != NIL:  # planned meanwhile, against this move
+                bcur[i] += 1
+                continue
+            _init_agent(j, gr, ws, rng)
+            stack[sp] = j
+            sp += 1
+            pushed = True
+            break
+        if pushed:
+            continue
+        sp -= 1
+        ret = 1
+    return ret == 1
+
+
+@njit(cache=True)
+def _valid(gr, ws):
+    """The configuration qf → qto is collision-free: an independent check of PIBT's result."""
+    qf, qto, occ_now, occ_next = ws[0], ws[1], ws[3], ws[4]
+    vx, vy, rad, woff, margin, mode = gr[6], gr[7], gr[8], gr[9], gr[10], gr[11]
+    N = qf.size
+    if mode == 0:
+        for i in range(N):
+            if occ_next[qto[i]] != i:
+                return False
+            j = occ_now[qto[i]]
+            if j != NIL and j != i and qto[j] == qf[i]:
+                return False
+        return True
+    for i in range(N):
+        a = qf[i]
+        for o in range(woff.size):
+            w = a + woff[o]
+            j = occ_now[w]
+            if j > i and _moves_clash(i, a, qto[i], j, w, qto[j], vx, vy, rad, margin):
+                return False
+    return True
+
+
+@njit(cache=True)
+def _generate(H, L, tree, gr, ws, rng, pibt_num, cnt):
+    """Successor configuration of node H under the constraints of low-level node L: the best (least
+    edge cost + h) of ``pibt_num`` randomised PIBT runs, written to ``best``. False when every run failed."""
+    hC, hO, lpar, lag, lvx = tree[0], tree[2], tree[11], tree[12], tree[13]
+    dist, goals, mode = gr[2], gr[3], gr[11]
+    qf, qto, best, occ_now, occ_next, touched = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
+    N = goals.size
+    base = H * N
+    for i in range(N):
+        qf[i] = hC[base + i]
+        occ_now[qf[i]] = i
+    best_f = np.int64(-1)
+    for _ in range(pibt_num):
+        cnt[C_TRIES] += 1
+        qto[:] = NIL
+        nt = 0
+        ok = True
+        ln = L
+        while ln != NIL and lag[ln] != NIL:  # the constraints, deepest first
+            a, w = lag[ln], lvx[ln]
+            if mode == 0:
+                if occ_next[w] != NIL:
+                    ok = False
+                    break
+                b = occ_now[w]
+                if b != NIL and b != a and occ_next[qf[a]] == b:
+                    ok = False
+                    break
+                nt = _reserve(w, a, occ_next, touched, nt)
+            qto[a] = w
+            ln = lpar[ln]
+        if ok:
+            for k in range(N):
+                i = hO[base + k]
+                if qto[i] == NIL:
+                    if mode == 0:
+                        ok, nt = _pibt_mapf(i, gr, ws, nt, rng)
+                    else:
+                        ok = _pibt_disc(i, gr, ws, rng)
+                    if not ok:
+                        break
+        if ok and not _valid(gr, ws):
+            ok = False
+            cnt[C_INVALID] += 1
+        for k in range(nt):
+            occ_next[touched[k]] = NIL
+        if ok:
+            f = np.int64(0)
+            for i in range(N):
+                if qf[i] != goals[i] or qto[i] != goals[i]:
+                    f += 1
+                f += dist[i, qto[i]]
+            if best_f < 0 or f < best_f:
+                best_f = f
+                best[:] = qto
+    for i in range(N):
+        occ_now[qf[i]] = NIL
+    return best_f >= 0
+
+
+# ---------------------------------------------------------------------------------------------- search
+# tree = (hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, eto, enext, lpar, lag, lvx, ldep, lnext, tab, opn, rq, inq)
+@njit(cache=True)
+def _rewrite(a, b, tree, goals, cnt):
+    """Link a → b and relax the costs g from a (Dijkstra with a FIFO, label-correcting); nodes that may now
+    beat the incumbent go back on the stack."""
+    hC, hpar, hg, hh, hnb, eto, enext, opn, rq, inq = (
+        tree[0], tree[3], tree[4], tree[5], tree[8], tree[9], tree[10], tree[17], tree[18], tree[19]
+    )  # fmt: skip
+    N = goals.size
+    _add_edge(a, b, hnb, eto, enext, cnt)
+    cap = rq.size
+    qh, qn = 0, 1
+    rq[0] = a
+    inq[a] = 1
+    goal = cnt[C_GOAL]
+    while qn > 0:
+        x = rq[qh]
+        qh = (qh + 1) % cap
+        qn -= 1
+        inq[x] = 0
+        e = hnb[x]
+        while e != NIL:
+            y = eto[e]
+            e = enext[e]
+            c = 0
+            for i in range(N):
+                if hC[x * N + i] != goals[i] or hC[y * N + i] != goals[i]:
+                    c += 1
+            gv = hg[x] + c
+            if gv < hg[y]:
+                hg[y] = gv
+                hpar[y] = x
+                if inq[y] == 0 and qn < cap:
+                    rq[(qh + qn) % cap] = y
+                    qn += 1
+                    inq[y] = 1
+                if goal != NIL and gv + hh[y] < hg[goal] and cnt[C_NOPEN] < opn.size:
+                    opn[cnt[C_NOPEN]] = y
+                    cnt[C_NOPEN] += 1
+
+
+@njit(cache=True)
+def _expand_low_level(H, L, tree, gr, ws, rng, cnt):
+    """The next level of H's constraint tree below L: agent order[depth] to each vertex it may take."""
+    hC, hO, hlq, lpar, lag, lvx, ldep, lnext = (
+        tree[0],
+        tree[2],
+        tree[7],
+        tree[11],
+        tree[12],
+        tree[13],
+        tree[14],
+        tree[15],
+    )
+    nbr, deg, emask, group = gr[0], gr[1], gr[4], gr[5]
+    stack = ws[10]
+    N = gr[3].size
+    d = ldep[L]
+    i = hO[H * N + d]
+    v = hC[H * N + i]
+    m = 0
+    mask = emask[group[i], v]
+    for k in range(deg[v]):
+        if (mask >> k) & 1:
+            stack[m] = nbr[v, k]
+            m += 1
+    stack[m] = v
+    m += 1
+    for a in range(m - 1, 0, -1):
+        b = np.int64(_rand(rng) * (a + 1))
+        t = stack[a]
+        stack[a] = stack[b]
+        stack[b] = t
+    for a in range(m):
+        ln = cnt[C_NL]
+        cnt[C_NL] += 1
+        lpar[ln] = L
+        lag[ln] = i
+        lvx[ln] = stack[a]
+        ldep[ln] = d + 1
+        lnext[ln] = NIL
+        tail = hlq[2 * H + 1]
+        if tail == NIL:
+            hlq[2 * H] = ln
+        else:
+            lnext[tail] = ln
+        hlq[2 * H + 1] = ln
+
+
+@njit(cache=True)
+def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
+    """Run up to ``max_iters`` iterations of LaCAM*. Returns RUNNING (budget used), GROW (an array needs room;
+    nothing was changed in this iteration), FIRST (the first solution was just found: ``cnt[C_GOAL]``) or
+    EXHAUSTED (the stack is empty: with a solution it is optimal for the cost g, without one there is none,
+    unless ``cnt[C_SKIPPED]`` > 0 says configurations were dropped for lack of memory)."""
+    hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, eto, enext, lpar, lag, lvx, ldep, lnext, tab, opn = tree[:18]
+    dist, goals = gr[2], gr[3]
+    best = ws[2]
+    N = goals.size
+    D1 = gr[0].shape[1] + 1
+    hcap = hg.size
+    for _ in range(max_iters):
+        nopen = cnt[C_NOPEN]
+        if nopen == 0:
+            return EXHAUSTED
+        nh = cnt[C_NH]
+        if (nh + 1 > hcap and cnt[C_NONEW] == 0) or cnt[C_NL] + D1 + 1 > lpar.size or cnt[C_NE] + 2 > eto.size:
+            return GROW
+        if nopen + 2 > opn.size or 2 * (nh + 1) > tab.size:
+            return GROW
+        cnt[C_ITER] += 1
+        goal = cnt[C_GOAL]
+        top = opn[nopen - 1]
+        H = top
+        if goal != NIL and _rand(rng) < p_random:
+            H = opn[np.int64(_rand(rng) * nopen)]
+        if goal != NIL and hg[H] + hh[H] >= hg[goal]:
+            if H == top:
+                cnt[C_NOPEN] -= 1
+            continue
+        if goal == NIL and hh[H] == 0:
+            cnt[C_GOAL] = H
+            return FIRST
+        L = hlq[2 * H]
+        if L == NIL:
+            if H == top:
+                cnt[C_NOPEN] -= 1
+            continue
+        hlq[2 * H] = lnext[L]
+        if lnext[L] == NIL:
+            hlq[2 * H + 1] = NIL
+        if ldep[L] < N:
+            _expand_low_level(H, L, tree, gr, ws, rng, cnt)
+        if not _generate(H, L, tree, gr, ws, rng, pibt_num, cnt):
+            continue
+        h = config_hash(best)
+        found, slot = _find(tab, hhash, hC, N, best, h)
+        if found != NIL:
+            _rewrite(H, found, tree, goals, cnt)
+            if cnt[C_NOPEN] < opn.size:
+                opn[cnt[C_NOPEN]] = found if _rand(rng) >= p_restart else 0
+                cnt[C_NOPEN] += 1
+        else:
+            if cnt[C_NH] >= hcap:  # the table is at its memory bound: the search is no longer complete
+                cnt[C_SKIPPED] += 1
+                continue
+            g = hg[H] + edge_cost(hC, H, N, best, goals)
+            n = new_node(best, H, g, heuristic(dist, best), hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, lag, lvx,
+                         ldep, lnext, cnt, dist)  # fmt: skip
+            tab[slot] = n
+            _add_edge(H, n, hnb, eto, enext, cnt)
+            opn[cnt[C_NOPEN]] = n
+            cnt[C_NOPEN] += 1
+    return RUNNING
+
+
+@njit(cache=True)
+def pibt_step(q, order, gr, ws, rng):
+    """One step of PIBT alone (no search) from configuration ``q`` in agent ``order``; the next
+    configuration is left in ``ws[1]``. False when PIBT fails or its result is not collision-free."""
+    qf, qto, occ_now, occ_next, touched = ws[0], ws[1], ws[3], ws[4], ws[5]
+    N = q.size
+    for i in range(N):
+        qf[i] = q[i]
+        occ_now[q[i]] = i
+    qto[:] = NIL
+    nt = 0
+    ok = True
+    for k in range(N):
+        i = order[k]
+        if qto[i] == NIL:
+            if gr[11] == 0:
+                ok, nt = _pibt_mapf(i, gr, ws, nt, rng)
+            else:
+                ok = _pibt_disc(i, gr, ws, rng)
+            if not ok:
+                break
+    ok = ok and _valid(gr, ws)
+    for k in range(nt):
+        occ_next[touched[k]] = NIL
+    for i in range(N):
+        occ_now[q[i]] = NIL
+    return ok
+
+
+@njit(cache=True)
+def backtrack(node, hpar, hC, N):
+    """``(T+1, N)`` configurations from the root to ``node``."""
+    k = 0
+    n = node
+    while n != NIL:
+        k += 1
+        n = hpar[n]
+    out = np.empty((k, N), dtype=np.int32)
+    n = node
+    for t in range(k - 1, -1, -1):
+        out[t] = hC[n * N : (n + 1) * N]
+        n = hpar[n]
+    return out

@@ -1,0 +1,128 @@
+"""LaCAM* (method ``lacam``): exact answers on tiny corridors, rings and dead ends, in MAPF and disc mode."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from planner import Status, solve
+from planner.lacam import DISC, MAPF, LaCAM
+from planner.scenario import load_movingai_scenario
+from planner.validate import validate_plan
+
+from .helpers import scenario
+
+# A 15×4 corridor (row 1, cols 1..13) with a one-cell bay exactly in the middle (row 2, col 7).
+BAY = ["@@@@@@@@@@@@@@@", "@.............@", "@@@@@@@.@@@@@@@", "@@@@@@@@@@@@@@@"]
+SWAP_ENDS = [("a", (1, 1), (13, 1)), ("b", (13, 1), (1, 1))]
+# The same corridor without the bay: two robots can never pass each other.
+DEAD_END = ["@@@@@@@", "@.....@", "@@@@@@@"]
+# A ring with a two-cell tunnel below it; a's goal is at the tunnel's end, b's at its mouth, and b starts
+# in the ring right above the mouth: PIBT alone lets b sit on its goal and a circle for ever.
+RING = ["@@@@@@@@", "@......@", "@.@@@@.@", "@......@", "@@@.@@@@", "@@@.@@@@", "@@@@@@@@"]
+RING_ROBOTS = [("a", (1, 1), (3, 5)), ("b", (3, 3), (3, 4))]
+
+
+def _arrivals(plan):
+    return {t.robot_id: t.arrival_time for t in plan.trajectories}
+
+
+def test_corridor_bay_mapf_is_solved_optimally():
+    s = scenario(BAY, SWAP_ENDS, connectivity=4, safety_margin=0.0)
+    plan = solve(s, method="lacam", time_limit_s=10.0)
+    assert plan.status is Status.SOLVED and plan.diagnostics["collision_model"] == MAPF
+    # one robot pulls into the bay at t = 7 while the other follows it in; the search proves this optimal
+    assert plan.diagnostics["optimal"] is True
+    assert plan.metrics.sum_of_costs == 27.0 and plan.metrics.makespan == 14.0
+    assert sorted(_arrivals(plan).values()) == [13.0, 14.0]
+    bay = (7.5, 2.5)
+    assert any(np.any(np.all(np.isclose(t.xy, bay), axis=1)) for t in plan.trajectories)
+
+
+def test_corridor_bay_disc_mode_keeps_the_margin():
+    s = scenario(BAY, SWAP_ENDS, connectivity=8, safety_margin=0.05)
+    plan = solve(s, method="lacam", time_limit_s=10.0)
+    assert plan.status is Status.SOLVED and plan.diagnostics["collision_model"] == DISC
+    assert plan.diagnostics["time_step_s"] == pytest.approx(math.sqrt(2.0))
+    validate_plan(s, plan)
+    # following b into the bay's mouth at one cell is too close for two 0.35 m discs (0.71 m < 0.75 m), so the
+    # disc plan takes at least one step more than the MAPF plan's 14
+    assert plan.metrics.makespan >= 15 * math.sqrt(2.0) - 1e-9
+
+
+def test_dead_end_swap_is_proved_infeasible_in_mapf_mode():
+    s = scenario(DEAD_END, [("a", (1, 1), (5, 1)), ("b", (5, 1), (1, 1))], connectivity=4, safety_margin=0.0)
+    plan = solve(s, method="lacam", time_limit_s=10.0)
+    assert plan.status is Status.INFEASIBLE and "all 10 reachable joint configurations" in plan.reason
+
+
+def test_dead_end_swap_in_disc_mode_is_unsolved_not_a_proof():
+    s = scenario(DEAD_END, [("a", (1, 1), (5, 1)), ("b", (5, 1), (1, 1))], connectivity=8)
+    plan = solve(s, method="lacam", time_limit_s=10.0)
+    assert plan.status is Status.UNSOLVED and "synchronous" in plan.reason
+
+
+def test_unreachable_goal_is_infeasible_at_once():
+    rows = ["@@@@@@@", "@..@..@", "@@@@@@@"]
+    s = scenario(rows, [("a", (1, 1), (4, 1)), ("b", (2, 1), (1, 1))], connectivity=4, safety_margin=0.0)
+    plan = solve(s, method="lacam", time_limit_s=10.0)
+    assert plan.status is Status.INFEASIBLE and "'a'" in plan.reason
+
+
+def test_ring_tunnel_pibt_alone_livelocks_lacam_solves_it():
+    s = scenario(RING, RING_ROBOTS, connectivity=4, safety_margin=0.0)
+    configs, reached = LaCAM(s).pibt_rollout(200)
+    assert not reached and len(configs) == 201  # 200 steps of PIBT without reaching the goals
+    plan = solve(s, method="lacam", time_limit_s=10.0)
+    assert plan.status is Status.SOLVED and plan.diagnostics["optimal"] is True
+    assert plan.metrics.sum_of_costs == 12.0  # b steps aside, a enters first, b follows to the mouth
+
+
+def test_exhaustion_without_memory_is_not_a_proof():
+    s = scenario(DEAD_END, [("a", (1, 1), (5, 1)), ("b", (5, 1), (1, 1))], connectivity=4, safety_margin=0.0)
+    lacam = LaCAM(s, memory_bytes=3 * LaCAM(s).bytes_per_config)  # room for a few configurations only
+    out = lacam.run(time.monotonic() + 10.0)
+    assert out.exhausted and not out.complete and out.configs is None
+
+
+def test_start_equals_goal_is_an_empty_plan():
+    s = scenario(BAY, [("a", (1, 1), (1, 1)), ("b", (13, 1), (13, 1))], connectivity=4, safety_margin=0.0)
+    plan = solve(s, method="lacam", time_limit_s=5.0)
+    assert plan.status is Status.SOLVED and plan.metrics.sum_of_costs == 0.0
+
+
+def test_a_seed_reproduces_its_plan():
+    s = load_movingai_scenario("movingai/room-32-32-4.map", "movingai/room-32-32-4-random-1.scen", 32)
+    lacam = LaCAM(s)
+    a = lacam.run(time.monotonic() + 10.0, seed=3, anytime=False)
+    b = lacam.run(time.monotonic() + 10.0, seed=3, anytime=False)
+    assert a.configs is not None and np.array_equal(a.configs, b.configs)
+
+
+def test_movingai_instance_with_many_agents_is_solved_and_valid():
+    s = load_movingai_scenario("movingai/random-32-32-10.map", "movingai/random-32-32-10-random-1.scen", 128)
+    plan = solve(s, method="lacam", time_limit_s=2.0)
+    assert plan.status is Status.SOLVED  # solve() validated it
+    assert plan.diagnostics["first_solution_s"] < 2.0
+    assert plan.metrics.sum_of_costs >= plan.diagnostics["lower_bound_sum_of_costs"]
+
+
+def test_mixed_radii_and_speeds_disc_mode_is_valid():
+    rows = ["..........", "..@@..@@..", "..........", "..@@..@@..", ".........."]
+    robots = [
+        ("a", (0, 0), (9, 4), 0.2, 1.0),
+        ("b", (9, 4), (0, 0), 0.45, 0.5),
+        ("c", (0, 4), (9, 0), 0.3, 1.5),
+        ("d", (9, 0), (0, 4), 0.45, 1.0),
+        ("e", (4, 2), (5, 0), 0.25, 1.0),
+    ]
+    s = scenario(rows, robots, connectivity=8)
+    plan = solve(s, method="lacam", time_limit_s=3.0)
+    assert plan.status is Status.SOLVED and plan.diagnostics["collision_model"] == DISC
+    assert plan.diagnostics["time_step_s"] == pytest.approx(math.sqrt(2.0) / 0.5)  # the slowest robot's diagonal
+    for t in plan.trajectories:  # never faster than the robot's speed
+        seg = np.hypot(*np.diff(t.xy, axis=0).T) / np.diff(t.times)
+        assert np.all(seg <= t.speed * (1 + 1e-9))
