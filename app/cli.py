@@ -1,7 +1,7 @@
 """The ``fleetplan`` command line (../shared/interfaces.md, "Command line").
 
-Exit status: 0 solved / valid; 1 bad input or an invalid plan (one line on stderr); 2 infeasible or
-timeout (the reason on stderr); 3 an internal error (a bug: one line on stderr, the traceback with
+Exit status: 0 solved / valid; 1 bad input or an invalid plan (one line on stderr); 2 infeasible, unsolved
+or timeout (the reason on stderr); 3 an internal error (a bug: one line on stderr, the traceback with
 ``--debug``).
 """
 

@@ -742,9 +742,9 @@ def solve(
     problem = CoordinationProblem.from_scenario(scenario, paths, step=opts.step)
     diag = problem.base_diagnostics()
     reason = problem.deadlock()
-    if reason is not None:
+    if reason is not None:  # a proof for these fixed paths only: other paths may well have a plan
         return PlanResult.failure(
-            Status.INFEASIBLE, METHOD, reason, diagnostics={"coordination": {**diag, "schedule": [],
+            Status.UNSOLVED, METHOD, f"{reason} (on the fixed paths; other paths may have a plan)", diagnostics={"coordination": {**diag, "schedule": [],
                                                                                "candidates": [], "selected": None}}
         )  # fmt: skip
     candidates, where = run_candidates(problem, ctx, opts)
@@ -757,6 +757,8 @@ def solve(
         first = candidates[0].result
         status = Status.TIMEOUT if any(c.result.status is Status.TIMEOUT for c in candidates) else first.status
         why = next(c.result.reason for c in candidates if c.result.status is status)
+        if status is Status.INFEASIBLE:  # no schedule on the fixed paths: not a proof for the scenario
+            status, why = Status.UNSOLVED, f"{why} (on the fixed paths; other paths may have a plan)"
         return PlanResult.failure(status, METHOD, f"no candidate found a schedule: {why}",
                                   diagnostics={"coordination": diag})  # fmt: skip
     diag["schedule"] = best.result.schedule.tolist()

@@ -28,7 +28,7 @@ def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveC
     clashes = find_violations(scenario, trajs, first_only=True)
     if clashes:
         return PlanResult.failure(
-            Status.INFEASIBLE,
+            Status.UNSOLVED,
             METHOD,
             f"the independent paths collide ({clashes[0]}); use a coordinating method",
             diagnostics={"path_lengths": [p.length for p in paths]},

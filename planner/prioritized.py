@@ -39,7 +39,7 @@ from .maps import GridMap
 from .result import PlanResult, Status, Trajectory
 from .scenario import Robot, Scenario
 
-__all__ = ["LatticePath", "OrderResult", "PrioritizedPlanner", "solve", "warm_up"]
+__all__ = ["LatticePath", "OrderResult", "PrioritizedPlanner", "solve", "vertex_swap_exact", "warm_up"]
 
 log = logging.getLogger(__name__)
 
@@ -164,6 +164,23 @@ def pair_margin(scenario: Scenario) -> float:
             d = np.hypot(*(pts[pairs[:, 0]] - pts[pairs[:, 1]]).T) - radii[pairs[:, 0]] - radii[pairs[:, 1]]
             m = min(m, float(max(d.min(), 0.0)))
     return m
+
+
+def vertex_swap_exact(scenario: Scenario, margin: float) -> bool:
+    """Whether robots that move synchronously between 4-connected cell centres, one cell per step, collide
+    exactly on a vertex conflict or a swap: 4-connected, every start and goal a cell centre, and
+    r_i + r_j + margin <= res/√2 for every pair (see :mod:`planner._spacetime_core`)."""
+    g = scenario.grid
+    if scenario.connectivity != 4:
+        return False
+    for r in scenario.robots:
+        for p in (r.start, r.goal):
+            centre = g.cell_center(g.world_to_cell(np.asarray(p, dtype=np.float64)))
+            if float(np.hypot(*(np.asarray(p) - centre))) > 1e-9 * g.resolution:
+                return False
+    radii = sorted(r.radius for r in scenario.robots)
+    widest = radii[-1] + (radii[-2] if len(radii) > 1 else radii[-1]) + margin
+    return widest <= g.resolution / math.sqrt(2.0)
 
 
 class _Reservations:
@@ -373,12 +390,9 @@ class PrioritizedPlanner:
 
     def _mapf_exact(self) -> bool:
         """Vertex and swap conflicts are exactly the disc model's collisions (see the core's docstring)."""
-        s = self.scenario
-        if s.connectivity != 4 or any(r.msteps[0] != 1 or r.m0 or r.mg for r in self._robots):
+        if any(r.msteps[0] != 1 or r.m0 or r.mg for r in self._robots):
             return False
-        radii = sorted(r.radius for r in s.robots)
-        widest = radii[-1] + (radii[-2] if len(radii) > 1 else radii[-1]) + self.margin
-        return widest <= s.grid.resolution / math.sqrt(2.0)
+        return vertex_swap_exact(self.scenario, self.margin)
 
     def _heuristic(self, i: int) -> npt.NDArray[np.int64]:
         if i not in self._h:
@@ -630,7 +644,7 @@ def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveC
             Status.TIMEOUT, METHOD, f"time limit reached after planning {done} of {planner.n_robots} robots"
         )
     if result.failures:
-        return PlanResult.failure(
-            Status.INFEASIBLE, METHOD, planner.describe_failure(result), diagnostics=planner.diagnostics(result)
+        return PlanResult.failure(  # one priority order failed: no proof that no plan exists
+            Status.UNSOLVED, METHOD, planner.describe_failure(result), diagnostics=planner.diagnostics(result)
         )
     return planner.to_plan(result, METHOD)

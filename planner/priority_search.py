@@ -343,7 +343,7 @@ def solve(
         "stopped_by_time_limit": search.timed_out,
     }
     if best is None or not best.result.feasible:
-        status = Status.TIMEOUT if search.timed_out else Status.INFEASIBLE
+        status = Status.TIMEOUT if search.timed_out else Status.UNSOLVED  # orders tried, no proof
         if best is None:
             return PlanResult.failure(status, METHOD, "time limit reached before the first order was planned")
         why = planner.describe_failure(best.result)

@@ -120,7 +120,7 @@ def solve(
         except PlanViolation as exc:
             log.error("method %s produced an unsafe plan for %s: %s", name, scenario.name, exc)
             return PlanResult.failure(
-                Status.INFEASIBLE,
+                Status.UNSOLVED,
                 result.method,
                 f"internal error: the planner's plan failed validation ({exc}); it is not returned",
                 diagnostics={**result.diagnostics, "validation_error": str(exc)},

@@ -200,16 +200,19 @@ class PlanOut(BaseModel):
                     ],
                 },
                 {
-                    "status": "infeasible",
+                    "status": "unsolved",
                     "method": "coordination",
                     "reason": "deadlock: robots 'r1' and 'r2' cannot pass each other on their fixed paths near "
-                    "(3.00, 1.50)",
+                    "(3.00, 1.50) (on the fixed paths; other paths may have a plan)",
                 },
             ]
         }
     )
 
-    status: Literal["solved", "infeasible", "timeout"]
+    status: Literal["solved", "infeasible", "timeout", "unsolved"] = Field(
+        description="infeasible: proved that no plan exists; unsolved: the method found none without a proof; "
+        "timeout: the time limit ended the search"
+    )
     method: str = Field(description="the method that ran (for auto: the one it chose)")
     reason: str | None = None
     note: str | None = Field(None, description="a remark for the user, e.g. why auto chose the method that ran")

@@ -26,7 +26,7 @@ def test_a_tiny_sweep_writes_csv_table_and_plots(tmp_path, capsys):
         ("arena", str(k), m, str(s)) for k in (2, 3) for m in ("independent", "prioritized") for s in (0, 1)
     ]
     for r in rows:
-        assert r["status"] in ("solved", "infeasible") and r["validation_error"] == ""
+        assert r["status"] in ("solved", "unsolved") and r["validation_error"] == ""
         assert float(r["lb_sum_of_costs"]) > 0
         if r["status"] == "solved":
             assert float(r["soc_ratio"]) >= 1.0 - 1e-9  # never below the lower bound
@@ -65,7 +65,7 @@ def test_the_instances_are_deterministic_in_the_seed():
 def test_an_unsafe_plan_is_reported_loudly(tmp_path, monkeypatch, capsys):
     def unsafe(scenario, **kw):
         return PlanResult.failure(
-            Status.INFEASIBLE, "independent", "internal error", diagnostics={"validation_error": "a and b overlap"}
+            Status.UNSOLVED, "independent", "internal error", diagnostics={"validation_error": "a and b overlap"}
         )
 
     monkeypatch.setattr(bench, "solve", unsafe)

@@ -70,7 +70,7 @@ def test_infeasible_exits_2_with_the_reason_on_stderr(tmp_path, capsys):
     )
     assert main(["plan", str(s), "--method", "independent"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("fleetplan: infeasible:") and "collide" in err
+    assert err.startswith("fleetplan: unsolved:") and "collide" in err
 
 
 @pytest.mark.parametrize(
@@ -156,7 +156,7 @@ def test_coordination_corridor_swap_exits_2_with_the_reason(tmp_path, capsys):
     )
     assert main(["plan", str(s), "--method", "coordination"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("fleetplan: infeasible: deadlock: robots 'a' and 'b'") and "near (3.00, 1.50)" in err
+    assert err.startswith("fleetplan: unsolved: deadlock: robots 'a' and 'b'") and "near (3.00, 1.50)" in err
 
 
 def test_methods_lists_coordination(capsys):

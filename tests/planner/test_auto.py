@@ -19,10 +19,10 @@ def corridor_bay():
 
 
 def test_the_corridor_swap_with_a_side_bay(corridor_bay):
-    assert solve(corridor_bay, method="independent").status is Status.INFEASIBLE
+    assert solve(corridor_bay, method="independent").status is Status.UNSOLVED
     coord = solve(corridor_bay, method="coordination")
-    assert coord.status is Status.INFEASIBLE and "deadlock" in coord.reason
-    for method in ("prioritized", "hill-climbing", "auto"):
+    assert coord.status is Status.UNSOLVED and "deadlock" in coord.reason
+    for method in ("prioritized", "hill-climbing", "auto", "lacam"):
         r = solve(corridor_bay, method=method, time_limit_s=10)
         assert r.solved, (method, r.reason)
         validate_plan(corridor_bay, r)

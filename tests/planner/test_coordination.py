@@ -89,11 +89,11 @@ def test_a_robot_passes_another_that_will_rest_at_its_goal():
     assert d["selected"] == "a"  # a tie goes to the lower robot index
 
 
-def test_corridor_swap_is_infeasible_with_a_reason_naming_the_pair_and_the_place():
+def test_corridor_swap_is_unsolved_with_a_reason_naming_the_pair_and_the_place():
     rows = ["@@@@@@@", ".......", "@@@@@@@"]
     s = scenario(rows, [("a", (0, 1), (6, 1)), ("b", (6, 1), (0, 1))])
     r = solve(s, method="coordination")
-    assert r.status is Status.INFEASIBLE
+    assert r.status is Status.UNSOLVED and "on the fixed paths" in r.reason  # a proof for its paths only
     assert "deadlock" in r.reason and "'a' and 'b'" in r.reason
     assert "near (3.50, 1.50)" in r.reason  # the middle of the corridor, where they would meet
     d = r.diagnostics["coordination"]
@@ -106,7 +106,7 @@ def test_a_goal_on_the_other_robots_only_way_is_a_deadlock_naming_the_resting_ro
     rows = ["@@@@@@@", ".......", "@@@@@@@"]
     s = scenario(rows, [("a", (0, 1), (6, 1)), ("b", (2, 1), (4, 1))])
     r = solve(s, method="coordination")
-    assert r.status is Status.INFEASIBLE and "'b' rests at its goal there" in r.reason
+    assert r.status is Status.UNSOLVED and "'b' rests at its goal there" in r.reason
 
 
 def test_a_three_way_deadlock_that_no_pair_shows_is_found_by_the_search():
@@ -119,7 +119,7 @@ def test_a_three_way_deadlock_that_no_pair_shows_is_found_by_the_search():
     graph, src, dst = co.explicit_lattice_graph(problem, 0)
     assert math.isinf(dijkstra(graph, directed=True, indices=src)[dst])
     r = solve(s, method="coordination")
-    assert r.status is Status.INFEASIBLE and "no schedule exists on the fixed paths" in r.reason
+    assert r.status is Status.UNSOLVED and "no schedule exists on the fixed paths" in r.reason
     assert [c["status"] for c in r.diagnostics["coordination"]["candidates"]] == ["infeasible"] * 3
 
 
@@ -128,7 +128,7 @@ def test_starts_closer_than_the_diagram_threshold_are_reported():
     robots = (Robot("a", (0.5, 1.5), (5.5, 0.5), 0.35), Robot("b", (1.3, 1.5), (5.5, 2.5), 0.35))
     s = Scenario("close", grid, robots)
     r = co.solve(s, time_limit_s=5, seed=0)
-    assert r.status is Status.INFEASIBLE
+    assert r.status is Status.UNSOLVED
     assert "start 0.8 m apart" in r.reason and "0.875 m" in r.reason
 
 

@@ -41,7 +41,7 @@ def _arrivals(plan):
 # ---------------------------------------------------------------------------------------------- the bay
 def test_corridor_bay_mapf_one_robot_ducks_into_the_bay():
     s = scenario(BAY, BAY_ROBOTS, **MAPF)
-    assert solve(s, method="independent").status is Status.INFEASIBLE
+    assert solve(s, method="independent").status is Status.UNSOLVED
     plan = solve(s, method="prioritized")
     assert plan.solved and plan.method == "prioritized"
     assert plan.diagnostics["order"] == ["b", "a"] and plan.diagnostics["collision_model"] == "mapf"
@@ -75,7 +75,7 @@ def test_longest_first_fails_and_hill_climbing_promotes_the_failed_robot():
     # a (7 cells) goes first and drives past the bay; b starts on a's way with the bay behind a: b is stuck.
     s = scenario(BAY, [("a", (1, 1), (8, 1)), ("b", (7, 1), (1, 1))], **MAPF)
     fixed = solve(s, method="prioritized")
-    assert fixed.status is Status.INFEASIBLE
+    assert fixed.status is Status.UNSOLVED
     assert "robot 'b' (priority 2 of 2) cannot plan" in fixed.reason
     plan = solve(s, method="hill-climbing")
     assert plan.solved and plan.diagnostics["order"] == ["b", "a"]
@@ -92,10 +92,10 @@ def test_mapf_swap_is_avoided_and_perpendicular_following_is_allowed():
     assert _traj(plan, "b").position_at(1.0).tolist() == [1.5, 1.5]
 
 
-def test_disc_margin_forbids_perpendicular_following_so_the_swap_is_infeasible():
+def test_disc_margin_forbids_perpendicular_following_so_the_swap_is_unsolved():
     s = scenario(["..", ".."], [("a", (0, 0), (1, 0)), ("b", (1, 0), (0, 0))])
     plan = solve(s, method="prioritized")
-    assert plan.status is Status.INFEASIBLE and "robot 'b'" in plan.reason
+    assert plan.status is Status.UNSOLVED and "robot 'b'" in plan.reason
 
 
 def test_mapf_vertex_conflict_at_a_crossing_delays_the_lower_robot_one_step():
@@ -129,7 +129,7 @@ def test_disc_following_too_closely_a_fast_robot_behind_a_slow_one():
 def test_disc_diagonal_crossing_is_detected():
     open3 = ["...", "...", "..."]
     s = scenario(open3, [("a", (0, 0), (2, 2)), ("b", (2, 0), (0, 2))])
-    assert solve(s, method="independent").status is Status.INFEASIBLE  # they meet in the middle
+    assert solve(s, method="independent").status is Status.UNSOLVED  # they meet in the middle
     plan = solve(s, method="prioritized")
     assert plan.solved
     lb = PrioritizedPlanner(s).lower_bounds * plan.diagnostics["time_step_s"]

@@ -40,7 +40,7 @@ def test_hill_climbing_solves_the_corridor_bay():
 
 def test_promoting_the_robot_that_failed_makes_the_order_feasible():
     s = scenario(BAY, [("a", (1, 1), (8, 1)), ("b", (7, 1), (1, 1))], **MAPF)
-    assert solve(s, method="prioritized").status is Status.INFEASIBLE
+    assert solve(s, method="prioritized").status is Status.UNSOLVED
     plan = solve(s, method="hill-climbing")
     assert plan.solved and plan.diagnostics["order"] == ["b", "a"]
     assert plan.diagnostics["initial_objective"] is None  # the longest-first order was infeasible
@@ -124,8 +124,8 @@ def test_options_are_checked():
         ps.PrioritySearch(planner, objective="soc", seed=0, context=ctx, max_jumps=0)
 
 
-def test_a_scenario_without_any_feasible_order_is_infeasible():
+def test_a_scenario_without_any_feasible_order_is_unsolved():
     s = scenario(["..", ".."], [("a", (0, 0), (1, 0)), ("b", (1, 0), (0, 0))])  # disc margin: no way past
     plan = solve(s, method="hill-climbing")
-    assert plan.status is Status.INFEASIBLE
+    assert plan.status is Status.UNSOLVED  # every order failed; that proves nothing about other plans
     assert plan.reason.startswith("no priority order found in which every robot can plan")

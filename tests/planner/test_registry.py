@@ -28,7 +28,7 @@ def test_an_unsafe_plan_is_never_reported_as_solved():
     reg = Registry()
     reg.add(MethodInfo("reckless", reckless, "drives through the other robot"))
     result = solve(_two_robots(), method="reckless", registry=reg)
-    assert result.status is Status.INFEASIBLE
+    assert result.status is Status.UNSOLVED  # a bug in the planner proves nothing about the scenario
     assert "failed validation" in result.reason and "discs overlap" in result.reason
     assert result.trajectories == ()
 
@@ -45,7 +45,7 @@ def test_robot_limit_and_time_limit_are_checked():
 
 def test_independent_reports_the_collision_it_cannot_avoid():
     r = solve(_two_robots(), method="independent")
-    assert r.status is Status.INFEASIBLE and "a and b" in r.reason
+    assert r.status is Status.UNSOLVED and "a and b" in r.reason
     ok = solve(
         scenario(["....", "....", "...."], [("a", (0, 0), (3, 0)), ("b", (0, 2), (3, 2))]),
         method="independent",

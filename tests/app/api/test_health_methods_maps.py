@@ -50,7 +50,7 @@ def test_a_shipped_scenario_is_its_json_and_plans_as_is(client):
     body = r.json()
     assert body["kind"] == "scenario" and body["scenario"] == json.loads((STATIC / "crossing.json").read_text())
     plan = client.post("/api/plan", json={**body["scenario"], "method": "independent"})
-    assert plan.status_code == 200 and plan.json()["status"] in ("solved", "infeasible", "timeout")
+    assert plan.status_code == 200 and plan.json()["status"] in ("solved", "infeasible", "unsolved", "timeout")
 
 
 def test_a_shipped_map_is_described_with_its_rows(client):

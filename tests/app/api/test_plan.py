@@ -58,7 +58,7 @@ def test_cannot_plan_is_an_answer_not_an_error(client):
     )
     r = client.post("/api/plan", json=swap)
     assert r.status_code == 200
-    assert r.json()["status"] == "infeasible" and "collide" in r.json()["reason"] and "robots" not in r.json()
+    assert r.json()["status"] == "unsolved" and "collide" in r.json()["reason"] and "robots" not in r.json()
 
 
 def test_the_server_caps_the_time_limit(client, service):
