@@ -743,10 +743,9 @@ def solve(
     diag = problem.base_diagnostics()
     reason = problem.deadlock()
     if reason is not None:  # a proof for these fixed paths only: other paths may well have a plan
-        return PlanResult.failure(
-            Status.UNSOLVED, METHOD, f"{reason} (on the fixed paths; other paths may have a plan)", diagnostics={"coordination": {**diag, "schedule": [],
-                                                                               "candidates": [], "selected": None}}
-        )  # fmt: skip
+        empty = {"coordination": {**diag, "schedule": [], "candidates": [], "selected": None}}
+        why = f"{reason} (on the fixed paths; other paths may have a plan)"
+        return PlanResult.failure(Status.UNSOLVED, METHOD, why, diagnostics=empty)
     candidates, where = run_candidates(problem, ctx, opts)
     ids = problem.lattice.robot_ids
     diag["candidates"] = [c.to_diagnostics(ids) for c in candidates]

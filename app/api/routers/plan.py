@@ -36,8 +36,8 @@ log = logging.getLogger(__name__)
 async def plan(
     body: ScenarioIn, service: ServiceDep, settings: SettingsDep, catalog: CatalogDep, diagnostics: bool = False
 ) -> Any:
-    """The plan JSON, whatever its status (`solved`, `infeasible`, `unsolved` or `timeout`): a plan that cannot be made is
-    an answer, not an error. The scenario's `time_limit_s` bounds the planning, capped by the server."""
+    """The plan JSON, whatever its status (`solved`, `infeasible`, `unsolved` or `timeout`): a plan that cannot be
+    made is an answer, not an error. The scenario's `time_limit_s` bounds the planning, capped by the server."""
     scenario = await run_in_threadpool(scenario_from_request, body, service.settings, catalog.dirs)
     job = await run_in_threadpool(service.submit, scenario)
     try:
