@@ -211,7 +211,8 @@ def _add_edge(a, b, hnb, eto, enext, cnt):
 
 # ---------------------------------------------------------------------------------------------- PIBT
 # gr = (nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap): the problem
-# ws = (qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur): scratch
+# ws = (qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys): scratch
+# The hot functions take these arrays one by one: unpacking a tuple in every call costs more than the work.
 BMAX = 16  # unassigned robots one disc move may have to push away
 
 
@@ -259,11 +260,9 @@ def _swap_possible(vp0, vl0, nbr, deg, occ_now, goals):
     return False
 
 
-@njit(cache=True)
-def _swap_agent(i, gr, ws):
+@njit(cache=True, inline="always")
+def _swap_agent(i, nbr, deg, dist, goals, qf, qto, occ_now, cand):
     """LaCAM3's swap emulation: the agent that agent i should pull rather than push, or NIL."""
-    nbr, deg, dist, goals = gr[0], gr[1], gr[2], gr[3]
-    qf, qto, occ_now, cand = ws[0], ws[1], ws[3], ws[6]
     c0 = cand[i * (nbr.shape[1] + 1)]
     aj = occ_now[c0]
     if aj != NIL and aj != i and qto[aj] == NIL:
@@ -281,16 +280,13 @@ def _swap_agent(i, gr, ws):
     return NIL
 
 
-@njit(cache=True)
-def _init_agent(i, gr, ws, rng):
+@njit(cache=True, inline="always")
+def _init_agent(i, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng, flg_swap):
     """Agent i's candidate next vertices: the neighbours it may enter and its own, nearest to its goal first
     (ties at random); reversed when a swap must be emulated."""
-    nbr, deg, dist, emask, group, flg_swap = gr[0], gr[1], gr[2], gr[4], gr[5], gr[12]
-    qf, cand, ncand, kidx, swp = ws[0], ws[6], ws[7], ws[8], ws[9]
     D1 = nbr.shape[1] + 1
     v = qf[i]
     base = i * D1
-    keys = np.empty(D1, dtype=np.float64)
     n = 0
     m = emask[group[i], v]
     for k in range(deg[v]):
@@ -315,7 +311,7 @@ def _init_agent(i, gr, ws, rng):
     kidx[i] = 0
     swp[i] = NIL
     if flg_swap:
-        s = _swap_agent(i, gr, ws)
+        s = _swap_agent(i, nbr, deg, dist, goals, qf, qto, occ_now, cand)
         if s != NIL:
             swp[i] = s
             for a in range(n // 2):
@@ -332,61 +328,67 @@ def _reserve(u, i, occ_next, touched, nt):
 
 
 @njit(cache=True)
-def _pibt_mapf(i0, gr, ws, nt, rng):
-    """PIBT (priority inheritance with backtracking) for agent ``i0`` under vertex and swap conflicts, without
-    recursion (an explicit stack). Returns (success, number of touched vertices)."""
-    nbr, flg_swap = gr[0], gr[12]
-    qf, qto, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack = (
-        ws[0], ws[1], ws[3], ws[4], ws[5], ws[6], ws[7], ws[8], ws[9], ws[10]
-    )  # fmt: skip
+def _pibt_mapf(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt, cand, ncand, kidx,
+               swp, stack, keys, rng, flg_swap):  # fmt: skip
+    """PIBT (priority inheritance with backtracking) under vertex and swap conflicts for every agent not yet in
+    ``qto``, in ``order``, without recursion (an explicit stack). Returns (success, number of touched vertices).
+    One function for the whole loop: a call per agent with this many arrays would cost more than its work."""
     D1 = nbr.shape[1] + 1
-    _init_agent(i0, gr, ws, rng)
-    sp = 1
-    stack[0] = i0
-    ret = -1  # result of the agent just popped: -1 none, 0 failed, 1 succeeded
-    while sp > 0:
-        i = stack[sp - 1]
-        base = i * D1
-        if ret == 0:
-            kidx[i] += 1
-        if ret != 1:
-            ret = -1
-            pushed = False
-            while kidx[i] < ncand[i]:
-                u = cand[base + kidx[i]]
-                if occ_next[u] != NIL:
-                    kidx[i] += 1
-                    continue
-                j = occ_now[u]
-                if j != NIL and qto[j] == qf[i]:
-                    kidx[i] += 1
-                    continue
-                nt = _reserve(u, i, occ_next, touched, nt)
-                qto[i] = u
-                if j != NIL and u != qf[i] and qto[j] == NIL:
-                    _init_agent(j, gr, ws, rng)
-                    stack[sp] = j
-                    sp += 1
-                    pushed = True
+    for k0 in range(order.size):
+        i0 = order[k0]
+        if qto[i0] != NIL:
+            continue
+        _init_agent(i0, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng,
+                    flg_swap)  # fmt: skip
+        sp = 1
+        stack[0] = i0
+        ret = -1  # result of the agent just popped: -1 none, 0 failed, 1 succeeded
+        while sp > 0:
+            i = stack[sp - 1]
+            base = i * D1
+            if ret == 0:
+                kidx[i] += 1
+            if ret != 1:
+                ret = -1
+                pushed = False
+                while kidx[i] < ncand[i]:
+                    u = cand[base + kidx[i]]
+                    if occ_next[u] != NIL:
+                        kidx[i] += 1
+                        continue
+                    j = occ_now[u]
+                    if j != NIL and qto[j] == qf[i]:
+                        kidx[i] += 1
+                        continue
+                    nt = _reserve(u, i, occ_next, touched, nt)
+                    qto[i] = u
+                    if j != NIL and u != qf[i] and qto[j] == NIL:
+                        _init_agent(j, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp,
+                                    keys, rng, flg_swap)  # fmt: skip
+                        stack[sp] = j
+                        sp += 1
+                        pushed = True
+                        break
+                    ret = 1
                     break
-                ret = 1
-                break
-            if pushed:
-                continue
-            if ret == -1:  # no candidate left: stay, and report failure to the pusher
-                nt = _reserve(qf[i], i, occ_next, touched, nt)
-                qto[i] = qf[i]
-                sp -= 1
-                ret = 0
-                continue
-        # agent i succeeded at candidate kidx[i]: pull the swap partner into the vacated vertex
-        s = swp[i]
-        if flg_swap and kidx[i] == 0 and s != NIL and qto[s] == NIL and occ_next[qf[i]] == NIL:
-            nt = _reserve(qf[i], s, occ_next, touched, nt)
-            qto[s] = qf[i]
-        sp -= 1
-        ret = 1
-    return ret == 1, nt
+                if pushed:
+                    continue
+                if ret == -1:  # no candidate left: stay, and report failure to the pusher
+                    nt = _reserve(qf[i], i, occ_next, touched, nt)
+                    qto[i] = qf[i]
+                    sp -= 1
+                    ret = 0
+                    continue
+            # agent i succeeded at candidate kidx[i]: pull the swap partner into the vacated vertex
+            s = swp[i]
+            if flg_swap and kidx[i] == 0 and s != NIL and qto[s] == NIL and occ_next[qf[i]] == NIL:
+                nt = _reserve(qf[i], s, occ_next, touched, nt)
+                qto[s] = qf[i]
+            sp -= 1
+            ret = 1
+        if ret != 1:
+            return False, nt
+    return True, nt
 
 
 @njit(cache=True, inline="always")
@@ -397,12 +399,10 @@ def _moves_clash(i, a, b, j, c, d, vx, vy, rad, margin):
 
 
 @njit(cache=True)
-def _disc_check(i, u, gr, ws):
+def _disc_check(i, u, qf, qto, occ_now, blk, vx, vy, rad, woff, margin):
     """Robot i driving qf[i] → u: -1 when it clashes with an assigned robot's move (or would push more than
     BMAX robots); otherwise the number of unassigned robots it clashes with if they stayed put, written to
     blk[i]."""
-    vx, vy, rad, woff, margin = gr[6], gr[7], gr[8], gr[9], gr[10]
-    qf, qto, occ_now, blk = ws[0], ws[1], ws[3], ws[11]
     a = qf[i]
     nb = 0
     for o in range(woff.size):
@@ -422,73 +422,69 @@ def _disc_check(i, u, gr, ws):
 
 
 @njit(cache=True)
-def _pibt_disc(i0, gr, ws, rng):
-    """PIBT for disc robots: a move is checked against every assigned robot's move by exact geometry, and every
-    unassigned robot that could not stay put beside it inherits the priority (in turn). Explicit stack."""
-    nbr = gr[0]
-    qf, qto, cand, ncand, kidx, stack, nblk, bcur, blk = (
-        ws[0],
-        ws[1],
-        ws[6],
-        ws[7],
-        ws[8],
-        ws[10],
-        ws[12],
-        ws[13],
-        ws[11],
-    )
+def _pibt_disc(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack, keys, rng,
+               blk, nblk, bcur, vx, vy, rad, woff, margin):  # fmt: skip
+    """PIBT for disc robots (every agent not yet in ``qto``, in ``order``): a move is checked against every
+    assigned robot's move by exact geometry, and every unassigned robot that could not stay put beside it
+    inherits the priority (in turn). Explicit stack."""
     D1 = nbr.shape[1] + 1
-    _init_agent(i0, gr, ws, rng)
-    sp = 1
-    stack[0] = i0
-    ret = -1
-    while sp > 0:
-        i = stack[sp - 1]
-        if ret == 1:
-            bcur[i] += 1
-        elif ret == 0:  # a pushed robot could not move away: drop this candidate
-            qto[i] = NIL
-            kidx[i] += 1
-        ret = -1
-        if qto[i] == NIL:
-            while kidx[i] < ncand[i]:
-                u = cand[i * D1 + kidx[i]]
-                nb = _disc_check(i, u, gr, ws)
-                if nb < 0:
-                    kidx[i] += 1
-                    continue
-                qto[i] = u
-                nblk[i] = nb
-                bcur[i] = 0
-                break
-            if qto[i] == NIL:  # nothing left: stay (the final check decides whether that is safe)
-                qto[i] = qf[i]
-                sp -= 1
-                ret = 0
-                continue
-        pushed = False
-        while bcur[i] < nblk[i]:
-            j = blk[i * BMAX + bcur[i]]
-            if qto[j] != NIL:  # planned meanwhile, against this move
-                bcur[i] += 1
-                continue
-            _init_agent(j, gr, ws, rng)
-            stack[sp] = j
-            sp += 1
-            pushed = True
-            break
-        if pushed:
+    for k0 in range(order.size):
+        i0 = order[k0]
+        if qto[i0] != NIL:
             continue
-        sp -= 1
-        ret = 1
-    return ret == 1
+        _init_agent(i0, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng,
+                    False)  # fmt: skip
+        sp = 1
+        stack[0] = i0
+        ret = -1
+        while sp > 0:
+            i = stack[sp - 1]
+            if ret == 1:
+                bcur[i] += 1
+            elif ret == 0:  # a pushed robot could not move away: drop this candidate
+                qto[i] = NIL
+                kidx[i] += 1
+            ret = -1
+            if qto[i] == NIL:
+                while kidx[i] < ncand[i]:
+                    u = cand[i * D1 + kidx[i]]
+                    nb = _disc_check(i, u, qf, qto, occ_now, blk, vx, vy, rad, woff, margin)
+                    if nb < 0:
+                        kidx[i] += 1
+                        continue
+                    qto[i] = u
+                    nblk[i] = nb
+                    bcur[i] = 0
+                    break
+                if qto[i] == NIL:  # nothing left: stay (the final check decides whether that is safe)
+                    qto[i] = qf[i]
+                    sp -= 1
+                    ret = 0
+                    continue
+            pushed = False
+            while bcur[i] < nblk[i]:
+                j = blk[i * BMAX + bcur[i]]
+                if qto[j] != NIL:  # planned meanwhile, against this move
+                    bcur[i] += 1
+                    continue
+                _init_agent(j, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys,
+                            rng, False)  # fmt: skip
+                stack[sp] = j
+                sp += 1
+                pushed = True
+                break
+            if pushed:
+                continue
+            sp -= 1
+            ret = 1
+        if ret != 1:
+            return False
+    return True
 
 
 @njit(cache=True)
-def _valid(gr, ws):
+def _valid(mode, qf, qto, occ_now, occ_next, vx, vy, rad, woff, margin):
     """The configuration qf → qto is collision-free: an independent check of PIBT's result."""
-    qf, qto, occ_now, occ_next = ws[0], ws[1], ws[3], ws[4]
-    vx, vy, rad, woff, margin, mode = gr[6], gr[7], gr[8], gr[9], gr[10], gr[11]
     N = qf.size
     if mode == 0:
         for i in range(N):
@@ -509,14 +505,34 @@ def _valid(gr, ws):
 
 
 @njit(cache=True)
-def _generate(H, L, tree, gr, ws, rng, pibt_num, cnt):
+def _configure(order, mode, flg_swap, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt,
+               cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin):  # fmt: skip
+    """PIBT for every agent not yet in ``qto``, in ``order``, then the independent check; occ_next is cleared.
+    Returns 0 when qto is a collision-free successor of qf, 1 when PIBT failed, 2 when its result was not
+    collision-free (a bug the check caught)."""
+    if mode == 0:
+        ok, nt = _pibt_mapf(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt, cand,
+                            ncand, kidx, swp, stack, keys, rng, flg_swap)  # fmt: skip
+    else:
+        ok = _pibt_disc(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack,
+                        keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin)  # fmt: skip
+    code = 1
+    if ok:
+        code = 0 if _valid(mode, qf, qto, occ_now, occ_next, vx, vy, rad, woff, margin) else 2
+    for k in range(nt):
+        occ_next[touched[k]] = NIL
+    return code
+
+
+@njit(cache=True)
+def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
     """Successor configuration of node H under the constraints of low-level node L: the best (least
     edge cost + h) of ``pibt_num`` randomised PIBT runs, written to ``best``. False when every run failed."""
-    hC, hO, lpar, lag, lvx = tree[0], tree[2], tree[11], tree[12], tree[13]
-    dist, goals, mode = gr[2], gr[3], gr[11]
-    qf, qto, best, occ_now, occ_next, touched = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
+    nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap = gr
+    qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys = ws
     N = goals.size
     base = H * N
+    order = hO[base : base + N]
     for i in range(N):
         qf[i] = hC[base + i]
         occ_now[qf[i]] = i
@@ -541,20 +557,15 @@ def _generate(H, L, tree, gr, ws, rng, pibt_num, cnt):
             qto[a] = w
             ln = lpar[ln]
         if ok:
-            for k in range(N):
-                i = hO[base + k]
-                if qto[i] == NIL:
-                    if mode == 0:
-                        ok, nt = _pibt_mapf(i, gr, ws, nt, rng)
-                    else:
-                        ok = _pibt_disc(i, gr, ws, rng)
-                    if not ok:
-                        break
-        if ok and not _valid(gr, ws):
-            ok = False
-            cnt[C_INVALID] += 1
-        for k in range(nt):
-            occ_next[touched[k]] = NIL
+            code = _configure(order, mode, flg_swap, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next,
+                              touched, nt, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff,
+                              margin)  # fmt: skip
+            ok = code == 0
+            if code == 2:
+                cnt[C_INVALID] += 1
+        else:
+            for k in range(nt):
+                occ_next[touched[k]] = NIL
         if ok:
             f = np.int64(0)
             for i in range(N):
@@ -572,12 +583,9 @@ def _generate(H, L, tree, gr, ws, rng, pibt_num, cnt):
 # ---------------------------------------------------------------------------------------------- search
 # tree = (hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, eto, enext, lpar, lag, lvx, ldep, lnext, tab, opn, rq, inq)
 @njit(cache=True)
-def _rewrite(a, b, tree, goals, cnt):
+def _rewrite(a, b, hC, hpar, hg, hh, hnb, eto, enext, opn, rq, inq, goals, cnt):
     """Link a → b and relax the costs g from a (Dijkstra with a FIFO, label-correcting); nodes that may now
     beat the incumbent go back on the stack."""
-    hC, hpar, hg, hh, hnb, eto, enext, opn, rq, inq = (
-        tree[0], tree[3], tree[4], tree[5], tree[8], tree[9], tree[10], tree[17], tree[18], tree[19]
-    )  # fmt: skip
     N = goals.size
     _add_edge(a, b, hnb, eto, enext, cnt)
     cap = rq.size
@@ -612,21 +620,9 @@ def _rewrite(a, b, tree, goals, cnt):
 
 
 @njit(cache=True)
-def _expand_low_level(H, L, tree, gr, ws, rng, cnt):
+def _expand_low_level(H, L, hC, hO, hlq, lpar, lag, lvx, ldep, lnext, nbr, deg, emask, group, stack, rng, cnt):
     """The next level of H's constraint tree below L: agent order[depth] to each vertex it may take."""
-    hC, hO, hlq, lpar, lag, lvx, ldep, lnext = (
-        tree[0],
-        tree[2],
-        tree[7],
-        tree[11],
-        tree[12],
-        tree[13],
-        tree[14],
-        tree[15],
-    )
-    nbr, deg, emask, group = gr[0], gr[1], gr[4], gr[5]
-    stack = ws[10]
-    N = gr[3].size
+    N = group.size
     d = ldep[L]
     i = hO[H * N + d]
     v = hC[H * N + i]
@@ -665,11 +661,11 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
     nothing was changed in this iteration), FIRST (the first solution was just found: ``cnt[C_GOAL]``) or
     EXHAUSTED (the stack is empty: with a solution it is optimal for the cost g, without one there is none,
     unless ``cnt[C_SKIPPED]`` > 0 says configurations were dropped for lack of memory)."""
-    hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, eto, enext, lpar, lag, lvx, ldep, lnext, tab, opn = tree[:18]
-    dist, goals = gr[2], gr[3]
-    best = ws[2]
+    hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, eto, enext, lpar, lag, lvx, ldep, lnext, tab, opn, rq, inq = tree
+    nbr, deg, dist, goals, emask, group = gr[0], gr[1], gr[2], gr[3], gr[4], gr[5]
+    best, stack = ws[2], ws[10]
     N = goals.size
-    D1 = gr[0].shape[1] + 1
+    D1 = nbr.shape[1] + 1
     hcap = hg.size
     for _ in range(max_iters):
         nopen = cnt[C_NOPEN]
@@ -702,13 +698,13 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
         if lnext[L] == NIL:
             hlq[2 * H + 1] = NIL
         if ldep[L] < N:
-            _expand_low_level(H, L, tree, gr, ws, rng, cnt)
-        if not _generate(H, L, tree, gr, ws, rng, pibt_num, cnt):
+            _expand_low_level(H, L, hC, hO, hlq, lpar, lag, lvx, ldep, lnext, nbr, deg, emask, group, stack, rng, cnt)
+        if not _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
             continue
         h = config_hash(best)
         found, slot = _find(tab, hhash, hC, N, best, h)
         if found != NIL:
-            _rewrite(H, found, tree, goals, cnt)
+            _rewrite(H, found, hC, hpar, hg, hh, hnb, eto, enext, opn, rq, inq, goals, cnt)
             if cnt[C_NOPEN] < opn.size:
                 opn[cnt[C_NOPEN]] = found if _rand(rng) >= p_restart else 0
                 cnt[C_NOPEN] += 1
@@ -730,29 +726,19 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
 def pibt_step(q, order, gr, ws, rng):
     """One step of PIBT alone (no search) from configuration ``q`` in agent ``order``; the next
     configuration is left in ``ws[1]``. False when PIBT fails or its result is not collision-free."""
-    qf, qto, occ_now, occ_next, touched = ws[0], ws[1], ws[3], ws[4], ws[5]
+    nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap = gr
+    qf, qto, _, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys = ws
     N = q.size
     for i in range(N):
         qf[i] = q[i]
         occ_now[q[i]] = i
     qto[:] = NIL
-    nt = 0
-    ok = True
-    for k in range(N):
-        i = order[k]
-        if qto[i] == NIL:
-            if gr[11] == 0:
-                ok, nt = _pibt_mapf(i, gr, ws, nt, rng)
-            else:
-                ok = _pibt_disc(i, gr, ws, rng)
-            if not ok:
-                break
-    ok = ok and _valid(gr, ws)
-    for k in range(nt):
-        occ_next[touched[k]] = NIL
+    code = _configure(order, mode, flg_swap, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next,
+                      touched, 0, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff,
+                      margin)  # fmt: skip
     for i in range(N):
         occ_now[q[i]] = NIL
-    return ok
+    return code == 0
 
 
 @njit(cache=True)

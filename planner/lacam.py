@@ -374,6 +374,7 @@ class LaCAM:
             np.empty(N * core.BMAX, np.int32),  # robots a disc move pushes
             np.empty(N, np.int32),  # their number
             np.empty(N, np.int32),  # the one being pushed
+            np.empty(D1, np.float64),  # sort keys of one agent's candidates
         )
 
     def _problem(self) -> tuple:
