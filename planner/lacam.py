@@ -153,13 +153,11 @@ class LaCAM:
         cells = np.arange(V)
         rr, cc = cells // wp, cells % wp
         inner = (rr >= pad) & (rr < pad + h) & (cc >= pad) & (cc < pad + wd)
-        self.deg = np.where(inner, len(dirs), 0).astype(np.int32)
-        self.nbr = np.where(inner[:, None], cells[:, None] + offs[None, :], 0).astype(np.int32)
         clearances = sorted({s.clearance(r) for r in s.robots})
         self._group_of = {c: k for k, c in enumerate(clearances)}
         self.group = np.array([self._group_of[s.clearance(r)] for r in s.robots], dtype=np.int32)
         self.free = np.zeros((len(clearances), V), dtype=np.bool_)
-        self.emask = np.zeros((len(clearances), V), dtype=np.uint16)
+        moves = np.zeros((len(clearances), len(dirs), V), dtype=np.bool_)  # move v -> v + offs[j] allowed
         for k, c in enumerate(clearances):
             blocked = CostGrid(g, c, s.weights, connectivity=s.connectivity).blocked
             f = np.zeros((hp, wp), dtype=bool)
@@ -167,10 +165,24 @@ class LaCAM:
             f = f.ravel()
             self.free[k] = f
             for j, d in enumerate(dirs):
-                ok = f & np.roll(f, -int(offs[j]))
+                ok = f & np.roll(f, -int(offs[j])) & inner
                 if d & 1:  # no corner cutting: both side cells free (the costgrid's rule)
                     ok &= np.roll(f, -int(DC[d])) & np.roll(f, -int(DR[d] * wp))
-                self.emask[k] |= (ok & inner).astype(np.uint16) << np.uint16(j)
+                moves[k, j] = ok
+        # The graph: the moves of the smallest clearance (every other group's moves are a subset), listed
+        # compactly per vertex (PIBT's swap emulation counts a vertex's neighbours); emask[k, v] bit p allows
+        # group k the move to nbr[v, p].
+        union = moves[0]
+        pos = np.cumsum(union, axis=0) - union
+        self.deg = union.sum(axis=0).astype(np.int32)
+        self.nbr = np.zeros((V, len(dirs)), dtype=np.int32)
+        self.emask = np.zeros((len(clearances), V), dtype=np.uint16)
+        for j in range(len(dirs)):
+            vs = np.flatnonzero(union[j])
+            self.nbr[vs, pos[j, vs]] = vs + offs[j]
+            for k in range(len(clearances)):
+                ok = moves[k, j, vs]
+                self.emask[k, vs[ok]] |= (np.uint16(1) << pos[j, vs[ok]].astype(np.uint16)).astype(np.uint16)
         self.vx = g.origin[0] + (cc - pad + 0.5) * res
         self.vy = g.origin[1] + (rr - pad + 0.5) * res
         if self.mode == DISC:

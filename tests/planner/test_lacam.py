@@ -74,8 +74,13 @@ def test_unreachable_goal_is_infeasible_at_once():
 
 def test_ring_tunnel_pibt_alone_livelocks_lacam_solves_it():
     s = scenario(RING, RING_ROBOTS, connectivity=4, safety_margin=0.0)
-    configs, reached = LaCAM(s).pibt_rollout(200)
-    assert not reached and len(configs) == 201  # 200 steps of PIBT without reaching the goals
+    # PIBT as in the AIJ 2022 paper (no swap emulation): 200 steps without reaching the goals
+    configs, reached = LaCAM(s, swap=False).pibt_rollout(200)
+    assert not reached and len(configs) == 201
+    assert len({c.tobytes() for c in configs}) < 30  # it cycles through a few configurations
+    for swap in (False, True):  # LaCAM is complete with either configuration generator
+        out = LaCAM(s, swap=swap).run(time.monotonic() + 10.0)
+        assert out.configs is not None and out.exhausted  # solved, and proved optimal
     plan = solve(s, method="lacam", time_limit_s=10.0)
     assert plan.status is Status.SOLVED and plan.diagnostics["optimal"] is True
     assert plan.metrics.sum_of_costs == 12.0  # b steps aside, a enters first, b follows to the mouth
