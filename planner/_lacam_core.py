@@ -35,8 +35,9 @@ NIL = np.int32(-1)
 INF_DIST = np.int32(1 << 30)
 
 # counters (int64 array ``cnt``)
-C_NH, C_NE, C_NL, C_NOPEN, C_GOAL, C_ITER, C_NONEW, C_SKIPPED, C_INVALID, C_TRIES = range(10)
-N_COUNTERS = 10
+C_NH, C_NE, C_NL, C_NOPEN, C_GOAL, C_ITER, C_NONEW, C_SKIPPED, C_INVALID, C_TRIES, C_FULL = range(11)
+N_COUNTERS = 11
+# C_NONEW: no room for more configurations; C_FULL: no room for more low-level nodes or links (memory bound)
 # statuses of search()
 RUNNING, GROW, FIRST, EXHAUSTED = 0, 1, 2, 3
 
@@ -202,6 +203,8 @@ def _add_edge(a, b, hnb, eto, enext, cnt):
         if eto[e] == b:
             return
         e = enext[e]
+    if cnt[C_NE] >= eto.size:  # at the memory bound: the link is lost (fewer cost updates, still complete)
+        return
     e = cnt[C_NE]
     cnt[C_NE] += 1
     eto[e] = b
@@ -672,7 +675,8 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
         if nopen == 0:
             return EXHAUSTED
         nh = cnt[C_NH]
-        if (nh + 1 > hcap and cnt[C_NONEW] == 0) or cnt[C_NL] + D1 + 1 > lpar.size or cnt[C_NE] + 2 > eto.size:
+        room = cnt[C_NL] + D1 + 1 <= lpar.size and cnt[C_NE] + 2 <= eto.size
+        if (nh + 1 > hcap and cnt[C_NONEW] == 0) or (not room and cnt[C_FULL] == 0):
             return GROW
         if nopen + 2 > opn.size or 2 * (nh + 1) > tab.size:
             return GROW
@@ -697,7 +701,9 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
         hlq[2 * H] = lnext[L]
         if lnext[L] == NIL:
             hlq[2 * H + 1] = NIL
-        if ldep[L] < N:
+        if ldep[L] < N and cnt[C_NL] + D1 + 1 > lpar.size:  # at the memory bound: this subtree is lost
+            cnt[C_SKIPPED] += 1
+        elif ldep[L] < N:
             _expand_low_level(H, L, hC, hO, hlq, lpar, lag, lvx, ldep, lnext, nbr, deg, emask, group, stack, rng, cnt)
         if not _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
             continue

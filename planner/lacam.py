@@ -49,8 +49,9 @@ log = logging.getLogger(__name__)
 
 METHOD = "lacam"
 MAPF, DISC = "mapf", "disc"
-#: bound of the explored-configuration table and its search structures
-MEMORY_BYTES = 1 << 30
+#: bound of the distance tables, the explored-configuration table and its search structures (with the
+#: interpreter, numpy and numba, about 150 MB more, a run stays within 1 GiB)
+MEMORY_BYTES = 768 << 20
 PIBT_NUM = 1  # PIBT runs per successor (LaCAM3 uses 10 threads; measured: one is faster to a first solution)
 P_RESTART = 0.001  # chance to restart from the initial configuration on a rediscovery (LaCAM3: RANDOM_INSERT_PROB1)
 P_RANDOM = 0.01  # after a solution: chance to continue from a random stack entry (LaCAM3: RANDOM_INSERT_PROB2)
@@ -66,7 +67,8 @@ class Outcome:
         exhausted: the search space was exhausted (with a solution: optimal for LaCAM's cost; without: none).
         complete: no configuration was dropped for lack of memory.
         first_solution_s: seconds from the start to the first solution (None without one).
-        first_cost: LaCAM's cost g of the first solution.
+        first_cost: LaCAM's cost g of the first solution (agent-steps not resting at the goal).
+        first_soc: the first solution's sum over robots of the step of its last arrival.
         cost: g of the best solution.
         stats: counters (nodes, iterations, PIBT runs, ...).
     """
@@ -76,6 +78,7 @@ class Outcome:
     complete: bool
     first_solution_s: float | None
     first_cost: int | None
+    first_soc: int | None
     cost: int | None
     stats: dict[str, Any]
 
@@ -84,6 +87,13 @@ def _rng(seed: int) -> npt.NDArray[np.uint64]:
     """The core's xorshift state from a seed (never zero)."""
     x = (int(seed) * 0x9E3779B97F4A7C15 + 0x632BE59BD9B4E019) % (1 << 64)
     return np.array([x or 1], dtype=np.uint64)
+
+
+def sum_of_steps(configs: npt.NDArray[np.int32]) -> int:
+    """Σ over robots of the step of its last arrival, for ``(T+1, N)`` configurations ending at the goals."""
+    away = configs != configs[-1]
+    last = np.where(away.any(axis=0), len(configs) - np.argmax(away[::-1], axis=0), 0)
+    return int(last.sum())
 
 
 def _grow(a: np.ndarray, n: int, fill: int | None = None) -> np.ndarray:
@@ -276,9 +286,11 @@ class LaCAM:
         anytime: bool = True,
         check_cancel: Callable[[], None] | None = None,
         progress: Callable[[float, int | None], None] | None = None,
+        started: float | None = None,
     ) -> Outcome:
-        """Search until ``deadline`` (``time.monotonic()``), the optimum (``anytime``) or the first solution."""
-        t0 = time.monotonic()
+        """Search until ``deadline`` (``time.monotonic()``), the optimum (``anytime``) or the first solution.
+        ``started``: the ``time.monotonic()`` the first-solution time counts from (default: now)."""
+        t0 = time.monotonic() if started is None else started
         N = self.n
         D1 = self.nbr.shape[1] + 1
         max_nodes = max(4, self.memory_bytes // self.bytes_per_config)
@@ -320,7 +332,7 @@ class LaCAM:
         tree["opn"][0] = 0
         cnt[core.C_NOPEN] = 1
         chunk = max(1, 100_000 // max(1, N * self.pibt_num))
-        first_s = first_cost = None
+        first_s = first_cost = first_soc = None
         exhausted = False
         while True:
             status = core.search(chunk, tup(), gr, ws, rng, cnt, self.pibt_num, P_RESTART, P_RANDOM)
@@ -330,6 +342,7 @@ class LaCAM:
             if status == core.FIRST:
                 first_s = time.monotonic() - t0
                 first_cost = int(tree["hg"][cnt[core.C_GOAL]])
+                first_soc = sum_of_steps(core.backtrack(int(cnt[core.C_GOAL]), tree["hpar"], tree["hC"], N))
                 log.info("lacam: first solution after %.3f s, cost %d", first_s, first_cost)
                 if not anytime:
                     break
@@ -364,6 +377,7 @@ class LaCAM:
             int(cnt[core.C_SKIPPED]) == 0,
             first_s,
             first_cost,
+            first_soc,
             int(tree["hg"][goal]) if goal >= 0 else None,
             stats,
         )
@@ -414,33 +428,50 @@ class LaCAM:
             out.append(q.copy())
         return np.array(out), bool(np.array_equal(q, self.goals))
 
-    @staticmethod
-    def _grow(tree: dict[str, np.ndarray], cnt: np.ndarray, N: int, D1: int, max_nodes: int) -> None:
+    def _grow(self, tree: dict[str, np.ndarray], cnt: np.ndarray, N: int, D1: int, max_nodes: int) -> None:
+        """Double the arrays that are out of room, within :attr:`memory_bytes` (counting the distance tables
+        and the copy made while growing); past it, set the core's flags so that it drops work instead."""
+        used = sum(a.nbytes for a in tree.values()) + self.dist.nbytes
+
+        def fits(extra: int) -> bool:
+            return used + 2 * extra <= self.memory_bytes  # the old arrays live until the copy is made
+
         nh = int(cnt[core.C_NH])
         hcap = tree["hg"].size
-        if nh + 1 > hcap:
-            if hcap >= max_nodes:
+        if nh + 1 > hcap and not cnt[core.C_NONEW]:
+            new = min(2 * hcap, max_nodes)
+            keys = ("hC", "hP", "hO", "hpar", "hg", "hh", "hhash", "hnb", "rq", "inq", "hlq", "tab", "opn")
+            extra = sum(tree[k].nbytes for k in keys) * (new - hcap) // hcap
+            if new <= hcap or not fits(extra):
                 cnt[core.C_NONEW] = 1
             else:
-                new = min(2 * hcap, max_nodes)
                 for k in ("hC", "hP", "hO"):
                     tree[k] = _grow(tree[k], new * N)
                 for k in ("hpar", "hg", "hh", "hhash", "hnb", "rq"):
                     tree[k] = _grow(tree[k], new)
                 tree["inq"] = _grow(tree["inq"], new, 0)
                 tree["hlq"] = _grow(tree["hlq"], 2 * new)
-        if int(cnt[core.C_NL]) + D1 + 1 > tree["lpar"].size:
-            new = 2 * tree["lpar"].size
-            for k in ("lpar", "lag", "lvx", "ldep", "lnext"):
-                tree[k] = _grow(tree[k], new)
-        if int(cnt[core.C_NE]) + 2 > tree["eto"].size:
-            new = 2 * tree["eto"].size
-            tree["eto"] = _grow(tree["eto"], new)
-            tree["enext"] = _grow(tree["enext"], new)
+                used += extra
         if int(cnt[core.C_NOPEN]) + 2 > tree["opn"].size:
             tree["opn"] = _grow(tree["opn"], 2 * tree["opn"].size)
         if 2 * (nh + 1) > tree["tab"].size:
             tree["tab"] = core.rehash(2 * tree["tab"].size, tree["hhash"], nh)
+        lnodes = ("lpar", "lag", "lvx", "ldep", "lnext")
+        if int(cnt[core.C_NL]) + D1 + 1 > tree["lpar"].size and not cnt[core.C_FULL]:
+            extra = sum(tree[k].nbytes for k in lnodes)
+            if fits(extra):
+                for k in lnodes:
+                    tree[k] = _grow(tree[k], 2 * tree[k].size)
+                used += extra
+            else:
+                cnt[core.C_FULL] = 1
+        if int(cnt[core.C_NE]) + 2 > tree["eto"].size and not cnt[core.C_FULL]:
+            extra = tree["eto"].nbytes + tree["enext"].nbytes
+            if fits(extra):
+                tree["eto"] = _grow(tree["eto"], 2 * tree["eto"].size)
+                tree["enext"] = _grow(tree["enext"], 2 * tree["enext"].size)
+            else:
+                cnt[core.C_FULL] = 1
 
     # ------------------------------------------------------------------ results
     def trajectories(self, configs: npt.NDArray[np.int32]) -> list[Trajectory]:
@@ -483,6 +514,7 @@ class LaCAM:
             "pair_margin": self.margin,
             "first_solution_s": outcome.first_solution_s,
             "first_cost": outcome.first_cost,
+            "first_sum_of_costs": None if outcome.first_soc is None else outcome.first_soc * self.time_step,
             "cost": outcome.cost,
             "optimal": bool(outcome.exhausted and outcome.configs is not None and outcome.complete),
             "lower_bound_sum_of_costs": float(self.start_distance.sum() * self.time_step),
@@ -523,6 +555,7 @@ def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveC
         seed=seed,
         check_cancel=ctx.check_cancel,
         progress=lambda f, best: ctx.report(f, None if best is None else float(best)),
+        started=ctx.started or None,
     )
     diag = lacam.diagnostics(outcome)
     if outcome.configs is not None:

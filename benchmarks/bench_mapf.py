@@ -1,0 +1,194 @@
+"""MAPF at scale: MovingAI instances from 32 to 1000 agents, next to LaCAM3's reference figures.
+
+MAPF mode (4-connected unit moves, unit time, vertex and swap conflicts), the first K agents of a scenario
+file (``*-random-1.scen`` where the benchmark ships one, else ``*-gen-1.scen``), from
+``static_maps/movingai/`` (copies of ../shared/movingai/). Each run is one subprocess (``--one``) so that its
+peak resident memory (``ru_maxrss``, including Python, numpy and numba: about 150 MB) is its own; it plans
+with :func:`planner.solve`, which validates every solved plan in continuous time (an unsafe plan is never
+reported solved).
+
+Per run: status, sum of costs and makespan at the time limit (anytime methods use all of it), the time to the
+first solution (from the call, distance tables included) and its sum of costs, peak RSS, the planner's own
+table bytes. Ratios: SOC and first-solution time over LaCAM3's (reference table of
+../shared/movingai/README.md, measured there on a 2-core machine with a 30 s budget).
+
+Run: ``python benchmarks/bench_mapf.py [--methods lacam] [--maps random-64-64-10,...] [--agents 100,1000]
+[--time-limit 30] [--json]``; with ``--json`` the last line is a JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+MOVINGAI = ROOT / "static_maps" / "movingai"
+
+# ../shared/movingai/README.md, "LaCAM3 with a 30 s budget": (map, K) -> (SOC at 30 s, makespan, first s)
+REFERENCE = {
+    ("random-32-32-10", 32): (770, 53, 0.07),
+    ("random-32-32-10", 64): (1427, 53, 0.35),
+    ("random-32-32-10", 128): (3034, 53, 0.11),
+    ("random-32-32-10", 256): (6334, 57, 0.20),
+    ("random-32-32-20", 32): (679, 48, 0.01),
+    ("random-32-32-20", 64): (1574, 48, 0.16),
+    ("random-32-32-20", 128): (3336, 50, 0.20),
+    ("random-32-32-20", 256): (8373, 67, 0.28),
+    ("room-32-32-4", 32): (865, 49, 0.11),
+    ("room-32-32-4", 64): (1873, 52, 0.21),
+    ("room-32-32-4", 128): (4280, 64, 0.30),
+    ("room-32-32-4", 256): (15834, 89, 0.42),
+    ("random-64-64-10", 100): (4241, 102, 0.10),
+    ("random-64-64-10", 200): (8662, 102, 0.13),
+    ("random-64-64-10", 400): (17589, 102, 0.21),
+    ("random-64-64-10", 700): (33446, 102, 1.1),
+    ("random-64-64-10", 1000): (54190, 120, 2.0),
+    ("warehouse-20-40-10-2-1", 100): (16229, 390, 0.32),
+    ("warehouse-20-40-10-2-1", 200): (31831, 390, 1.1),
+    ("warehouse-20-40-10-2-1", 400): (67157, 390, 1.4),
+    ("warehouse-20-40-10-2-1", 700): (122520, 391, 3.7),
+    ("warehouse-20-40-10-2-1", 1000): (177705, 398, 6.1),
+    ("den520d", 100): (17899, 362, 0.32),
+    ("den520d", 200): (35151, 387, 0.67),
+    ("den520d", 400): (70905, 389, 1.2),
+    ("den520d", 700): (121738, 392, 2.8),
+    ("den520d", 1000): (177317, 421, 3.8),
+    ("maze-32-32-2", 16): (917, 107, 0.05),
+    ("maze-32-32-2", 32): (1914, 118, 0.05),
+    ("maze-32-32-2", 64): (3954, 137, 0.08),
+    ("maze-32-32-2", 128): (10360, 143, 0.17),
+    ("empty-48-48", 100): (3052, 73, 0.04),
+    ("empty-48-48", 200): (6408, 73, 0.08),
+    ("empty-48-48", 400): (12553, 75, 0.27),
+    ("empty-48-48", 700): (24177, 82, 0.66),
+    ("empty-48-48", 1000): (45170, 95, 1.7),
+}
+MAPS = list(dict.fromkeys(m for m, _ in REFERENCE))
+
+
+def scen_file(name: str) -> Path:
+    for kind in ("random-1", "gen-1"):
+        p = MOVINGAI / f"{name}-{kind}.scen"
+        if p.exists():
+            return p
+    raise SystemExit(f"no scenario file for map {name!r} in {MOVINGAI}")
+
+
+def scen_agents(name: str) -> int:
+    """How many agents the map's scenario file holds (the largest K)."""
+    return sum(1 for line in scen_file(name).read_text().splitlines()[1:] if line.strip())
+
+
+def run_one(name: str, k: int, method: str, time_limit: float, seed: int) -> dict:
+    """Plan one instance in this process; returns the row (peak RSS of this process)."""
+    from planner import load_movingai_scenario, solve
+    from planner.registry import Registry, default_registry
+    from planner.warmup import warm_up
+
+    only = Registry()
+    only.add(default_registry().get(method))
+    warm_up(only)  # numba's cache loaded before the clock starts, as in a long-running service
+    s = load_movingai_scenario(str(MOVINGAI / f"{name}.map"), str(scen_file(name)), k)
+    t0 = time.perf_counter()
+    r = solve(s, method=method, time_limit_s=time_limit, seed=seed)
+    wall = time.perf_counter() - t0
+    d = r.diagnostics
+    row = {
+        "map": name,
+        "agents": k,
+        "method": method,
+        "status": r.status.value,
+        "reason": r.reason,
+        "soc": r.metrics.sum_of_costs if r.metrics else None,
+        "makespan": r.metrics.makespan if r.metrics else None,
+        "first_s": d.get("first_solution_s", wall if r.solved else None),
+        "first_soc": d.get("first_sum_of_costs", r.metrics.sum_of_costs if r.metrics else None),
+        "wall_s": wall,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "table_mb": (d.get("table_bytes", 0) + d.get("distance_table_bytes", 0)) / 1e6,
+        "bytes_per_config": d.get("bytes_per_config"),
+        "optimal": d.get("optimal"),
+        "validated": r.solved,  # planner.solve validated it; an unsafe plan would not be "solved"
+    }
+    ref = REFERENCE.get((name, k))
+    if ref is not None:
+        soc3, _, first3 = ref
+        row["lacam3_soc"], row["lacam3_first_s"] = soc3, first3
+        row["soc_ratio"] = row["soc"] / soc3 if row["soc"] else None
+        row["first_ratio"] = row["first_s"] / first3 if row["first_s"] is not None else None
+    return row
+
+
+def _fmt(v, spec: str) -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--methods", default="lacam", help="comma-separated method names (e.g. lacam,lns)")
+    ap.add_argument("--maps", default=",".join(MAPS), help="comma-separated map names")
+    ap.add_argument("--agents", default=None, help="comma-separated K (default: the reference table's)")
+    ap.add_argument("--time-limit", type=float, default=30.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--one", nargs=4, metavar=("MAP", "K", "METHOD", "LIMIT"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.one:
+        name, k, method, limit = args.one
+        print(json.dumps(run_one(name, int(k), method, float(limit), args.seed)))
+        return
+    maps = [m for m in args.maps.split(",") if m]
+    ks = [int(k) for k in args.agents.split(",")] if args.agents else None
+    rows = []
+    head = (
+        f"{'map':<24}{'K':>5} {'method':<8}{'status':<10}{'SOC':>8}{'mksp':>6}{'first s':>9}{'1st SOC':>9}"
+        f"{'RSS MB':>8}{'L3 SOC':>8}{'SOC/L3':>7}{'L3 1st':>7}{'1st/L3':>7}"
+    )
+    print(head)
+    for name in maps:
+        agents = ks or sorted(k for m, k in REFERENCE if m == name)
+        for k in agents:
+            if k > scen_agents(name):
+                print(f"{name:<24}{k:>5} (the scenario file has {scen_agents(name)} agents)")
+                continue
+            for method in args.methods.split(","):
+                cmd = [sys.executable, __file__, "--one", name, str(k), method, str(args.time_limit)]
+                cmd += ["--seed", str(args.seed)]
+                p = subprocess.run(cmd, capture_output=True, text=True, timeout=args.time_limit * 3 + 120)
+                if p.returncode != 0:
+                    row = {"map": name, "agents": k, "method": method, "status": "crashed", "reason": p.stderr[-500:]}
+                else:
+                    row = json.loads(p.stdout.strip().splitlines()[-1])
+                rows.append(row)
+                g = row.get
+                print(
+                    f"{name:<24}{k:>5} {method:<8}{g('status'):<10}{_fmt(g('soc'), '.0f'):>8}"
+                    f"{_fmt(g('makespan'), '.0f'):>6}{_fmt(g('first_s'), '.2f'):>9}{_fmt(g('first_soc'), '.0f'):>9}"
+                    f"{_fmt(g('peak_rss_mb'), '.0f'):>8}{_fmt(g('lacam3_soc'), 'd'):>8}{_fmt(g('soc_ratio'), '.3f'):>7}"
+                    f"{_fmt(g('lacam3_first_s'), '.2f'):>7}{_fmt(g('first_ratio'), '.2f'):>7}",
+                    flush=True,
+                )
+    solved = [r for r in rows if r.get("status") == "solved"]
+    summary = {
+        "runs": len(rows),
+        "solved": len(solved),
+        "all_validated": all(r.get("validated") for r in solved),
+        "max_first_ratio": max((r["first_ratio"] for r in solved if r.get("first_ratio") is not None), default=None),
+        "max_peak_rss_mb": max((r.get("peak_rss_mb", 0) for r in rows), default=None),
+    }
+    print(
+        f"solved {summary['solved']}/{summary['runs']}, every plan validated: {summary['all_validated']}, "
+        f"worst first-solution ratio to LaCAM3: {_fmt(summary['max_first_ratio'], '.2f')}, "
+        f"peak RSS {_fmt(summary['max_peak_rss_mb'], '.0f')} MB"
+    )
+    if args.json:
+        print(json.dumps({"rows": rows, "summary": summary}))
+
+
+if __name__ == "__main__":
+    main()
