@@ -214,7 +214,7 @@ def _add_edge(a, b, hnb, eto, enext, cnt):
 
 # ---------------------------------------------------------------------------------------------- PIBT
 # gr = (nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap): the problem
-# ws = (qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys): scratch
+# ws = (qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark)
 # The hot functions take these arrays one by one: unpacking a tuple in every call costs more than the work.
 BMAX = 16  # unassigned robots one disc move may have to push away
 
@@ -324,6 +324,16 @@ def _init_agent(i, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, 
 
 
 @njit(cache=True, inline="always")
+def _may_move(i, a, b, nbr, deg, emask, group):
+    """Agent i may move from vertex a to its neighbour b."""
+    m = emask[group[i], a]
+    for k in range(deg[a]):
+        if nbr[a, k] == b:
+            return (m >> k) & 1 == 1
+    return False
+
+
+@njit(cache=True, inline="always")
 def _reserve(u, i, occ_next, touched, nt):
     occ_next[u] = i
     touched[nt] = u
@@ -384,7 +394,14 @@ def _pibt_mapf(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ
                     continue
             # agent i succeeded at candidate kidx[i]: pull the swap partner into the vacated vertex
             s = swp[i]
-            if flg_swap and kidx[i] == 0 and s != NIL and qto[s] == NIL and occ_next[qf[i]] == NIL:
+            if (
+                flg_swap
+                and kidx[i] == 0
+                and s != NIL
+                and qto[s] == NIL
+                and occ_next[qf[i]] == NIL
+                and _may_move(s, qf[s], qf[i], nbr, deg, emask, group)
+            ):
                 nt = _reserve(qf[i], s, occ_next, touched, nt)
                 qto[s] = qf[i]
             sp -= 1
@@ -426,17 +443,21 @@ def _disc_check(i, u, qf, qto, occ_now, blk, vx, vy, rad, woff, margin):
 
 @njit(cache=True)
 def _pibt_disc(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack, keys, rng,
-               blk, nblk, bcur, vx, vy, rad, woff, margin):  # fmt: skip
+               blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, trail, mark):  # fmt: skip
     """PIBT for disc robots (every agent not yet in ``qto``, in ``order``): a move is checked against every
     assigned robot's move by exact geometry, and every unassigned robot that could not stay put beside it
-    inherits the priority (in turn). Explicit stack."""
+    inherits the priority, in turn. A move may push several robots, so a candidate whose pushed robots cannot
+    all move away is undone with everything planned below it (a trail of assignments) before the next
+    candidate is tried; the work is bounded (then it fails). Explicit stack."""
     D1 = nbr.shape[1] + 1
+    budget = 64 * order.size + 1024
+    tl = 0
     for k0 in range(order.size):
         i0 = order[k0]
         if qto[i0] != NIL:
             continue
         _init_agent(i0, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng,
-                    False)  # fmt: skip
+                    flg_swap)  # fmt: skip
         sp = 1
         stack[0] = i0
         ret = -1
@@ -444,23 +465,30 @@ def _pibt_disc(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, can
             i = stack[sp - 1]
             if ret == 1:
                 bcur[i] += 1
-            elif ret == 0:  # a pushed robot could not move away: drop this candidate
-                qto[i] = NIL
+            elif ret == 0:  # a pushed robot could not move away: undo this candidate and all below it
+                while tl > mark[i]:
+                    tl -= 1
+                    qto[trail[tl]] = NIL
                 kidx[i] += 1
             ret = -1
             if qto[i] == NIL:
                 while kidx[i] < ncand[i]:
+                    budget -= 1
                     u = cand[i * D1 + kidx[i]]
                     nb = _disc_check(i, u, qf, qto, occ_now, blk, vx, vy, rad, woff, margin)
                     if nb < 0:
                         kidx[i] += 1
                         continue
+                    mark[i] = tl
                     qto[i] = u
+                    trail[tl] = i
+                    tl += 1
                     nblk[i] = nb
                     bcur[i] = 0
                     break
-                if qto[i] == NIL:  # nothing left: stay (the final check decides whether that is safe)
-                    qto[i] = qf[i]
+                if qto[i] == NIL or budget < 0:
+                    if sp == 1:  # the top agent cannot even stay (constraints, or the work bound)
+                        return False
                     sp -= 1
                     ret = 0
                     continue
@@ -471,17 +499,23 @@ def _pibt_disc(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, can
                     bcur[i] += 1
                     continue
                 _init_agent(j, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys,
-                            rng, False)  # fmt: skip
+                            rng, flg_swap)  # fmt: skip
                 stack[sp] = j
                 sp += 1
                 pushed = True
                 break
             if pushed:
                 continue
+            # success: pull the swap partner into the vacated cell when that move clashes with nobody
+            s = swp[i]
+            if flg_swap and kidx[i] == 0 and s != NIL and qto[s] == NIL:
+                if _may_move(s, qf[s], qf[i], nbr, deg, emask, group):
+                    if _disc_check(s, qf[i], qf, qto, occ_now, blk, vx, vy, rad, woff, margin) == 0:
+                        qto[s] = qf[i]
+                        trail[tl] = s
+                        tl += 1
             sp -= 1
             ret = 1
-        if ret != 1:
-            return False
     return True
 
 
@@ -509,7 +543,7 @@ def _valid(mode, qf, qto, occ_now, occ_next, vx, vy, rad, woff, margin):
 
 @njit(cache=True)
 def _configure(order, mode, flg_swap, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt,
-               cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin):  # fmt: skip
+               cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, mark):  # fmt: skip
     """PIBT for every agent not yet in ``qto``, in ``order``, then the independent check; occ_next is cleared.
     Returns 0 when qto is a collision-free successor of qf, 1 when PIBT failed, 2 when its result was not
     collision-free (a bug the check caught)."""
@@ -518,7 +552,7 @@ def _configure(order, mode, flg_swap, nbr, deg, dist, goals, emask, group, qf, q
                             ncand, kidx, swp, stack, keys, rng, flg_swap)  # fmt: skip
     else:
         ok = _pibt_disc(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack,
-                        keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin)  # fmt: skip
+                        keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, touched, mark)  # fmt: skip
     code = 1
     if ok:
         code = 0 if _valid(mode, qf, qto, occ_now, occ_next, vx, vy, rad, woff, margin) else 2
@@ -532,7 +566,7 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
     """Successor configuration of node H under the constraints of low-level node L: the best (least
     edge cost + h) of ``pibt_num`` randomised PIBT runs, written to ``best``. False when every run failed."""
     nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap = gr
-    qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys = ws
+    qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark = ws
     N = goals.size
     base = H * N
     order = hO[base : base + N]
@@ -562,7 +596,7 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
         if ok:
             code = _configure(order, mode, flg_swap, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next,
                               touched, nt, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff,
-                              margin)  # fmt: skip
+                              margin, mark)  # fmt: skip
             ok = code == 0
             if code == 2:
                 cnt[C_INVALID] += 1
@@ -733,7 +767,7 @@ def pibt_step(q, order, gr, ws, rng):
     """One step of PIBT alone (no search) from configuration ``q`` in agent ``order``; the next
     configuration is left in ``ws[1]``. False when PIBT fails or its result is not collision-free."""
     nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap = gr
-    qf, qto, _, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys = ws
+    qf, qto, _, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark = ws
     N = q.size
     for i in range(N):
         qf[i] = q[i]
@@ -741,7 +775,7 @@ def pibt_step(q, order, gr, ws, rng):
     qto[:] = NIL
     code = _configure(order, mode, flg_swap, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next,
                       touched, 0, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff,
-                      margin)  # fmt: skip
+                      margin, mark)  # fmt: skip
     for i in range(N):
         occ_now[q[i]] = NIL
     return code == 0

@@ -38,7 +38,7 @@ from . import _lacam_core as core
 from ._dstar_core import DC, DR
 from ._spacetime_core import _too_close
 from .base import SolveContext
-from .costgrid import CostGrid
+from .maps import obstacle_distance
 from .prioritized import pair_margin, vertex_swap_exact
 from .result import PlanResult, Status, Trajectory
 from .scenario import Scenario
@@ -111,7 +111,7 @@ class LaCAM:
             are exact (see the module docstring).
         pibt_num: PIBT runs per successor, the best (least cost + heuristic) kept.
         memory_bytes: bound of the explored-configuration table.
-        swap: LaCAM3's swap emulation in PIBT (MAPF mode).
+        swap: LaCAM3's swap emulation in PIBT (in disc mode the pulled robot's move is checked like any other).
     """
 
     def __init__(
@@ -134,7 +134,7 @@ class LaCAM:
         self.mode = collision_model or (MAPF if exact else DISC)
         self.pibt_num = int(pibt_num)
         self.memory_bytes = int(memory_bytes)
-        self.swap = bool(swap) and self.mode == MAPF
+        self.swap = bool(swap)
         self._build_graph()
         self._place_robots()
         self.dist = np.empty((self.n, self.n_vertices), dtype=np.int32)
@@ -163,13 +163,24 @@ class LaCAM:
         cells = np.arange(V)
         rr, cc = cells // wp, cells % wp
         inner = (rr >= pad) & (rr < pad + h) & (cc >= pad) & (cc < pad + wd)
-        clearances = sorted({s.clearance(r) for r in s.robots})
-        self._group_of = {c: k for k, c in enumerate(clearances)}
-        self.group = np.array([self._group_of[s.clearance(r)] for r in s.robots], dtype=np.int32)
-        self.free = np.zeros((len(clearances), V), dtype=np.bool_)
-        moves = np.zeros((len(clearances), len(dirs), V), dtype=np.bool_)  # move v -> v + offs[j] allowed
-        for k, c in enumerate(clearances):
-            blocked = CostGrid(g, c, s.weights, connectivity=s.connectivity).blocked
+        # one group per distinct inflated grid (many clearances give the same one), largest free set first
+        clearance = np.array([s.clearance(r) for r in s.robots])
+        dist_obst = obstacle_distance(g.occupancy, res)
+        masks: dict[bytes, int] = {}
+        blocked_of = []
+        group = np.empty(self.n, dtype=np.int32)
+        for c in np.unique(clearance):
+            blocked = np.asarray(g.occupancy) | (dist_obst < c)  # = CostGrid(g, c).blocked, one transform
+            key = np.packbits(blocked).tobytes()
+            if key not in masks:
+                masks[key] = len(blocked_of)
+                blocked_of.append(blocked)
+            group[clearance == c] = masks[key]
+        self.group = group
+        n_groups = len(blocked_of)
+        self.free = np.zeros((n_groups, V), dtype=np.bool_)
+        moves = np.zeros((n_groups, len(dirs), V), dtype=np.bool_)  # move v -> v + offs[j] allowed
+        for k, blocked in enumerate(blocked_of):
             f = np.zeros((hp, wp), dtype=bool)
             f[pad : pad + h, pad : pad + wd] = ~blocked
             f = f.ravel()
@@ -179,18 +190,17 @@ class LaCAM:
                 if d & 1:  # no corner cutting: both side cells free (the costgrid's rule)
                     ok &= np.roll(f, -int(DC[d])) & np.roll(f, -int(DR[d] * wp))
                 moves[k, j] = ok
-        # The graph: the moves of the smallest clearance (every other group's moves are a subset), listed
-        # compactly per vertex (PIBT's swap emulation counts a vertex's neighbours); emask[k, v] bit p allows
-        # group k the move to nbr[v, p].
-        union = moves[0]
+        # The graph: the moves any group may make, listed compactly per vertex (PIBT's swap emulation counts a
+        # vertex's neighbours); bit p of emask[k, v] allows group k the move to nbr[v, p].
+        union = moves[0] if n_groups == 1 else moves.any(axis=0)
         pos = np.cumsum(union, axis=0) - union
         self.deg = union.sum(axis=0).astype(np.int32)
         self.nbr = np.zeros((V, len(dirs)), dtype=np.int32)
-        self.emask = np.zeros((len(clearances), V), dtype=np.uint16)
+        self.emask = np.zeros((n_groups, V), dtype=np.uint16)
         for j in range(len(dirs)):
             vs = np.flatnonzero(union[j])
             self.nbr[vs, pos[j, vs]] = vs + offs[j]
-            for k in range(len(clearances)):
+            for k in range(n_groups):
                 ok = moves[k, j, vs]
                 self.emask[k, vs[ok]] |= (np.uint16(1) << pos[j, vs[ok]].astype(np.uint16)).astype(np.uint16)
         self.vx = g.origin[0] + (cc - pad + 0.5) * res
@@ -391,7 +401,7 @@ class LaCAM:
             np.empty(N, np.int32),  # best of the PIBT runs
             np.full(V, core.NIL, np.int32),  # occ_now: vertex -> agent in qf
             np.full(V, core.NIL, np.int32),  # occ_next: vertex -> agent in qto (MAPF mode)
-            np.empty(N * (D1 + 3), np.int32),  # touched entries of occ_next
+            np.empty(N * (D1 + 3), np.int32),  # touched entries of occ_next (disc mode: the trail)
             np.empty(N * D1, np.int32),  # candidate vertices per agent
             np.empty(N, np.int32),  # number of candidates
             np.empty(N, np.int32),  # candidate being tried
@@ -401,6 +411,7 @@ class LaCAM:
             np.empty(N, np.int32),  # their number
             np.empty(N, np.int32),  # the one being pushed
             np.empty(D1, np.float64),  # sort keys of one agent's candidates
+            np.empty(N, np.int32),  # disc mode: trail position of each agent's current candidate
         )
 
     def _problem(self) -> tuple:
