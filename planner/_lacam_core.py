@@ -27,7 +27,7 @@ that may not be driven at one step; it is empty in MAPF mode.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ._spacetime_core import _too_close
 
@@ -83,10 +83,11 @@ def bfs_from(nbr, deg, emask, free, goal, out):
                     qt += 1
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def bfs_all(nbr, deg, emask, free, group, goals, dist):
-    """``dist[i]``: BFS distances to agent i's goal on the moves of its clearance group."""
-    for i in range(goals.size):
+    """``dist[i]``: BFS distances to agent i's goal on the moves of its clearance group. One BFS per agent,
+    spread over the cores (numba ``prange``; rows are independent, so the result does not depend on it)."""
+    for i in prange(goals.size):
         g = group[i]
         bfs_from(nbr, deg, emask[g], free[g], goals[i], dist[i])
 

@@ -50,8 +50,8 @@ log = logging.getLogger(__name__)
 METHOD = "lacam"
 MAPF, DISC = "mapf", "disc"
 #: bound of the distance tables, the explored-configuration table and its search structures (with the
-#: interpreter, numpy and numba, about 150 MB more, a run stays within 1 GiB)
-MEMORY_BYTES = 768 << 20
+#: interpreter, numpy, numba and the plan's validation, about 250 MB more, a run stays within 1 GiB)
+MEMORY_BYTES = 640 << 20
 PIBT_NUM = 1  # PIBT runs per successor (LaCAM3 uses 10 threads; measured: one is faster to a first solution)
 P_RESTART = 0.001  # chance to restart from the initial configuration on a rediscovery (LaCAM3: RANDOM_INSERT_PROB1)
 P_RANDOM = 0.01  # after a solution: chance to continue from a random stack entry (LaCAM3: RANDOM_INSERT_PROB2)

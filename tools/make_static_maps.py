@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.mapio import write_movingai_map
+from planner.mapio import load_movingai_scen, write_movingai_map
 
 OUT = Path(__file__).resolve().parent.parent / "static_maps"
 
@@ -218,7 +218,37 @@ def corridor_bay() -> None:
     )
 
 
+def warehouse_fleet() -> None:
+    """A warehouse-scale disc scenario for method ``lacam``: 150 robots of mixed radii (0.2–0.45 m) on the
+    MovingAI warehouse-20-40-10-2-1 map (1 m cells, 8-connected), starts and goals of its ``gen-1`` scen."""
+    n = 150
+    entries = load_movingai_scen(OUT / "movingai" / "warehouse-20-40-10-2-1-gen-1.scen", n)
+    rng = np.random.default_rng(7)
+    radii = np.round(rng.uniform(0.2, 0.45, n), 2)
+    robots = [
+        {
+            "id": f"w{i}",
+            "start": [e.start[1] + 0.5, e.start[0] + 0.5],
+            "goal": [e.goal[1] + 0.5, e.goal[0] + 0.5],
+            "radius": float(radii[i]),
+            "speed": 1.0,
+        }
+        for i, e in enumerate(entries)
+    ]
+    _save(
+        "warehouse-fleet",
+        {
+            "name": "warehouse-fleet",
+            "map": {"path": "movingai/warehouse-20-40-10-2-1.map"},
+            "robots": robots,
+            "method": "lacam",
+            "time_limit_s": 30.0,
+            "seed": 0,
+        },
+    )
+
+
 if __name__ == "__main__":
     OUT.mkdir(exist_ok=True)
-    for make in (indoor, office, warehouse, arena, hills, corridor_bay):
+    for make in (indoor, office, warehouse, arena, hills, corridor_bay, warehouse_fleet):
         make()
