@@ -35,7 +35,8 @@ from _timing import median_time
 from scipy.sparse.csgraph import dijkstra
 
 from planner import GridMap, Robot, Scenario, default_registry, load_scenario, solve
-from planner.coordination import CoordinationProblem, CoordinationSearch, explicit_lattice_graph, search_schedule
+from planner.coordination import CoordinationProblem, CoordinationSearch, search_schedule
+from planner.coordination.baseline import explicit_lattice_graph
 
 
 def crossing_scenario(n: int, *, size: int = 64, radius: float = 26.0, offset: float = 0.1) -> Scenario:
@@ -60,9 +61,9 @@ def bench_scaling(n: int, time_limit: float, offset: float) -> dict:
         return {"n": n, "status": f"over max_robots={info.max_robots}"}
     r = solve(s, method="coordination", time_limit_s=time_limit, registry=registry)
     wall = time.perf_counter() - t0
-    d = r.diagnostics.get("coordination", {})
-    cands = d.get("candidates", [])
-    sel = next((c for c in cands if c["owner"] == d.get("selected")), None)
+    d = r.diagnostics.get("coordination")
+    cands = [c.to_json() for c in d.candidates] if d is not None else []
+    sel = next((c for c in cands if d is not None and c["owner"] == d.selected), None)
     row = {
         "n": n,
         "status": r.status.value,
@@ -74,7 +75,7 @@ def bench_scaling(n: int, time_limit: float, offset: float) -> dict:
         "makespan": round(r.metrics.makespan, 3) if r.metrics else None,
         "optimal": bool(sel and sel["optimal"]),
         "gap": round(sel["cost"] / sel["lower_bound"] - 1, 4) if sel and sel["lower_bound"] else None,
-        "executor": d.get("executor"),
+        "executor": d.executor if d is not None else None,
     }
     row.update(_single_candidate(s, time_limit))
     return row

@@ -17,7 +17,7 @@ from .coordination import CoordinationOptions, CoordinationProblem
 from .costgrid import CostGrid
 from .dstar import DStarLite, GridPath, plan_path
 from .errors import FleetplanError, InputError, MapFormatError, NoPathError, PlanViolation, ScenarioError
-from .executor import DefaultExecutor, Executor, ProcessExecutor, SerialExecutor
+from .executor import Executor, ProcessExecutor, SerialExecutor
 from .mapio import (
     grid_from_rows,
     load_heightmap,
@@ -29,10 +29,11 @@ from .mapio import (
     write_movingai_map,
 )
 from .maps import GridMap, inflate_occupancy
+from .methods import default_registry
 from .paths import RobotPath, constant_speed_trajectory, plan_paths
 from .prioritized import PrioritizedPlanner
 from .priority_search import PrioritySearch
-from .registry import MethodInfo, Registry, default_registry, solve
+from .registry import MethodInfo, Registry
 from .result import Metrics, PlanResult, Status, Trajectory
 from .scenario import (
     Robot,
@@ -44,6 +45,7 @@ from .scenario import (
     scenario_from_dict,
     scenario_to_dict,
 )
+from .solver import solve
 from .validate import find_violations, validate_plan
 
 __all__ = [
@@ -53,7 +55,6 @@ __all__ = [
     "CoordinationProblem",
     "CostGrid",
     "DStarLite",
-    "DefaultExecutor",
     "Executor",
     "FleetplanError",
     "GridMap",

@@ -3,12 +3,11 @@
 Private: use :mod:`planner.dstar`. All state lives in arrays owned by the caller, so a search can be
 repaired and re-queried. The entry points release the GIL (``nogil``): the visualiser repairs paths in a thread
 of the web process. The graph is the padded 8- (or 4-) connected grid of :class:`planner.costgrid.
-CostGrid`: cell index ``i = (row + 1) · Wp + (col + 1)``; ``kind[i]`` is 0 free, 1 blocked (inflated
-obstacle, costs ρ), 2 outside the map (no edge). A search state is ``i · nh + h`` where ``h`` is the
-heading of the move that entered the cell (``nh = 9``: 8 headings + "none" for the start) when turns cost,
-else ``nh = 1``.
-
-Directions ``d = 0..7`` are multiples of 45° counter-clockwise from +x (world frame; +row is +y).
+CostGrid`, in the conventions of :mod:`planner.grid` (padded cell index, the FREE / BLOCKED / OUTSIDE codes
+of ``kind``, directions, no corner cutting); ``wp`` is the padded width. A blocked cell is an inflated
+obstacle (a move touching it costs ρ), an outside cell has no edge. A search state is ``i · nh + h`` where
+``h`` is the heading of the move that entered the cell (``nh = 9``: 8 headings + "none" for the start) when
+turns cost, else ``nh = 1``.
 Edge cost of the move u → u + d entered with heading h (f_pp of the paper):
 ``α1·len + α2·len·(σ_u + σ_v)/2 + α3·turn(h, d) + ρ·[u, v, or a diagonal's side cell is blocked]``,
 with len in metres, σ the per-cell slope |∇z|, and turn the heading change in units of 45°.
@@ -20,11 +19,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
-DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
+from .grid import BLOCKED, DC, DR, FREE, NO_HEADING, OUTSIDE, cuts_corner, neighbour
+
 SQRT2 = np.sqrt(2.0)
 INF = np.inf
-NO_HEADING = 8
 
 
 # ---------------------------------------------------------------------------------------------- costs
@@ -32,10 +30,8 @@ NO_HEADING = 8
 def edge_cost(kind, slope, wp, u, d, h, res, rho, a1, a2, a3):
     """Cost of the move from padded cell ``u`` in direction ``d`` entered with heading ``h``; inf if the
     target lies outside the map."""
-    dr = DR[d]
-    dc = DC[d]
-    v = u + dr * wp + dc
-    if kind[v] == 2:
+    v = neighbour(u, d, wp)
+    if kind[v] == OUTSIDE:
         return INF
     diag = (d & 1) == 1
     length = res * SQRT2 if diag else res
@@ -45,10 +41,7 @@ def edge_cost(kind, slope, wp, u, d, h, res, rho, a1, a2, a3):
         if t > 4:
             t = 8 - t
         c += a3 * t
-    blocked = kind[u] != 0 or kind[v] != 0
-    if diag and not blocked:
-        blocked = kind[u + dc] != 0 or kind[u + dr * wp] != 0
-    if blocked:
+    if kind[u] != FREE or kind[v] != FREE or cuts_corner(kind, wp, u, d):
         c += rho
     return c
 
@@ -170,7 +163,7 @@ def _min_succ(s, kind, slope, wp, nh, dirs, res, rho, a1, a2, a3, g):
         c = edge_cost(kind, slope, wp, u, d, h, res, rho, a1, a2, a3)
         if c == INF:
             continue
-        v = u + DR[d] * wp + DC[d]
+        v = neighbour(u, d, wp)
         sv = v * nh + d if nh > 1 else v
         val = c + g[sv]
         if val < best:
@@ -241,7 +234,7 @@ def compute_shortest_path(
         if nh == 1:
             for d in dirs:
                 p = uc - DR[d] * wp - DC[d]
-                if kind[p] == 2:
+                if kind[p] == OUTSIDE:
                     continue
                 pred_s[n_pred] = p
                 pred_c[n_pred] = edge_cost(kind, slope, wp, p, d, NO_HEADING, res, rho, a1, a2, a3)
@@ -250,7 +243,7 @@ def compute_shortest_path(
             d = u - uc * nh
             if d != NO_HEADING:
                 p = uc - DR[d] * wp - DC[d]
-                if kind[p] != 2:
+                if kind[p] != OUTSIDE:
                     for h in dirs:
                         pred_s[n_pred] = p * nh + h
                         pred_c[n_pred] = edge_cost(kind, slope, wp, p, d, h, res, rho, a1, a2, a3)
@@ -307,7 +300,7 @@ def repair(
         n_heads = len(dirs) + 1
     touched = 0
     for c in cells:
-        if kind[c] == 2 or c == goal_cell:
+        if kind[c] == OUTSIDE or c == goal_cell:
             continue
         touched += 1
         for k in range(n_heads):
@@ -340,7 +333,7 @@ def extract_path(s_start, goal_cell, kind, slope, wp, nh, dirs, res, rho, a1, a2
             c = edge_cost(kind, slope, wp, u, d, h, res, rho, a1, a2, a3)
             if c == INF:
                 continue
-            v = u + DR[d] * wp + DC[d]
+            v = neighbour(u, d, wp)
             sv = v * nh + d if nh > 1 else v
             val = c + g[sv]
             if val < best or (val == best and d == prev_d):
@@ -373,7 +366,7 @@ def collect_edges(kind, slope, wp, nh, dirs, res, rho, a1, a2, a3):
     cost = np.empty(cap, dtype=np.float64)
     m = 0
     for u in range(n_cells):
-        if kind[u] == 2:
+        if kind[u] == OUTSIDE:
             continue
         for h in range(nh):
             hh = h if nh > 1 else NO_HEADING
@@ -381,7 +374,7 @@ def collect_edges(kind, slope, wp, nh, dirs, res, rho, a1, a2, a3):
                 c = edge_cost(kind, slope, wp, u, d, hh, res, rho, a1, a2, a3)
                 if c == INF:
                     continue
-                v = u + DR[d] * wp + DC[d]
+                v = neighbour(u, d, wp)
                 src[m] = u * nh + h
                 dst[m] = v * nh + d if nh > 1 else v
                 cost[m] = c
@@ -391,7 +384,7 @@ def collect_edges(kind, slope, wp, nh, dirs, res, rho, a1, a2, a3):
 
 @njit(cache=True, nogil=True)
 def reinflate(occ, kind, hp, wp, r0, r1, c0, c1, fdr, fdc):
-    """Recompute ``kind`` (0 free / 1 blocked) of the padded cells in rows r0..r1, cols c0..c1 from the raw
+    """Recompute ``kind`` (FREE / BLOCKED) of the padded cells in rows r0..r1, cols c0..c1 from the raw
     padded occupancy ``occ`` (the ring is occupied): blocked when an occupied cell lies at one of the footprint
     offsets ``(fdr, fdc)`` (the offsets whose square is closer than the clearance). Returns the padded indices
     whose status changed."""
@@ -400,12 +393,12 @@ def reinflate(occ, kind, hp, wp, r0, r1, c0, c1, fdr, fdc):
     for r in range(r0, r1 + 1):
         for c in range(c0, c1 + 1):
             i = r * wp + c
-            blocked = 0
+            blocked = FREE
             for k in range(len(fdr)):
                 rr = r + fdr[k]
                 cc = c + fdc[k]
                 if rr < 0 or rr >= hp or cc < 0 or cc >= wp or occ[rr * wp + cc]:
-                    blocked = 1
+                    blocked = BLOCKED
                     break
             if kind[i] != blocked:
                 kind[i] = blocked

@@ -3,12 +3,13 @@
 Private: use :mod:`planner.prioritized`. Everything lives in arrays owned by the caller (no jitclass, so
 that ``cache=True`` works).
 
-Graph. Nodes are the padded cells of a robot's inflated :class:`~planner.costgrid.CostGrid`
-(``i = (row + 1)·Wp + (col + 1)``, ``kind[i]`` 0 free, 1 blocked, 2 outside) plus two virtual nodes: ``ncp``
+Graph. Nodes are the padded cells of a robot's inflated :class:`~planner.costgrid.CostGrid` (the conventions
+of :mod:`planner.grid`: padded index, cell codes, no corner cutting; ``wp`` the padded width, ``ncp`` the
+number of padded cells) plus two virtual nodes: ``ncp``
 (the exact start point, when it is not a cell centre) and ``ncp + 1`` (the exact goal point, likewise). Time
 is a lattice of step τ; an action takes a whole number of steps: a wait takes 1, a move in direction ``d``
 takes ``msteps[d]`` (straight or diagonal, never faster than the robot's speed), start→centre and
-centre→goal take ``m0`` and ``mg``. A state is (node, k); its cost is k, the time, so A* minimises the
+centre→goal take ``start_steps`` and ``goal_steps``. A state is (node, k); its cost is k, the time, so A* minimises the
 arrival step (Hart, Nilsson & Raphael 1968; the time-expanded formulation of Silver 2005, "Cooperative
 pathfinding", with private obstacles as in Erdmann & Lozano-Pérez 1987).
 
@@ -36,7 +37,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._dstar_core import DC, DR
+from .grid import FREE, cuts_corner, jit_cell_centre, jit_padded_cell, neighbour
 
 INF_STEPS = np.int64(1) << np.int64(40)
 EMPTY = np.int64(-1)
@@ -106,9 +107,8 @@ def node_xy(n, ncp, wp, ox, oy, res, sx, sy, gx, gy):
         return sx, sy
     if n == ncp + 1:
         return gx, gy
-    r = n // wp - 1
-    c = n - (r + 1) * wp - 1
-    return ox + (c + 0.5) * res, oy + (r + 0.5) * res
+    r, c = jit_padded_cell(n, wp)
+    return jit_cell_centre(r, c, ox, oy, res)
 
 
 @njit(cache=True, inline="always")
@@ -365,27 +365,26 @@ def _grow(a, n):
 
 @njit(cache=True, inline="always")
 def _move_allowed(kind, wp, u, d):
-    """A grid move from padded cell u in direction d stays on free cells and cuts no blocked corner."""
-    v = u + DR[d] * wp + DC[d]
-    if kind[v] != 0:
-        return -1
-    if (d & 1) == 1 and (kind[u + DC[d]] != 0 or kind[u + DR[d] * wp] != 0):
+    """The padded cell a grid move from free cell u in direction d reaches, if it stays on free cells and cuts
+    no blocked corner; -1 otherwise."""
+    v = neighbour(u, d, wp)
+    if kind[v] != FREE or cuts_corner(kind, wp, u, d):
         return -1
     return v
 
 
 # ---------------------------------------------------------------------------------------------- heuristic
 @njit(cache=True)
-def backward_steps(kind, wp, dirs, msteps, goal_cell, mg):
+def backward_steps(kind, wp, dirs, msteps, goal_cell, goal_steps):
     """``(ncp,)`` int64 exact number of steps from every padded cell to the goal (INF_STEPS: unreachable),
-    with moves of ``msteps[d]`` steps and ``mg`` steps from the goal cell's centre to the exact goal."""
+    with moves of ``msteps[d]`` steps and ``goal_steps`` steps from the goal cell's centre to the exact goal."""
     n = kind.size
     dist = np.full(n, INF_STEPS, dtype=np.int64)
     keys = np.empty(n * 8 + 1, dtype=np.int64)
     subs = np.empty(n * 8 + 1, dtype=np.int64)
     vals = np.empty(n * 8 + 1, dtype=np.int64)
-    dist[goal_cell] = mg
-    size = _heap_push(keys, subs, vals, 0, mg, goal_cell, goal_cell)
+    dist[goal_cell] = goal_steps
+    size = _heap_push(keys, subs, vals, 0, goal_steps, goal_cell, goal_cell)
     while size > 0:
         du = keys[0]
         u, size = _heap_pop(keys, subs, vals, size)
@@ -406,7 +405,7 @@ def backward_steps(kind, wp, dirs, msteps, goal_cell, mg):
 @njit(cache=True)
 def astar(
     kind, wp, dirs, msteps, ox, oy, res,
-    start_node, start_cell, m0, goal_cell, goal_node, mg, sx, sy, gx, gy, ri, h,
+    start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
     mode, res_arrays, res_params, max_expansions, max_arrival,
 ):  # fmt: skip
     """Earliest-arrival path of one robot against the reservations, arriving by step ``max_arrival``
@@ -484,7 +483,7 @@ def astar(
             ns += 1
         if u == ncp:
             succ[ns] = start_cell
-            succ_m[ns] = m0
+            succ_m[ns] = start_steps
             ns += 1
         elif u < ncp:
             for d in dirs:
@@ -493,9 +492,9 @@ def astar(
                     succ[ns] = v
                     succ_m[ns] = msteps[d]
                     ns += 1
-            if u == goal_cell and goal_node == ncp + 1 and k + mg >= g_from:
+            if u == goal_cell and goal_node == ncp + 1 and k + goal_steps >= g_from:
                 succ[ns] = ncp + 1
-                succ_m[ns] = mg
+                succ_m[ns] = goal_steps
                 ns += 1
         ux, uy = node_xy(u, ncp, wp, ox, oy, res, sx, sy, gx, gy)
         for a in range(ns):

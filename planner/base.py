@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from .executor import DefaultExecutor, Executor
+from .executor import Executor
 from .result import PlanResult
 from .scenario import Scenario
 
@@ -38,8 +38,8 @@ class SolveContext:
         deadline: ``time.monotonic()`` value after which the planner must stop (set by :meth:`start`).
         progress: optional callback, see :data:`ProgressFn`.
         should_stop: optional callable polled by long searches; True means cancelled.
-        executor: where independent tasks (candidates, priority orders) run; the default
-            (:class:`~planner.executor.DefaultExecutor`, in-process) lets a planner choose.
+        executor: where independent tasks (candidates, priority orders) run; None (the default) lets a
+            planner choose (in-process, or its own worker processes when the work pays for them).
         paths: optional path hints, robot id → ``(M, 2)`` world polyline from its start to its goal (e.g. the
             visualiser's incrementally repaired D* Lite paths); planners that keep fixed paths use them
             instead of planning from scratch (see :func:`planner.paths.plan_paths`).
@@ -47,7 +47,7 @@ class SolveContext:
 
     progress: ProgressFn | None = None
     should_stop: Callable[[], bool] | None = None
-    executor: Executor = field(default_factory=DefaultExecutor)
+    executor: Executor | None = None
     paths: Mapping[str, npt.NDArray[np.float64]] | None = None
     deadline: float = float("inf")
     started: float = 0.0

@@ -28,13 +28,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from .paths import RobotPath, polyline_arclength
+from .geometry import polyline_arclength
+from .paths import RobotPath
 from .scenario import Scenario
 
 __all__ = ["CollisionRegions", "Lattice", "PairRegion", "default_step"]
@@ -245,19 +245,3 @@ class CollisionRegions:
         starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
         arc = self.lattice.arcs[i]
         return [(float(arc[a]), float(arc[b])) for a, b in zip(starts, stops, strict=True)]
-
-    def to_diagnostics(self) -> list[dict[str, Any]]:
-        """The regions in the visualiser's JSON form: ``{"robots", "lo", "mask"}``, mask rows over k_i with
-        one ``0``/``1`` character per k_j."""
-        ids = self.lattice.robot_ids
-        out = []
-        for r in self.nonempty():
-            rows = np.where(r.mask, ord("1"), ord("0")).astype(np.uint8)
-            out.append(
-                {
-                    "robots": [ids[r.i], ids[r.j]],
-                    "lo": [int(r.lo[0]), int(r.lo[1])],
-                    "mask": [row.tobytes().decode("ascii") for row in rows],
-                }
-            )
-        return out

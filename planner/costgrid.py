@@ -15,19 +15,22 @@ import numpy.typing as npt
 from scipy import sparse
 
 from . import _dstar_core as core
+from .grid import FREE, NO_HEADING, OUTSIDE, directions, padded_cell, padded_index, padded_shape
 from .maps import GridMap, inflate_occupancy
-from .scenario import Weights
+from .scenario import Scenario, Weights
 
-__all__ = ["DIRECTIONS", "CostGrid"]
-
-#: ``(8, 2)`` (drow, dcol) of direction d = 0..7, counter-clockwise from +x in 45° steps.
-DIRECTIONS = np.stack([core.DR, core.DC], axis=1)
-
-FREE, BLOCKED, OUTSIDE = 0, 1, 2
+__all__ = ["CostGrid"]
 
 
 class CostGrid:
-    """Inflated occupancy, slope and weights of one robot, in the padded layout of the compiled core.
+    """Inflated occupancy, slope and weights of one robot, in the padded layout of :mod:`planner.grid`.
+
+    Attributes:
+        height, width: the map's rows and columns.
+        padded_height, padded_width: the padded grid's (a one-cell ring around the map).
+        kind: ``(padded_height · padded_width,)`` uint8 cell codes (:data:`~planner.grid.FREE`, ...).
+        slope: ``(padded_height · padded_width,)`` terrain slope |∇z| per padded cell (0 on the ring).
+        dirs: the direction indices of the grid's connectivity.
 
     Args:
         grid: the map (occupancy is copied; the GridMap itself is never modified).
@@ -40,8 +43,7 @@ class CostGrid:
     def __init__(
         self, grid: GridMap, clearance: float, weights: Weights | None = None, *, connectivity: int = 8
     ) -> None:
-        if connectivity not in (4, 8):
-            raise ValueError(f"connectivity must be 4 or 8, got {connectivity}")
+        self.dirs = directions(connectivity)
         w = weights or Weights()
         self.grid = grid
         self.clearance = float(clearance)
@@ -49,34 +51,41 @@ class CostGrid:
         self.rho = w.rho
         self.alpha = tuple(float(a) for a in w.alpha)
         self.connectivity = connectivity
-        self.dirs = np.arange(0, 8, 8 // connectivity, dtype=np.int64)
-        h, w_ = grid.shape
-        self.H, self.W = h, w_
-        self.Hp, self.Wp = h + 2, w_ + 2
+        self.height, self.width = grid.shape
+        self.padded_height, self.padded_width = padded_shape(grid.shape)
         self._occ_padded = np.pad(np.array(grid.occupancy, dtype=bool), 1, constant_values=True)
-        kind = np.full((self.Hp, self.Wp), OUTSIDE, dtype=np.uint8)
+        kind = np.full((self.padded_height, self.padded_width), OUTSIDE, dtype=np.uint8)
         kind[1:-1, 1:-1] = inflate_occupancy(grid.occupancy, grid.resolution, self.clearance).astype(np.uint8)
         self.kind = kind.ravel()
         self._footprint, self._reach = _footprint(self.clearance, self.resolution)
-        slope = np.zeros((self.Hp, self.Wp))
+        slope = np.zeros((self.padded_height, self.padded_width))
         slope[1:-1, 1:-1] = grid.slope()
         self.slope = slope.ravel()
+
+    @classmethod
+    def of_scenario(cls, scenario: Scenario, clearance: float) -> CostGrid:
+        """The grid of a robot of ``clearance`` (m, see :meth:`Scenario.clearance`) on the scenario's map, with
+        its weights and connectivity."""
+        return cls(scenario.grid, clearance, scenario.weights, connectivity=scenario.connectivity)
 
     # ------------------------------------------------------------------ indexing
     def index(self, cells: npt.ArrayLike) -> npt.NDArray[np.int64]:
         """Padded flat index of (row, col) cells ``(..., 2)``."""
         rc = np.asarray(cells, dtype=np.int64)
-        return (rc[..., 0] + 1) * self.Wp + (rc[..., 1] + 1)
+        return padded_index(rc[..., 0], rc[..., 1], self.padded_width)
 
     def cell(self, index: npt.ArrayLike) -> npt.NDArray[np.int64]:
         """(row, col) ``(..., 2)`` of padded flat indices."""
-        i = np.asarray(index, dtype=np.int64)
-        return np.stack([i // self.Wp - 1, i % self.Wp - 1], axis=-1)
+        return np.stack(padded_cell(np.asarray(index, dtype=np.int64), self.padded_width), axis=-1)
+
+    def contains(self, cell: tuple[int, int]) -> bool:
+        """Whether (row, col) is a cell of the map."""
+        return 0 <= cell[0] < self.height and 0 <= cell[1] < self.width
 
     @property
     def blocked(self) -> npt.NDArray[np.bool_]:
         """``(H, W)`` bool view: the inflated obstacles."""
-        return self.kind.reshape(self.Hp, self.Wp)[1:-1, 1:-1] != FREE
+        return self.kind.reshape(self.padded_height, self.padded_width)[1:-1, 1:-1] != FREE
 
     @property
     def occupancy(self) -> npt.NDArray[np.bool_]:
@@ -90,10 +99,10 @@ class CostGrid:
     # ------------------------------------------------------------------ costs
     def edge_cost(self, cell: tuple[int, int], d: int, heading: int | None = None) -> float:
         """f_pp of one move (Python-level, for tests and diagnostics)."""
-        h = core.NO_HEADING if heading is None else int(heading)
+        h = NO_HEADING if heading is None else int(heading)
         return float(
             core.edge_cost(
-                self.kind, self.slope, self.Wp, int(self.index(cell)), int(d), h, self.resolution, self.rho,
+                self.kind, self.slope, self.padded_width, int(self.index(cell)), int(d), h, self.resolution, self.rho,
                 *self.alpha,
             )
         )  # fmt: skip
@@ -102,7 +111,7 @@ class CostGrid:
         """The search graph as a sparse matrix over states (``index · nh + heading``; nh = 9 with headings)."""
         nh = 9 if headings else 1
         src, dst, cost = core.collect_edges(
-            self.kind, self.slope, self.Wp, nh, self.dirs, self.resolution, self.rho, *self.alpha
+            self.kind, self.slope, self.padded_width, nh, self.dirs, self.resolution, self.rho, *self.alpha
         )
         n = self.kind.size * nh
         return sparse.csr_matrix((cost, (src, dst)), shape=(n, n))
@@ -116,20 +125,20 @@ class CostGrid:
         rc = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
         if rc.size == 0:
             return np.zeros(0, dtype=np.int64)
-        inside = (rc[:, 0] >= 0) & (rc[:, 0] < self.H) & (rc[:, 1] >= 0) & (rc[:, 1] < self.W)
+        inside = (rc[:, 0] >= 0) & (rc[:, 0] < self.height) & (rc[:, 1] >= 0) & (rc[:, 1] < self.width)
         if not inside.all():
             bad = rc[~inside][0]
-            raise ValueError(f"cell {tuple(int(v) for v in bad)} is outside the {self.H}x{self.W} grid")
+            raise ValueError(f"cell {tuple(int(v) for v in bad)} is outside the {self.height}x{self.width} grid")
         vals = np.broadcast_to(np.asarray(occupied, dtype=bool), (len(rc),))
         self._occ_padded[rc[:, 0] + 1, rc[:, 1] + 1] = vals
         # Only cells within the clearance of a changed cell can change status: re-inflate that window with the
         # exact footprint (the same answer as the EDT of __init__, cheaper for a small window).
         k = self._reach
         lo = np.maximum(rc.min(axis=0) + 1 - k, 1)
-        hi = np.minimum(rc.max(axis=0) + 1 + k, [self.Hp - 2, self.Wp - 2])
+        hi = np.minimum(rc.max(axis=0) + 1 + k, [self.padded_height - 2, self.padded_width - 2])
         return core.reinflate(
-            self._occ_padded.ravel(), self.kind, self.Hp, self.Wp, int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]),
-            *self._footprint,
+            self._occ_padded.ravel(), self.kind, self.padded_height, self.padded_width, int(lo[0]), int(hi[0]),
+            int(lo[1]), int(hi[1]), *self._footprint,
         )  # fmt: skip
 
 

@@ -24,6 +24,8 @@ import numpy.typing as npt
 from . import _dstar_core as core
 from .costgrid import CostGrid
 from .errors import NoPathError
+from .geometry import polyline_length
+from .grid import NO_HEADING
 from .maps import GridMap
 from .scenario import Weights
 
@@ -73,17 +75,17 @@ class DStarLite:
     ) -> None:
         self.costs = costs
         for name, c in (("start", start), ("goal", goal)):
-            if not (0 <= c[0] < costs.H and 0 <= c[1] < costs.W):
-                raise ValueError(f"{name} cell {tuple(c)} is outside the {costs.H}x{costs.W} grid")
+            if not costs.contains(c):
+                raise ValueError(f"{name} cell {tuple(c)} is outside the {costs.height}x{costs.width} grid")
         self.nh = 9 if costs.alpha[2] > 0 else 1
         n = costs.kind.size * self.nh
         self._g = np.empty(n)
         self._rhs = np.empty(n)
         self._pos = np.empty(n, dtype=np.int64)
-        self._hk1 = np.empty(n)
-        self._hk2 = np.empty(n)
-        self._hs = np.empty(n, dtype=np.int64)
-        self._hsize = np.zeros(1, dtype=np.int64)
+        self._heap_k1 = np.empty(n)
+        self._heap_k2 = np.empty(n)
+        self._heap_states = np.empty(n, dtype=np.int64)
+        self._heap_size = np.zeros(1, dtype=np.int64)
         self.goal = (int(goal[0]), int(goal[1]))
         self._goal_i = int(costs.index(self.goal))
         self._start_state = self._state(start, heading)
@@ -97,8 +99,8 @@ class DStarLite:
         i = int(self.costs.index(cell))
         if self.nh == 1:
             return i
-        h = core.NO_HEADING if heading is None else int(heading)
-        if not 0 <= h <= core.NO_HEADING:
+        h = NO_HEADING if heading is None else int(heading)
+        if not 0 <= h <= NO_HEADING:
             raise ValueError(f"heading must be a direction index 0..7 or None, got {heading}")
         return i * self.nh + h
 
@@ -109,17 +111,19 @@ class DStarLite:
 
     def _args(self) -> tuple:
         c = self.costs
-        return (c.kind, c.slope, c.Wp, self.nh, c.dirs, c.resolution, c.rho, *c.alpha, c.connectivity == 8)
+        return (c.kind, c.slope, c.padded_width, self.nh, c.dirs, c.resolution, c.rho, *c.alpha, c.connectivity == 8)
 
     def _search(self) -> tuple:
-        return (self._g, self._rhs, self._pos, self._hk1, self._hk2, self._hs, self._hsize)
+        return (self._g, self._rhs, self._pos, self._heap_k1, self._heap_k2, self._heap_states, self._heap_size)
 
     def _sync_start(self) -> None:
         """Apply the key modifier for a start that moved since the last repair (k_m += h(s_last, s_start))."""
         cell = self._start_state // self.nh
         if cell != self._last_cell:
             c = self.costs
-            self._km += core.heuristic(self._last_cell, cell, c.Wp, c.resolution, c.alpha[0], c.connectivity == 8)
+            self._km += core.heuristic(
+                self._last_cell, cell, c.padded_width, c.resolution, c.alpha[0], c.connectivity == 8
+            )
             self._last_cell = cell
 
     # ------------------------------------------------------------------ API
@@ -129,8 +133,8 @@ class DStarLite:
 
     def move_to(self, cell: tuple[int, int], heading: int | None = None) -> None:
         """The robot is now at ``cell`` (with ``heading``, when turns cost)."""
-        if not (0 <= cell[0] < self.costs.H and 0 <= cell[1] < self.costs.W):
-            raise ValueError(f"cell {tuple(cell)} is outside the {self.costs.H}x{self.costs.W} grid")
+        if not self.costs.contains(cell):
+            raise ValueError(f"cell {tuple(cell)} is outside the {self.costs.height}x{self.costs.width} grid")
         self._start_state = self._state(cell, heading)
 
     def update_cells(self, cells: npt.ArrayLike, occupied: bool | npt.ArrayLike) -> int:
@@ -180,7 +184,7 @@ class DStarLite:
             )
         cells = self.costs.cell(cells_i)
         points = self.costs.grid.cell_center(cells)
-        return GridPath(cells, points, _polyline_length(points), float(cost), int(n))
+        return GridPath(cells, points, polyline_length(points), float(cost), int(n))
 
     def cost_to_goal(self) -> float:
         """g of the current start after the last plan (ρ or more: blocked)."""
@@ -228,7 +232,3 @@ def _on_segment(p: npt.NDArray[np.float64], a: npt.NDArray[np.float64], b: npt.N
     t = float(ap @ ab) / ll if ll > 0 else 0.0
     cross = abs(float(ab[0] * ap[1] - ab[1] * ap[0]))
     return 0.0 < t <= 1.0 and cross <= 1e-9 * ll
-
-
-def _polyline_length(points: npt.NDArray[np.float64]) -> float:
-    return float(np.hypot(*np.diff(points, axis=0).T).sum()) if len(points) > 1 else 0.0

@@ -15,7 +15,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, Protocol, TypeVar, runtime_checkable
 
-__all__ = ["DefaultExecutor", "Executor", "ProcessExecutor", "SerialExecutor", "default_workers"]
+__all__ = ["Executor", "ProcessExecutor", "SerialExecutor", "default_workers"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -49,11 +49,6 @@ class SerialExecutor:
 
     def close(self) -> None:
         pass
-
-
-class DefaultExecutor(SerialExecutor):
-    """The executor of a :class:`~planner.base.SolveContext` nobody chose one for: runs in-process, and
-    tells a planner that it may pick a parallel backend itself when the work is big enough to pay for it."""
 
 
 def default_workers() -> int:

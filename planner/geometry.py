@@ -1,4 +1,5 @@
-"""Exact continuous geometry of discs moving on straight segments, for the validator and input checks.
+"""Exact continuous geometry of discs moving on straight segments, for the validator and input checks, and the
+one definition of a polyline's length.
 
 Deliberately independent of the planners' own collision machinery (inflated grids, sampled collision
 regions): the validator must not share a bug with what it judges. Everything is vectorised numpy.
@@ -11,9 +12,33 @@ import numpy.typing as npt
 
 from .maps import GridMap
 
-__all__ = ["closest_approach", "point_box_distance", "segment_box_distance", "segment_clearance"]
+__all__ = [
+    "closest_approach",
+    "point_box_distance",
+    "polyline_arclength",
+    "polyline_length",
+    "segment_box_distance",
+    "segment_clearance",
+    "segment_lengths",
+]
 
 _MAX_CANDIDATES = 4_000_000  # cells gathered per chunk in segment_clearance
+
+
+def segment_lengths(points: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """``(M - 1,)`` lengths (m) of the segments of a polyline ``(M, 2)`` (empty for fewer than two points)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    return np.hypot(*np.diff(p, axis=0).T) if len(p) > 1 else np.zeros(0)
+
+
+def polyline_arclength(points: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """``(M,)`` cumulative arc length (m) at each point of a polyline ``(M, 2)``, from 0."""
+    return np.concatenate([[0.0], np.cumsum(segment_lengths(points))])
+
+
+def polyline_length(points: npt.ArrayLike) -> float:
+    """The length (m) of a polyline ``(M, 2)``."""
+    return float(segment_lengths(points).sum())
 
 
 def point_box_distance(

@@ -8,7 +8,6 @@ otherwise it says which robots collide, where and when.
 from __future__ import annotations
 
 from .base import SolveContext
-from .errors import NoPathError
 from .paths import constant_speed_trajectory, plan_paths
 from .result import PlanResult, Status
 from .scenario import Scenario
@@ -20,10 +19,7 @@ METHOD = "independent"
 
 
 def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveContext | None = None) -> PlanResult:
-    try:
-        paths = plan_paths(scenario, given=context.paths if context else None)
-    except NoPathError as exc:
-        return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
+    paths = plan_paths(scenario, given=context.paths if context else None)  # NoPathError: solve() reports it
     trajs = [constant_speed_trajectory(p.robot, p.points) for p in paths]
     clashes = find_violations(scenario, trajs, first_only=True)
     if clashes:

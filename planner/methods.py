@@ -1,12 +1,16 @@
-"""The list of shipped planners, registered explicitly (see :func:`planner.registry.default_registry`)."""
+"""The shipped planners, registered explicitly: :func:`default_registry` (nothing registers itself at import)."""
 
 from __future__ import annotations
 
 from . import auto, coordination, independent, prioritized, priority_search
 from .registry import MethodInfo, Registry
 
+__all__ = ["default_registry"]
 
-def register_all(reg: Registry) -> None:
+
+def default_registry() -> Registry:
+    """The shipped planners, in the order the CLI lists them."""
+    reg = Registry()
     reg.add(
         MethodInfo(
             coordination.METHOD,
@@ -44,3 +48,4 @@ def register_all(reg: Registry) -> None:
             "each robot drives its own D* Lite path at full speed; solved only if the paths never collide",
         )
     )
+    return reg

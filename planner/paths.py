@@ -17,12 +17,13 @@ import numpy.typing as npt
 from .costgrid import CostGrid
 from .dstar import DStarLite, GridPath, with_endpoints
 from .errors import NoPathError
+from .geometry import polyline_arclength
 from .result import Trajectory
 from .scenario import Robot, Scenario
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RobotPath", "constant_speed_trajectory", "make_dstar", "plan_paths", "polyline_arclength"]
+__all__ = ["RobotPath", "constant_speed_trajectory", "make_dstar", "plan_paths"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,15 +58,10 @@ class RobotPath:
         )
 
 
-def polyline_arclength(points: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    seg = np.hypot(*np.diff(points, axis=0).T) if len(points) > 1 else np.zeros(0)
-    return np.concatenate([[0.0], np.cumsum(seg)])
-
-
 def make_dstar(scenario: Scenario, robot: Robot, *, costs: CostGrid | None = None) -> DStarLite:
     """A D* Lite instance for one robot of the scenario (a fresh CostGrid unless one is given)."""
     g = scenario.grid
-    cg = costs or CostGrid(g, scenario.clearance(robot), scenario.weights, connectivity=scenario.connectivity)
+    cg = costs or CostGrid.of_scenario(scenario, scenario.clearance(robot))
     start = tuple(int(v) for v in g.world_to_cell(robot.start))
     goal = tuple(int(v) for v in g.world_to_cell(robot.goal))
     return DStarLite(cg, start, goal)
@@ -98,7 +94,7 @@ def plan_paths(scenario: Scenario, given: Mapping[str, npt.ArrayLike] | None = N
             log.warning("path hint of robot %s does not join its start and goal; planning afresh", robot.id)
         clear = scenario.clearance(robot)
         if clear not in shared:
-            shared[clear] = CostGrid(scenario.grid, clear, scenario.weights, connectivity=scenario.connectivity)
+            shared[clear] = CostGrid.of_scenario(scenario, clear)
         try:
             gp = make_dstar(scenario, robot, costs=shared[clear]).plan()
         except NoPathError as exc:

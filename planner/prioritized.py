@@ -20,6 +20,7 @@ The fixed order of method ``prioritized`` is longest shortest-path (in time) fir
 
 from __future__ import annotations
 
+import enum
 import logging
 import math
 import time
@@ -35,16 +36,17 @@ from . import _spacetime_core as core
 from .base import SolveContext
 from .costgrid import CostGrid
 from .errors import NoPathError
+from .geometry import polyline_length
+from .grid import cell_centre, directions, padded_cell, padded_index, padded_shape
 from .maps import GridMap
 from .result import PlanResult, Status, Trajectory
 from .scenario import Robot, Scenario
 
-__all__ = ["LatticePath", "OrderResult", "PrioritizedPlanner", "solve", "warm_up"]
+__all__ = ["CollisionModel", "LatticePath", "Objective", "OrderResult", "PrioritizedPlanner", "solve", "warm_up"]
 
 log = logging.getLogger(__name__)
 
 METHOD = "prioritized"
-MAPF, DISC = "mapf", "disc"
 DEFAULT_MAX_EXPANSIONS = 2_000_000  # per robot: about a second of search
 MAX_STEPS_PER_CELL = 10
 SPEED_LOSS = 0.02  # accepted slow-down of a move from rounding its duration up to whole steps
@@ -54,6 +56,31 @@ _FAILURE_TEXT = {
     core.GOAL_NEVER_FREE: "its goal is never free: a higher-priority robot rests too close to it for good",
     core.LIMIT: "the search hit its limit of {limit} expansions",
 }
+
+
+class CollisionModel(enum.StrEnum):
+    """How a robot avoids the higher-priority ones (both exact; see :mod:`planner._spacetime_core`)."""
+
+    MAPF = "mapf"  # vertex and swap conflicts: 4-connected unit moves at cell centres, discs small enough
+    DISC = "disc"  # the continuous distance of discs moving on straight segments
+
+    @property
+    def kernel_mode(self) -> int:
+        return core.MODE_MAPF if self is CollisionModel.MAPF else core.MODE_DISC
+
+
+class Objective(enum.StrEnum):
+    """What a priority order is judged by: Γ = γ1·max T_i + γ2·Σ I_i, or the sum of costs Σ T_i."""
+
+    GAMMA = "gamma"
+    SOC = "soc"
+
+    @classmethod
+    def parse(cls, value: str) -> Objective:
+        try:
+            return cls(value)
+        except ValueError:
+            raise ValueError(f"objective must be one of {[o.value for o in cls]}, got {value!r}") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,16 +134,17 @@ class OrderResult:
 
 @dataclass(frozen=True)
 class _Robot:
-    """A robot on the lattice: its grid, the steps of each move, and its start and goal nodes."""
+    """A robot on the lattice: its grid, the steps of each move, and its start and goal nodes (a virtual node
+    when the exact point is off its cell's centre: ``start_steps`` / ``goal_steps`` > 0 steps away)."""
 
     clearance: float
     msteps: npt.NDArray[np.int64]  # (8,) steps of a move in direction d
     start_node: int
     start_cell: int
-    m0: int
+    start_steps: int  # from the exact start to its cell's centre
     goal_cell: int
     goal_node: int
-    mg: int
+    goal_steps: int  # from the goal cell's centre to the exact goal
     start: tuple[float, float]
     goal: tuple[float, float]
     radius: float
@@ -207,7 +235,7 @@ class _Reservations:
         self.tK[j] = k
         self.n_pos += k + 1
         p = self._p
-        if p.mode == MAPF:
+        if p.mode is CollisionModel.MAPF:
             self.hcount += core.register_mapf(
                 j, at, self.hkeys, self.hvals, self.rest_head, self.rest_robot, self.rest_next, self.n_rest,
                 p._n_buckets,
@@ -236,10 +264,8 @@ class _Bounder:
     """A running lower bound of Γ or the sum of costs while robots are planned one by one (no robot can
     arrive before its shortest time alone, and idle time only grows)."""
 
-    def __init__(self, planner: PrioritizedPlanner, bound: tuple[str, float]) -> None:
-        self.kind, self.value = bound
-        if self.kind not in ("gamma", "soc"):
-            raise ValueError(f"objective must be 'gamma' or 'soc', got {self.kind!r}")
+    def __init__(self, planner: PrioritizedPlanner, bound: tuple[Objective | str, float]) -> None:
+        self.kind, self.value = Objective.parse(bound[0]), bound[1]
         self._p = planner
         tau = planner.time_step
         self.rest = float(planner.lower_bounds.sum()) * tau
@@ -251,7 +277,7 @@ class _Bounder:
         """The latest arrival step of robot ``i`` that could still beat the bound."""
         p = self._p
         tau = p.time_step
-        if self.kind == "soc":
+        if self.kind is Objective.SOC:
             slack = self.value - (self.soc + self.rest - float(p.lower_bounds[i]) * tau)
         else:
             g1, g2 = p.scenario.weights.gamma
@@ -269,7 +295,7 @@ class _Bounder:
         self.soc += t
         self.makespan = max(self.makespan, t)
         self.idle += max(t - path.length / p.scenario.robots[i].speed, 0.0)
-        if self.kind == "soc":
+        if self.kind is Objective.SOC:
             return self.soc + self.rest >= self.value - 1e-9
         return p.scenario.weights.performance_index(self.makespan, self.idle) >= self.value - 1e-9
 
@@ -285,8 +311,8 @@ class PrioritizedPlanner:
         steps_per_cell: lattice steps per cell at the top speed (default: chosen, see
             :func:`choose_time_step`).
         max_expansions: A* expansions allowed per robot.
-        collision_model: ``"mapf"`` or ``"disc"``; default: ``"mapf"`` exactly when it is exact (MAPF mode:
-            4-connected unit moves at cell centres, r_i + r_j + margin <= res/√2), else ``"disc"``.
+        collision_model: a :class:`CollisionModel` (or its value); default: MAPF exactly when it is exact
+            (4-connected unit moves at cell centres, r_i + r_j + margin <= res/√2), else DISC.
 
     Raises:
         NoPathError: a robot has no collision-free path to its goal even alone.
@@ -299,7 +325,7 @@ class PrioritizedPlanner:
         *,
         steps_per_cell: int | None = None,
         max_expansions: int = DEFAULT_MAX_EXPANSIONS,
-        collision_model: str | None = None,
+        collision_model: CollisionModel | str | None = None,
     ) -> None:
         self.scenario = scenario
         self.n_robots = scenario.n_robots
@@ -314,20 +340,23 @@ class PrioritizedPlanner:
             )
         g = scenario.grid
         self._kinds: dict[float, npt.NDArray[np.uint8]] = {}
+        padded_height, self._wp = padded_shape(g.shape)
+        self._ncp = padded_height * self._wp  # padded cells; nodes ncp and ncp + 1 are the exact start and goal
         self._robots = [self._make_robot(r) for r in scenario.robots]
-        self._wp, self._ncp = g.shape[1] + 2, (g.shape[0] + 2) * (g.shape[1] + 2)
-        self._dirs = np.arange(0, 8, 8 // scenario.connectivity, dtype=np.int64)
+        self._dirs = directions(scenario.connectivity)
         self._origin = (float(g.origin[0]), float(g.origin[1]), g.resolution)
         exact = self._mapf_exact()
-        if collision_model not in (None, MAPF, DISC):
-            raise ValueError(f"collision_model must be {MAPF!r} or {DISC!r}, got {collision_model!r}")
-        if collision_model == MAPF and not exact:
+        try:
+            chosen = None if collision_model is None else CollisionModel(collision_model)
+        except ValueError:
+            raise ValueError(f"collision_model must be 'mapf' or 'disc', got {collision_model!r}") from None
+        if chosen is CollisionModel.MAPF and not exact:
             raise ValueError("vertex and swap conflicts are not exact for this scenario: use the disc model")
-        self.mode = collision_model or (MAPF if exact else DISC)
+        self.mode = chosen or (CollisionModel.MAPF if exact else CollisionModel.DISC)
         r_max = max(r.radius for r in scenario.robots)
         v_max = max(r.speed for r in scenario.robots)
         self._reach = 2 * r_max + self.margin + v_max * self.time_step
-        if self.mode == MAPF:
+        if self.mode is CollisionModel.MAPF:
             self._n_buckets = self._ncp
             self._bucket_grid = (1, 1, 1.0, 0.0, 0.0)
         else:
@@ -343,13 +372,9 @@ class PrioritizedPlanner:
             raise NoPathError(f"robot {rid!r} has no collision-free path to its goal", robot=rid)
 
     # ------------------------------------------------------------------ set-up
-    def _grid(self, clearance: float) -> CostGrid:
-        s = self.scenario
-        return CostGrid(s.grid, clearance, s.weights, connectivity=s.connectivity)
-
     def _kind(self, clearance: float) -> npt.NDArray[np.uint8]:
         if clearance not in self._kinds:
-            self._kinds[clearance] = self._grid(clearance).kind
+            self._kinds[clearance] = CostGrid.of_scenario(self.scenario, clearance).kind
         return self._kinds[clearance]
 
     def _make_robot(self, robot: Robot) -> _Robot:
@@ -357,24 +382,24 @@ class PrioritizedPlanner:
         tau, res = self.time_step, g.resolution
         clear = s.clearance(robot)
         self._kind(clear)
-        wp, ncp = g.shape[1] + 2, (g.shape[0] + 2) * (g.shape[1] + 2)
+        wp, ncp = self._wp, self._ncp
         msteps = np.array([_steps(res * (math.sqrt(2.0) if d & 1 else 1.0), robot.speed, tau) for d in range(8)])
         ends = []
         for p, virtual in ((robot.start, ncp), (robot.goal, ncp + 1)):
             rc = g.world_to_cell(np.asarray(p, dtype=np.float64))
-            cell = int((rc[0] + 1) * wp + rc[1] + 1)
+            cell = int(padded_index(rc[0], rc[1], wp))
             off = float(np.hypot(*(np.asarray(p) - g.cell_center(rc))))
             m = _steps(off, robot.speed, tau) if off > 1e-9 * res else 0
             ends.append((cell, virtual if m else cell, m))
-        (sc, sn, m0), (gc, gn, mg) = ends
+        (sc, sn, start_steps), (gc, gn, goal_steps) = ends
         start = tuple(float(v) for v in robot.start)
         goal = tuple(float(v) for v in robot.goal)
-        return _Robot(clear, msteps, sn, sc, m0, gc, gn, mg, start, goal, robot.radius, robot.speed)
+        return _Robot(clear, msteps, sn, sc, start_steps, gc, gn, goal_steps, start, goal, robot.radius, robot.speed)
 
     def _mapf_exact(self) -> bool:
         """Vertex and swap conflicts are exactly the disc model's collisions (see the core's docstring)."""
         s = self.scenario
-        if s.connectivity != 4 or any(r.msteps[0] != 1 or r.m0 or r.mg for r in self._robots):
+        if s.connectivity != 4 or any(r.msteps[0] != 1 or r.start_steps or r.goal_steps for r in self._robots):
             return False
         radii = sorted(r.radius for r in s.robots)
         widest = radii[-1] + (radii[-2] if len(radii) > 1 else radii[-1]) + self.margin
@@ -383,8 +408,8 @@ class PrioritizedPlanner:
     def _heuristic(self, i: int) -> npt.NDArray[np.int64]:
         if i not in self._h:
             r = self._robots[i]
-            h = core.backward_steps(self._kind(r.clearance), self._wp, self._dirs, r.msteps, r.goal_cell, r.mg)
-            h_start = h[r.start_cell] + r.m0 if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
+            h = core.backward_steps(self._kind(r.clearance), self._wp, self._dirs, r.msteps, r.goal_cell, r.goal_steps)
+            h_start = h[r.start_cell] + r.start_steps if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
             self._h[i] = np.concatenate([h, [h_start, 0]]).astype(np.int64)
         return self._h[i]
 
@@ -395,8 +420,8 @@ class PrioritizedPlanner:
 
     # ------------------------------------------------------------------ queries
     @property
-    def collision_model(self) -> str:
-        """``"mapf"`` (vertex and swap conflicts, exact for these robots) or ``"disc"`` (continuous)."""
+    def collision_model(self) -> CollisionModel:
+        """MAPF (vertex and swap conflicts, exact for these robots) or DISC (continuous)."""
         return self.mode
 
     def longest_first(self) -> tuple[int, ...]:
@@ -412,7 +437,7 @@ class PrioritizedPlanner:
         deadline: float | None = None,
         stop_at_failure: bool = False,
         max_failures: int | None = None,
-        bound: tuple[str, float] | None = None,
+        bound: tuple[Objective | str, float] | None = None,
         check_cancel: Callable[[], None] | None = None,
     ) -> OrderResult:
         """Plan the robots in ``order`` (highest priority first).
@@ -473,8 +498,8 @@ class PrioritizedPlanner:
         ox, oy, res = self._origin
         status, nodes, steps, n, length = core.astar(
             self._kind(r.clearance), self._wp, self._dirs, r.msteps, ox, oy, res,
-            r.start_node, r.start_cell, r.m0, r.goal_cell, r.goal_node, r.mg, *r.start, *r.goal, r.radius,
-            self._heuristic(i), 0 if self.mode == MAPF else 1, resv.arrays(), resv.params(), self.max_expansions,
+            r.start_node, r.start_cell, r.start_steps, r.goal_cell, r.goal_node, r.goal_steps, *r.start, *r.goal,
+            r.radius, self._heuristic(i), self.mode.kernel_mode, resv.arrays(), resv.params(), self.max_expansions,
             max_arrival,
         )  # fmt: skip
         if status != core.FOUND:
@@ -490,8 +515,7 @@ class PrioritizedPlanner:
         """``(A, 2)`` world positions of path nodes of robot ``i``."""
         r = self._robots[i]
         ox, oy, res = self._origin
-        row, col = nodes // self._wp - 1, nodes % self._wp - 1
-        xy = np.column_stack([ox + (col + 0.5) * res, oy + (row + 0.5) * res])
+        xy = np.column_stack(cell_centre(*padded_cell(nodes, self._wp), ox, oy, res))
         xy[nodes == self._ncp] = r.start
         xy[nodes == self._ncp + 1] = r.goal
         return xy
@@ -499,7 +523,7 @@ class PrioritizedPlanner:
     # ------------------------------------------------------------------ results
     def node(self, cell: tuple[int, int]) -> int:
         """The graph node of grid cell (row, col)."""
-        return (int(cell[0]) + 1) * self._wp + int(cell[1]) + 1
+        return int(padded_index(int(cell[0]), int(cell[1]), self._wp))
 
     def path(self, i: int, timed_cells: Sequence[tuple[int, tuple[int, int]]]) -> LatticePath:
         """Robot ``i``'s path through ``(step, (row, col))`` action end points (for tests and tools; the
@@ -507,7 +531,7 @@ class PrioritizedPlanner:
         nodes = np.array([self.node(c) for _, c in timed_cells], dtype=np.int64)
         steps = np.array([k for k, _ in timed_cells], dtype=np.int64)
         xy = self._node_xy(i, nodes)
-        return LatticePath(nodes, steps, float(np.hypot(*np.diff(xy, axis=0).T).sum()))
+        return LatticePath(nodes, steps, polyline_length(xy))
 
     @property
     def n_nodes(self) -> int:
@@ -536,16 +560,15 @@ class PrioritizedPlanner:
         """``(N,)`` arrival times (s); NaN for robots without a path."""
         return np.array([p.arrival * self.time_step if p is not None else np.nan for p in result.paths])
 
-    def objective(self, result: OrderResult, kind: str = "gamma") -> float:
-        """Γ = γ1·max T_i + γ2·Σ I_i (``"gamma"``) or the sum of costs Σ T_i (``"soc"``), in seconds, of a
-        feasible result; inf otherwise."""
+    def objective(self, result: OrderResult, kind: Objective | str = Objective.GAMMA) -> float:
+        """Γ = γ1·max T_i + γ2·Σ I_i or the sum of costs Σ T_i (``kind``), in seconds, of a feasible result;
+        inf otherwise."""
+        kind = Objective.parse(kind)
         if not result.feasible:
             return math.inf
         arrivals = self.arrival_times(result)
-        if kind == "soc":
+        if kind is Objective.SOC:
             return float(arrivals.sum())
-        if kind != "gamma":
-            raise ValueError(f"objective must be 'gamma' or 'soc', got {kind!r}")
         speeds = np.array([r.speed for r in self.scenario.robots])
         lengths = np.array([p.length for p in result.paths])
         idle = float(np.maximum(arrivals - lengths / speeds, 0.0).sum())
@@ -611,17 +634,14 @@ def warm_up() -> None:
     for connectivity, margin in ((4, 0.0), (8, 0.05)):
         s = Scenario("warm-up", grid, robots, safety_margin=margin, connectivity=connectivity)
         planner = PrioritizedPlanner(s)
-        result = planner.plan_order(planner.longest_first(), bound=("soc", math.inf))
+        result = planner.plan_order(planner.longest_first(), bound=(Objective.SOC, math.inf))
         planner.trajectories(result)
 
 
 def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveContext | None = None) -> PlanResult:
     """Method ``prioritized``: the fixed longest-first order, planned once."""
     ctx = context or SolveContext().start(time_limit_s)
-    try:
-        planner = PrioritizedPlanner(scenario)
-    except NoPathError as exc:
-        return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
+    planner = PrioritizedPlanner(scenario)  # NoPathError: planner.solve() makes it a result
     order = planner.longest_first()
     result = planner.plan_order(order, deadline=ctx.deadline, stop_at_failure=True, check_cancel=ctx.check_cancel)
     if not result.complete:

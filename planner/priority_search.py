@@ -33,17 +33,16 @@ import numpy as np
 import numpy.typing as npt
 
 from .base import SolveContext
-from .errors import NoPathError
-from .prioritized import OrderResult, PrioritizedPlanner
+from .executor import SerialExecutor
+from .prioritized import Objective, OrderResult, PrioritizedPlanner
 from .result import PlanResult, Status
 from .scenario import Scenario
 
-__all__ = ["OBJECTIVES", "PrioritySearch", "solve"]
+__all__ = ["PrioritySearch", "solve"]
 
 log = logging.getLogger(__name__)
 
 METHOD = "hill-climbing"
-OBJECTIVES = ("gamma", "soc")
 DEFAULT_MAX_CYCLES = 8
 DEFAULT_MAX_JUMPS = 400
 DEFAULT_BATCH = 4
@@ -86,7 +85,7 @@ class PrioritySearch:
 
     Args:
         planner: the scenario's precomputation.
-        objective: ``"gamma"`` or ``"soc"``.
+        objective: an :class:`~planner.prioritized.Objective` (or its value).
         seed: seeds the run's one ``np.random.Generator``.
         context: deadline, progress, cancel and executor.
         max_cycles, max_jumps, batch_size: see the module docstring.
@@ -96,20 +95,18 @@ class PrioritySearch:
         self,
         planner: PrioritizedPlanner,
         *,
-        objective: str,
+        objective: Objective | str,
         seed: int,
         context: SolveContext,
         max_cycles: int = DEFAULT_MAX_CYCLES,
         max_jumps: int = DEFAULT_MAX_JUMPS,
         batch_size: int = DEFAULT_BATCH,
     ) -> None:
-        if objective not in OBJECTIVES:
-            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         for name, v in (("max_cycles", max_cycles), ("max_jumps", max_jumps), ("batch_size", batch_size)):
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
         self.planner = planner
-        self.objective = objective
+        self.objective = Objective.parse(objective)
         self.ctx = context
         self.rng = np.random.default_rng(seed)
         self.max_cycles, self.max_jumps, self.batch_size = max_cycles, max_jumps, batch_size
@@ -138,7 +135,7 @@ class PrioritySearch:
             base = cur.result
             max_failures = cur.score[0]
             bound = (self.objective, cur.score[1]) if cur.score[0] == 0 else None
-        ex = self.ctx.executor
+        ex = self.ctx.executor or SerialExecutor()  # none chosen: in-process
         n_chunks = max(1, min(ex.workers, len(candidates)))
         chunks = [c.tolist() for c in np.array_split(np.arange(len(candidates)), n_chunks) if len(c)]
         tasks = [_Task(self.planner, base, [candidates[i] for i in c], budget, max_failures, bound) for c in chunks]
@@ -311,17 +308,14 @@ def solve(
     time_limit_s: float,
     seed: int,
     context: SolveContext | None = None,
-    objective: str = "gamma",
+    objective: Objective | str = Objective.GAMMA,
     max_cycles: int = DEFAULT_MAX_CYCLES,
     max_jumps: int = DEFAULT_MAX_JUMPS,
     batch_size: int = DEFAULT_BATCH,
 ) -> PlanResult:
     """Method ``hill-climbing``: the best priority order found before the time limit (see the module)."""
     ctx = context or SolveContext().start(time_limit_s)
-    try:
-        planner = PrioritizedPlanner(scenario)
-    except NoPathError as exc:
-        return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
+    planner = PrioritizedPlanner(scenario)  # NoPathError: planner.solve() makes it a result
     search = PrioritySearch(
         planner,
         objective=objective,
@@ -333,7 +327,7 @@ def solve(
     )
     best = search.run()
     diag = {
-        "objective": objective,
+        "objective": search.objective,
         "evaluations": search.evaluations,
         "expansions": search.expansions,
         "accepted_moves": search.accepted,

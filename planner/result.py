@@ -16,15 +16,16 @@ import enum
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
 
 from .errors import InputError
+from .geometry import polyline_length, segment_lengths
 from .scenario import Scenario, Weights
 
-__all__ = ["Metrics", "PlanResult", "Status", "Trajectory", "compute_metrics", "to_jsonable"]
+__all__ = ["JsonForm", "Metrics", "PlanResult", "Status", "Trajectory", "compute_metrics", "to_jsonable"]
 
 
 class Status(enum.StrEnum):
@@ -82,7 +83,7 @@ class Trajectory:
         """Time before arrival not spent moving at cruise speed (halted time, for move-or-halt profiles)."""
         t_arr = self.arrival_time
         dt = np.diff(self.times)
-        length = np.hypot(*np.diff(self.xy, axis=0).T)
+        length = segment_lengths(self.xy)
         before = self.times[1:] <= t_arr + 1e-12
         lost = dt - length / self.speed
         lost = np.where(lost > 1e-9 * np.maximum(dt, 1.0), lost, 0.0)  # rounding, not halting
@@ -90,7 +91,7 @@ class Trajectory:
 
     @property
     def length(self) -> float:
-        return float(np.hypot(*np.diff(self.xy, axis=0).T).sum())
+        return polyline_length(self.xy)
 
 
 @dataclass(frozen=True)
@@ -237,8 +238,18 @@ class PlanResult:
         return cls(status, str(data.get("method", "")), data.get("reason"), tuple(trajs), metrics, {}, note)
 
 
+@runtime_checkable
+class JsonForm(Protocol):
+    """A typed value that crosses a layer (e.g. a planner's diagnostics) and has a JSON form."""
+
+    def to_json(self) -> Any: ...
+
+
 def to_jsonable(obj: Any) -> Any:
-    """Numpy arrays and scalars → lists and Python numbers, recursively; non-finite floats → None."""
+    """Numpy arrays and scalars → lists and Python numbers, recursively; non-finite floats → None; a
+    :class:`JsonForm` → its JSON form."""
+    if isinstance(obj, JsonForm):
+        return to_jsonable(obj.to_json())
     if isinstance(obj, Mapping):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):

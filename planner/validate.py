@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .errors import PlanViolation
-from .geometry import closest_approach, segment_clearance
+from .geometry import closest_approach, segment_clearance, segment_lengths
 from .result import PlanResult, Trajectory
 from .scenario import Scenario
 
@@ -105,7 +105,7 @@ def _check_format(scenario: Scenario, trajs: tuple[Trajectory, ...]) -> list[Pla
                 )
             )
         if len(s) > 1:
-            v = np.hypot(*np.diff(s[:, 1:], axis=0).T) / dt
+            v = segment_lengths(s[:, 1:]) / dt
             over = np.flatnonzero(v > robot.speed * (1 + SPEED_RTOL) + 1e-12)
             if over.size:
                 k = int(over[0])

@@ -11,8 +11,10 @@ import logging
 
 from .errors import FleetplanError
 from .mapio import grid_from_rows
-from .registry import Registry, default_registry, solve
+from .methods import default_registry
+from .registry import Registry
 from .scenario import Robot, Scenario
+from .solver import solve
 
 __all__ = ["warm_up"]
 

@@ -4,13 +4,8 @@ Each robot's fixed path is cut into K_i steps; a point (k_1..k_N) of the N-dimen
 each robot has got. A pairwise collision region is the set of (k_i, k_j) where robots i and j would collide;
 a schedule is a monotone lattice path from 0 to (K_1..K_N) avoiding every region, row t of it at time t·Δt.
 
-This module reads exactly the coordination planner's ``result.diagnostics["coordination"]``::
-
-    {"robots": [ids], "dt": Δt, "step_length": {id: m}, "steps": {id: K_i}, "paths": {id: [[x, y], ...]},
-     "regions": [{"robots": [id_i, id_j], "lo": [k_i0, k_j0], "mask": ["0110...", ...]}],
-     "conflict_intervals": {id: [[s0, s1], ...]}, "schedule": [[k_1..k_N], ...], "selected": id, ...}
-
-(mask rows over k_i from k_i0, one character per k_j from k_j0, "1" = collision) and turns it into pictures:
+This module reads the coordination planner's ``result.diagnostics["coordination"]``, a
+:class:`planner.coordination.CoordinationDiagnostics` (or its JSON form), and turns it into pictures:
 a 2D image of one pair's diagram with the schedule curve and the current point, and, for three robots, region
 prisms and a curve for a 3D view. Pure numpy/Pillow: no viser.
 """
@@ -24,6 +19,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from PIL import Image, ImageDraw, ImageFont
+
+from planner.coordination import CoordinationDiagnostics, DiagnosticsFormatError
 
 __all__ = [
     "Diagram",
@@ -88,32 +85,31 @@ class Diagram:
         return len(self.robot_ids)
 
     @classmethod
-    def from_diagnostics(cls, diag: Mapping[str, Any]) -> Diagram:
-        """Parse ``diagnostics["coordination"]``; raises :class:`DiagramFormatError` naming the bad part."""
-        if not isinstance(diag, Mapping):
-            raise DiagramFormatError("the coordination diagnostics are not an object")
+    def from_diagnostics(cls, diag: CoordinationDiagnostics | Mapping[str, Any]) -> Diagram:
+        """The diagram of ``diagnostics["coordination"]`` (typed, or its JSON form, which is checked); raises
+        :class:`DiagramFormatError` naming the bad part."""
         try:
-            ids = tuple(str(r) for r in diag["robots"])
-            index = {rid: k for k, rid in enumerate(ids)}
-            steps = np.array([int(diag["steps"][rid]) for rid in ids], dtype=np.int64)
-            step_length = np.array([float(diag["step_length"][rid]) for rid in ids], dtype=np.float64)
-            dt = float(diag["dt"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise DiagramFormatError(f"robots, steps, step_length or dt missing or malformed ({exc!r})") from None
-        if not dt > 0:
-            raise DiagramFormatError(f"dt must be positive, got {dt}")
-        regions = tuple(_parse_region(r, index, k) for k, r in enumerate(diag.get("regions", [])))
-        sched = np.asarray(diag.get("schedule") or np.zeros((0, len(ids))), dtype=np.int64)
-        if sched.ndim != 2 or sched.shape[1] != len(ids):
-            raise DiagramFormatError(f"schedule must have shape (T + 1, {len(ids)}), got {sched.shape}")
-        intervals = {
-            str(rid): tuple((float(a), float(b)) for a, b in ivs)
-            for rid, ivs in (diag.get("conflict_intervals") or {}).items()
-        }
-        raw_paths = diag.get("paths") or {}
-        paths = {str(rid): np.asarray(p, dtype=np.float64).reshape(-1, 2) for rid, p in raw_paths.items()}
-        sel = diag.get("selected")
-        return cls(ids, dt, steps, step_length, regions, sched, intervals, paths, None if sel is None else str(sel))
+            d = diag if isinstance(diag, CoordinationDiagnostics) else CoordinationDiagnostics.from_json(diag)
+            index = {rid: k for k, rid in enumerate(d.robots)}
+            regions = tuple(
+                Region(index[a], index[b], r.lo, r.mask) for k, r in enumerate(d.regions) for a, b in [r.robots]
+            )
+        except DiagnosticsFormatError as exc:
+            raise DiagramFormatError(str(exc)) from None
+        except KeyError as exc:
+            bad = next(k for k, r in enumerate(d.regions) if not set(r.robots) <= set(index))
+            raise DiagramFormatError(f"regions[{bad}] is malformed (unknown robot {exc})") from None
+        return cls(
+            d.robots,
+            d.dt,
+            np.array([d.steps[rid] for rid in d.robots], dtype=np.int64),
+            np.array([d.step_length[rid] for rid in d.robots], dtype=np.float64),
+            regions,
+            d.schedule,
+            d.conflict_intervals,
+            d.paths,
+            d.selected,
+        )
 
     # ------------------------------------------------------------------ queries
     def point_at(self, t: float) -> npt.NDArray[np.float64]:
@@ -143,22 +139,6 @@ class Diagram:
         with_regions = sorted({(min(r.i, r.j), max(r.i, r.j)) for r in self.regions})
         rest = [(i, j) for i in range(self.n) for j in range(i + 1, self.n) if (i, j) not in with_regions]
         return with_regions + rest
-
-
-def _parse_region(r: Any, index: Mapping[str, int], k: int) -> Region:
-    try:
-        a, b = (index[str(x)] for x in r["robots"])
-        lo = (int(r["lo"][0]), int(r["lo"][1]))
-        rows = list(r["mask"])
-        width = len(rows[0]) if rows else 0
-        if any(len(row) != width or set(row) - {"0", "1"} for row in rows):
-            raise ValueError("mask rows must be equally long strings of 0 and 1")
-        mask = np.array([[ch == "1" for ch in row] for row in rows], dtype=bool).reshape(len(rows), width)
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
-        raise DiagramFormatError(f"regions[{k}] is malformed ({exc})") from None
-    if min(lo) < 0:
-        raise DiagramFormatError(f"regions[{k}].lo must be >= 0, got {list(lo)}")
-    return Region(a, b, lo, mask)
 
 
 # ---------------------------------------------------------------------------------------------- 2D image

@@ -19,6 +19,7 @@ import numpy.typing as npt
 import trimesh
 
 from planner import GridMap
+from planner.geometry import polyline_arclength
 
 __all__ = [
     "PALETTE",
@@ -226,7 +227,7 @@ def cut_polyline(points: npt.ArrayLike, s0: float, s1: float) -> npt.NDArray[np.
     p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(p) == 0:
         return np.zeros((0, 2))
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    s = polyline_arclength(p)
     a, b = float(np.clip(s0, 0.0, s[-1])), float(np.clip(s1, 0.0, s[-1]))
     if b < a:
         a, b = b, a

@@ -46,6 +46,7 @@ from planner import (
     Status,
     Weights,
 )
+from planner.coordination import CoordinationDiagnostics
 from planner.dstar import with_endpoints
 from planner.geometry import segment_clearance
 from planner.paths import make_dstar
@@ -615,9 +616,9 @@ def _no_reversal(grid: GridMap, pts: npt.NDArray[np.float64], clearance: float) 
     return np.vstack([pts[:1], pts[2:]])
 
 
-def _coordination(result: PlanResult) -> Mapping[str, Any] | None:
+def _coordination(result: PlanResult) -> CoordinationDiagnostics | None:
     diag = result.diagnostics.get("coordination") if result.diagnostics else None
-    return diag if isinstance(diag, Mapping) else None
+    return diag if isinstance(diag, CoordinationDiagnostics) else None
 
 
 def _edit_message(exc: ScenarioError, why: str) -> str:

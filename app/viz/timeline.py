@@ -15,12 +15,12 @@ from __future__ import annotations
 import enum
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from planner import PlanResult, Trajectory
+from planner.coordination import CoordinationDiagnostics
 
 __all__ = ["MotionState", "Playback", "Segment", "Timeline", "TrajectoryBundle"]
 
@@ -133,7 +133,7 @@ class Segment:
     bundle: TrajectoryBundle
     result: PlanResult | None = None
     paths: Mapping[str, npt.NDArray[np.float64]] = field(default_factory=dict)
-    diagnostics: Mapping[str, Any] | None = None
+    diagnostics: CoordinationDiagnostics | None = None
 
     @property
     def end(self) -> float:

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from planner import plan_paths
 from planner.collision import CollisionRegions, Lattice, default_step
+from planner.coordination import CoordinationProblem
 
 from .helpers import scenario
 
@@ -80,11 +81,16 @@ def test_resting_at_the_goal_and_waiting_at_the_start_are_in_the_regions():
     assert [k for k in k_a if r.contains(k, int(lat.steps[1]))] == want_goal
 
 
+def _regions_json(s, regions):
+    """The regions as the coordination diagnostics' JSON form carries them."""
+    return CoordinationProblem(regions.lattice, regions, s.weights).diagnostics().to_json()["regions"]
+
+
 def test_far_apart_paths_have_empty_regions_and_no_conflicts():
     s = scenario(OPEN, [("a", (0, 0), (7, 0)), ("b", (0, 4), (7, 4))])
     regions = CollisionRegions.from_scenario(s, plan_paths(s))
     assert regions.pair(0, 1).is_empty and regions.nonempty() == []
-    assert regions.conflict_intervals(0) == [] and regions.to_diagnostics() == []
+    assert regions.conflict_intervals(0) == [] and _regions_json(s, regions) == []
     assert regions.is_free([0, 0])
 
 
@@ -94,7 +100,7 @@ def test_conflict_intervals_and_diagnostics_form():
     # a's samples k = 7..13 lie in the region: arc lengths 1.4 .. 2.6 m
     assert regions.conflict_intervals(0) == [pytest.approx((1.4, 2.6))]
     assert regions.conflict_intervals(1) == [pytest.approx((1.4, 2.6))]
-    (d,) = regions.to_diagnostics()
+    (d,) = _regions_json(s, regions)
     assert d["robots"] == ["a", "b"] and d["lo"] == [7, 7]
     assert len(d["mask"]) == 7 and {len(row) for row in d["mask"]} == {7}
     assert d["mask"][0] == "0011100" and d["mask"][3] == "1111111"

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -27,6 +28,8 @@ from planner import (
     validate_plan,
 )
 from planner import coordination as co
+from planner.coordination.baseline import explicit_lattice_graph
+from planner.coordination.selection import _processes_pay
 from planner.result import to_jsonable
 
 from .helpers import scenario
@@ -60,7 +63,7 @@ def test_two_robots_crossing_one_waits_exactly_as_long_as_needed():
     m = r.metrics
     assert m.makespan == pytest.approx(7.0) and m.total_idle_time == pytest.approx(1.0)
     assert m.performance_index == pytest.approx(8.0) and m.sum_of_costs == pytest.approx(12.0)
-    d = r.diagnostics["coordination"]
+    d = r.diagnostics["coordination"].to_json()
     # a's candidate makes b yield (Γ 7 + 1); b's own yield penalty makes a yield instead (Γ 8 + 1)
     assert [c["owner"] for c in d["candidates"]] == ["a", "b"]
     assert [c["performance_index"] for c in d["candidates"]] == pytest.approx([8.0, 9.0])
@@ -84,7 +87,7 @@ def test_a_robot_passes_another_that_will_rest_at_its_goal():
     assert b.idle_time == pytest.approx(2.0) and b.arrival_time == pytest.approx(4.0)
     # b reaches its goal only once a is 1 m past it (x = 4.5 at t = 4 s)
     assert a.position_at(4.0)[0] == pytest.approx(4.5)
-    d = r.diagnostics["coordination"]
+    d = r.diagnostics["coordination"].to_json()
     assert [c["performance_index"] for c in d["candidates"]] == pytest.approx([8.0, 8.0])
     assert d["selected"] == "a"  # a tie goes to the lower robot index
 
@@ -96,7 +99,7 @@ def test_corridor_swap_is_infeasible_with_a_reason_naming_the_pair_and_the_place
     assert r.status is Status.INFEASIBLE
     assert "deadlock" in r.reason and "'a' and 'b'" in r.reason
     assert "near (3.50, 1.50)" in r.reason  # the middle of the corridor, where they would meet
-    d = r.diagnostics["coordination"]
+    d = r.diagnostics["coordination"].to_json()
     assert d["candidates"] == [] and d["schedule"] == [] and d["selected"] is None  # no search was run
     assert d["regions"] and d["regions"][0]["robots"] == ["a", "b"]
 
@@ -116,11 +119,11 @@ def test_a_three_way_deadlock_that_no_pair_shows_is_found_by_the_search():
     s = scenario(rows, [("n", (2, 3), (4, 2)), ("e", (3, 2), (2, 0)), ("s", (2, 1), (2, 4))])
     problem = co.CoordinationProblem.from_scenario(s)
     assert problem.deadlock() is None and len(problem.regions.nonempty()) == 3
-    graph, src, dst = co.explicit_lattice_graph(problem, 0)
+    graph, src, dst = explicit_lattice_graph(problem, 0)
     assert math.isinf(dijkstra(graph, directed=True, indices=src)[dst])
     r = solve(s, method="coordination")
     assert r.status is Status.INFEASIBLE and "no schedule exists on the fixed paths" in r.reason
-    assert [c["status"] for c in r.diagnostics["coordination"]["candidates"]] == ["infeasible"] * 3
+    assert [c["status"] for c in r.diagnostics["coordination"].to_json()["candidates"]] == ["infeasible"] * 3
 
 
 def test_starts_closer_than_the_diagram_threshold_are_reported():
@@ -178,7 +181,7 @@ def test_search_optimum_equals_dijkstra_on_the_explicit_lattice(inst):
     deadlock = problem.deadlock()
     event(f"N={problem.n_robots}, regions={len(problem.regions.nonempty())}, pairwise deadlock={deadlock is not None}")
     for owner in range(problem.n_robots):
-        graph, src, dst = co.explicit_lattice_graph(problem, owner)
+        graph, src, dst = explicit_lattice_graph(problem, owner)
         best = dijkstra(graph, directed=True, indices=src)[dst]
         plain = co.CoordinationSearch(problem, owner).run()
         anytime = co.search_schedule(problem, owner)
@@ -243,7 +246,7 @@ def test_selection_takes_the_lowest_gamma_and_breaks_ties_by_robot_index():
 def test_without_a_yield_penalty_one_search_serves_every_robot():
     s = _crossing().replace(weights=Weights(beta=(1.0, 1.0, 0.0)))
     r = _plan(s)
-    d = r.diagnostics["coordination"]
+    d = r.diagnostics["coordination"].to_json()
     assert "one search" in d["executor"]
     assert [c["owner"] for c in d["candidates"]] == ["a", "b"]
     assert d["candidates"][0]["performance_index"] == d["candidates"][1]["performance_index"]
@@ -252,21 +255,21 @@ def test_without_a_yield_penalty_one_search_serves_every_robot():
 def test_candidates_run_through_the_callers_executor():
     s = _crossing()
     serial = _plan(s, context=SolveContext(executor=SerialExecutor()).start(20))
-    assert serial.diagnostics["coordination"]["executor"] == "SerialExecutor"
+    serial_diag = serial.diagnostics["coordination"]
+    assert serial_diag.executor == "SerialExecutor"
     with ProcessExecutor(2) as ex:
         parallel = _plan(s, context=SolveContext(executor=ex).start(60))
-    assert parallel.diagnostics["coordination"]["executor"] == "ProcessExecutor"
-    for key in ("candidates", "schedule", "selected"):
-        got = [{k: v for k, v in c.items() if k != "time_s"} for c in parallel.diagnostics["coordination"][key]] \
-            if key == "candidates" else parallel.diagnostics["coordination"][key]  # fmt: skip
-        want = [{k: v for k, v in c.items() if k != "time_s"} for c in serial.diagnostics["coordination"][key]] \
-            if key == "candidates" else serial.diagnostics["coordination"][key]  # fmt: skip
-        assert got == want
+    parallel_diag = parallel.diagnostics["coordination"]
+    assert parallel_diag.executor == "ProcessExecutor"
+    no_time = [replace(c, time_s=0.0) for c in parallel_diag.candidates]
+    assert no_time == [replace(c, time_s=0.0) for c in serial_diag.candidates]
+    assert parallel_diag.schedule.tolist() == serial_diag.schedule.tolist()
+    assert parallel_diag.selected == serial_diag.selected
 
 
 def test_tiny_problems_stay_in_process_by_default():
     r = _plan(_crossing())
-    assert r.diagnostics["coordination"]["executor"] == "in-process"
+    assert r.diagnostics["coordination"].to_json()["executor"] == "in-process"
 
 
 # ---------------------------------------------------------------------------------------------- limits
@@ -302,7 +305,7 @@ def test_coordination_is_registered_with_its_robot_limit():
 def test_diagnostics_carry_what_the_visualiser_draws():
     s = _crossing()
     r = _plan(s)
-    d = r.diagnostics["coordination"]
+    d = r.diagnostics["coordination"].to_json()
     assert d["robots"] == ["a", "b"] and d["dt"] == pytest.approx(0.2)
     assert d["step_length"] == pytest.approx({"a": 0.2, "b": 0.2}) and d["steps"] == {"a": 35, "b": 20}
     assert d["paths"]["a"] == [[0.5 + x, 2.5] for x in range(8)]  # the cell centres of the D* Lite path
@@ -329,8 +332,8 @@ def test_regions_object_is_reachable_from_the_problem():
 
 def test_worker_processes_are_used_only_when_they_pay_for_their_start_up():
     opts = co.CoordinationOptions(process_startup_s=3.0, process_reserve_s=0.3)
-    assert not co._processes_pay(0.01, 5, 2, 10.0, opts)  # quick: in-process ends long before workers start
-    assert co._processes_pay(2.0, 6, 2, 20.0, opts)  # 3.3 + 3·2 s < 6·2 s
-    assert not co._processes_pay(2.0, 3, 2, 20.0, opts)  # 3.3 + 2·2 s > 3·2 s
-    assert co._processes_pay(5.0, 9, 2, 20.0, opts)  # time-bound: (20 − 3.3) / 5 s each beats 20 / 9 s
-    assert not co._processes_pay(5.0, 3, 2, 6.7, opts)  # time-bound: (6.7 − 3.3) / 2 s each loses to 6.7 / 3 s
+    assert not _processes_pay(0.01, 5, 2, 10.0, opts)  # quick: in-process ends long before workers start
+    assert _processes_pay(2.0, 6, 2, 20.0, opts)  # 3.3 + 3·2 s < 6·2 s
+    assert not _processes_pay(2.0, 3, 2, 20.0, opts)  # 3.3 + 2·2 s > 3·2 s
+    assert _processes_pay(5.0, 9, 2, 20.0, opts)  # time-bound: (20 − 3.3) / 5 s each beats 20 / 9 s
+    assert not _processes_pay(5.0, 3, 2, 6.7, opts)  # time-bound: (6.7 − 3.3) / 2 s each loses to 6.7 / 3 s

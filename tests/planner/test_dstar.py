@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy.sparse.csgraph import dijkstra
 
 from planner import CostGrid, DStarLite, GridMap, NoPathError, Weights, load_scenario, plan_path, plan_paths
-from planner.costgrid import DIRECTIONS
+from planner.grid import DIRECTIONS
 
 from .helpers import ascii_grid
 

@@ -1,9 +1,10 @@
 """Planners and fixtures for the visualiser tests, loaded by the service's worker processes (``make_registry``).
 
-``fake-coordination`` plans like ``independent`` and attaches diagnostics in the coordination planner's
-format (``diagnostics["coordination"]``), computed by brute force from the plan itself: every robot's path
-cut into steps, pairwise regions where two discs at those steps would overlap, the schedule of the plan.
-It lets the scene's diagram view and collision highlights be tested before the real planner is merged.
+``fake-coordination`` plans like ``independent`` and attaches the coordination planner's typed diagnostics
+(:class:`~planner.coordination.CoordinationDiagnostics`), computed by brute force from the plan itself: every
+robot's path cut into steps, pairwise regions where two discs at those steps would overlap, the schedule of
+the plan. Its diagrams are known exactly (no waiting, regions from the discs alone), which the scene's tests
+of the diagram view and the collision highlights rely on.
 """
 
 from __future__ import annotations
@@ -13,11 +14,12 @@ import math
 import numpy as np
 
 from planner import MethodInfo, PlanResult, Registry, Status, default_registry, independent
-from planner.paths import polyline_arclength
+from planner.coordination import CoordinationDiagnostics, RegionReport
+from planner.geometry import polyline_arclength
 
 
-def coordination_diagnostics(scenario, trajectories, step: float) -> dict:
-    """The coordination-diagnostics dict of a plan whose robots drive their paths at constant speed."""
+def coordination_diagnostics(scenario, trajectories, step: float) -> CoordinationDiagnostics:
+    """The coordination diagnostics of a plan whose robots drive their paths at constant speed."""
     ids = [r.id for r in scenario.robots]
     radius = {r.id: r.radius for r in scenario.robots}
     by_id = {t.robot_id: t for t in trajectories}
@@ -36,9 +38,7 @@ def coordination_diagnostics(scenario, trajectories, step: float) -> dict:
             rows, cols = np.nonzero(hit)
             lo = (int(rows.min()), int(cols.min()))
             sub = hit[lo[0] : rows.max() + 1, lo[1] : cols.max() + 1]
-            regions.append(
-                {"robots": [i, j], "lo": list(lo), "mask": ["".join("1" if v else "0" for v in r) for r in sub]}
-            )
+            regions.append(RegionReport((i, j), lo, sub))
             intervals[i].append([lo[0] * step, min(arcs[i][-1], (rows.max()) * step)])
             intervals[j].append([lo[1] * step, min(arcs[j][-1], (cols.max()) * step)])
     speed = min(r.speed for r in scenario.robots)
@@ -56,18 +56,17 @@ def coordination_diagnostics(scenario, trajectories, step: float) -> dict:
     for r in range(1, len(schedule)):  # monotone, as a real schedule is
         schedule[r] = [max(x, y) for x, y in zip(schedule[r], schedule[r - 1], strict=True)]
     schedule[-1] = [steps[i] for i in ids]
-    return {
-        "robots": ids,
-        "dt": dt,
-        "step_length": {i: step for i in ids},
-        "steps": steps,
-        "paths": {i: paths[i].tolist() for i in ids},
-        "regions": regions,
-        "conflict_intervals": intervals,
-        "schedule": schedule,
-        "candidates": [],
-        "selected": ids[0],
-    }
+    return CoordinationDiagnostics(
+        robots=tuple(ids),
+        dt=dt,
+        step_length={i: step for i in ids},
+        steps=steps,
+        paths=paths,
+        regions=tuple(regions),
+        conflict_intervals={i: tuple(tuple(iv) for iv in ivs) for i, ivs in intervals.items()},
+        schedule=np.array(schedule, dtype=np.int64),
+        selected=ids[0],
+    )
 
 
 def _points(points, arc, s):

@@ -97,10 +97,10 @@ def test_collision_regions_and_the_2d_diagram_come_from_the_diagnostics(server, 
     view, _ = view_of(crossing)
     frame = view.step()
     diag = frame.segment.diagnostics
-    assert diag is not None and diag["regions"]
+    assert diag is not None and diag.regions
     hot = node(server, "/conflicts/0")
     assert hot.visible
-    ((s0, s1),) = diag["conflict_intervals"]["a"]
+    ((s0, s1),) = diag.conflict_intervals["a"]
     # robot a drives along y = 2.5 from x = 0.5: the highlighted stretch is exactly [0.5 + s0, 0.5 + s1]
     np.testing.assert_allclose(hot.points[[0, -1], [0, 1], 0], [0.5 + s0, 0.5 + s1], rtol=1e-6)
     np.testing.assert_allclose(hot.points[..., 1], 2.5, rtol=1e-6)
@@ -194,11 +194,11 @@ def test_the_coordination_planners_own_diagnostics_are_drawn(server, view_of, cr
     seg = frame.segment
     assert seg.result.solved and seg.result.method == "coordination"
     diag = seg.diagnostics
-    assert diag is not None and diag["regions"]
+    assert diag is not None and diag.regions
     for k, rid in enumerate(["a", "b"]):
         hot = node(server, f"/conflicts/{k}")
-        assert hot.visible == bool(diag["conflict_intervals"][rid])
-    (s0, _), *_ = diag["conflict_intervals"]["a"]
+        assert hot.visible == bool(diag.conflict_intervals[rid])
+    (s0, _), *_ = diag.conflict_intervals["a"]
     hot = node(server, "/conflicts/0").points
     np.testing.assert_allclose(hot[0, 0, :2], [0.5 + s0, 2.5], atol=1e-6)  # robot a drives along y = 2.5 from x = 0.5
     assert "collision region(s) over 2 robots" in view.panels.diagram_note.content

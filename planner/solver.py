@@ -1,0 +1,72 @@
+""":func:`solve`, the one entry every caller (CLI, API, visualiser, bench) uses to run a planner.
+
+It looks the method up in a :class:`~planner.registry.Registry` (default: the shipped planners of
+:func:`planner.methods.default_registry`), runs it under its time limit, measures planning time, and passes
+every solved plan through the independent validator: an unsafe plan is a bug and is never reported as
+solved. The two honest "cannot" signals a planner may raise are turned into results here, once for every
+method: :class:`~planner.errors.NoPathError` (a robot has no collision-free path: ``infeasible``, a proof)
+and :class:`~planner.base.Cancelled` (``timeout``).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from .base import Cancelled, SolveContext
+from .errors import InputError, NoPathError, PlanViolation
+from .methods import default_registry
+from .registry import Registry
+from .result import PlanResult, Status
+from .scenario import Scenario
+from .validate import validate_plan
+
+__all__ = ["solve"]
+
+log = logging.getLogger(__name__)
+
+
+def solve(
+    scenario: Scenario,
+    *,
+    method: str | None = None,
+    time_limit_s: float | None = None,
+    seed: int | None = None,
+    context: SolveContext | None = None,
+    registry: Registry | None = None,
+) -> PlanResult:
+    """Plan ``scenario`` with ``method`` (default: the scenario's) and return a validated result.
+
+    Raises :class:`~planner.errors.InputError` for an unknown method or a scenario the method cannot take;
+    "cannot plan" is a non-solved result, never an exception.
+    """
+    reg = registry or default_registry()
+    info = reg.check(scenario, method)
+    name = info.name
+    limit = scenario.time_limit_s if time_limit_s is None else float(time_limit_s)
+    if not limit > 0:
+        raise InputError(f"must be positive, got {limit}", field="time_limit_s")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise InputError(f"must be an integer >= 0, got {seed!r}", field="seed")
+    ctx = (context or SolveContext()).start(limit)
+    t0 = time.perf_counter()
+    try:
+        result = info.planner(scenario, time_limit_s=limit, seed=scenario.seed if seed is None else seed, context=ctx)
+    except NoPathError as exc:
+        result = PlanResult.failure(Status.INFEASIBLE, name, str(exc))
+    except Cancelled as exc:
+        result = PlanResult.failure(Status.TIMEOUT, name, f"cancelled: {exc}")
+    elapsed = time.perf_counter() - t0
+    result = result.with_planning_time(elapsed)
+    if result.solved:
+        try:
+            validate_plan(scenario, result)
+        except PlanViolation as exc:
+            log.error("method %s produced an unsafe plan for %s: %s", name, scenario.name, exc)
+            return PlanResult.failure(
+                Status.INFEASIBLE,
+                result.method,
+                f"internal error: the planner's plan failed validation ({exc}); it is not returned",
+                diagnostics={**result.diagnostics, "validation_error": str(exc)},
+            ).with_planning_time(elapsed)
+    return result
