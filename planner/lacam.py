@@ -35,11 +35,11 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _lacam_core as core
-from ._dstar_core import DC, DR
 from ._spacetime_core import _too_close
 from .base import SolveContext
+from .grid import DC, DR
 from .maps import obstacle_distance
-from .prioritized import pair_margin, vertex_swap_exact
+from .prioritized import CollisionModel, pair_margin, vertex_swap_exact
 from .result import PlanResult, Status, Trajectory
 from .scenario import Scenario
 
@@ -48,7 +48,7 @@ __all__ = ["MEMORY_BYTES", "METHOD", "LaCAM", "Outcome", "solve"]
 log = logging.getLogger(__name__)
 
 METHOD = "lacam"
-MAPF, DISC = "mapf", "disc"
+MAPF, DISC = CollisionModel.MAPF, CollisionModel.DISC
 #: bound of the distance tables, the explored-configuration table and its search structures (with the
 #: interpreter, numpy, numba and the plan's validation, about 250 MB more, a run stays within 1 GiB)
 MEMORY_BYTES = 640 << 20
