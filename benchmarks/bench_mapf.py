@@ -87,7 +87,7 @@ def scen_agents(name: str) -> int:
 def run_one(name: str, k: int, method: str, time_limit: float, seed: int) -> dict:
     """Plan one instance in this process; returns the row (peak RSS of this process)."""
     from planner import load_movingai_scenario, solve
-    from planner.registry import Registry, default_registry
+    from planner import Registry, default_registry
     from planner.warmup import warm_up
 
     only = Registry()
@@ -159,7 +159,10 @@ def main() -> None:
             for method in args.methods.split(","):
                 cmd = [sys.executable, __file__, "--one", name, str(k), method, str(args.time_limit)]
                 cmd += ["--seed", str(args.seed)]
-                p = subprocess.run(cmd, capture_output=True, text=True, timeout=args.time_limit * 3 + 120)
+                try:
+                    p = subprocess.run(cmd, capture_output=True, text=True, timeout=args.time_limit * 3 + 240)
+                except subprocess.TimeoutExpired:
+                    p = subprocess.CompletedProcess(cmd, -1, "", "the run overran the harness's limit")
                 if p.returncode != 0:
                     row = {"map": name, "agents": k, "method": method, "status": "crashed", "reason": p.stderr[-500:]}
                 else:
