@@ -86,8 +86,7 @@ def scen_agents(name: str) -> int:
 
 def run_one(name: str, k: int, method: str, time_limit: float, seed: int) -> dict:
     """Plan one instance in this process; returns the row (peak RSS of this process)."""
-    from planner import load_movingai_scenario, solve
-    from planner import Registry, default_registry
+    from planner import Registry, default_registry, load_movingai_scenario, solve
     from planner.warmup import warm_up
 
     only = Registry()
