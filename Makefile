@@ -33,6 +33,7 @@ run: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/pyright
 
 test: $(STAMP) chromium lint
 	$(VENV)/bin/python -m pytest -q

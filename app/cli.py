@@ -166,6 +166,17 @@ def _scene_factory(settings):
     return start_scene
 
 
+def _announcing(factory):
+    """``factory`` that prints the scene's URL once the scene is up."""
+
+    def announced_scene(service, settings_):
+        scene = factory(service, settings_)
+        print(f"fleetplan: 3D scene on {scene.url}", flush=True)
+        return scene
+
+    return announced_scene
+
+
 def _serve_settings(args: argparse.Namespace):
     from pydantic import ValidationError
 
@@ -222,18 +233,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     banner = _banner(settings, sock.getsockname()[1])
     factory = _scene_factory(settings)
 
-    def announced_scene(service, settings_):
-        scene = factory(service, settings_)
-        print(f"fleetplan: 3D scene on {scene.url}", flush=True)
-        return scene
-
     class Server(uvicorn.Server):
         async def startup(self, sockets=None) -> None:
             await super().startup(sockets)
             if self.started:  # the URL is printed once it answers
                 print(banner, flush=True)
 
-    app = create_app(settings, scene_factory=announced_scene if factory is not None else None)
+    app = create_app(settings, scene_factory=_announcing(factory) if factory is not None else None)
     server = Server(uvicorn.Config(app, log_level="info" if args.debug else "warning", lifespan="on"))
     try:
         server.run(sockets=[sock])

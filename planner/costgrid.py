@@ -49,7 +49,8 @@ class CostGrid:
         self.clearance = float(clearance)
         self.resolution = grid.resolution
         self.rho = w.rho
-        self.alpha = tuple(float(a) for a in w.alpha)
+        a1, a2, a3 = (float(a) for a in w.alpha)
+        self.alpha = (a1, a2, a3)
         self.connectivity = connectivity
         self.height, self.width = grid.shape
         self.padded_height, self.padded_width = padded_shape(grid.shape)

@@ -148,7 +148,7 @@ def _half_lattice_obstacles(occ_padded: npt.NDArray[np.bool_]) -> npt.NDArray[np
     h, w = occ_padded.shape
     lattice = np.zeros((2 * h + 1, 2 * w + 1), dtype=bool)
     lattice[1::2, 1::2] = occ_padded
-    return ndimage.binary_dilation(lattice, structure=np.ones((3, 3), dtype=bool))
+    return np.asarray(ndimage.binary_dilation(lattice, structure=np.ones((3, 3), dtype=bool)), dtype=bool)
 
 
 def obstacle_distance(
@@ -164,7 +164,7 @@ def obstacle_distance(
     lattice = _half_lattice_obstacles(padded)
     if not lattice.any():
         return np.full(occ.shape, np.inf)
-    dist = ndimage.distance_transform_edt(~lattice, sampling=0.5 * resolution)
+    dist = np.asarray(ndimage.distance_transform_edt(~lattice, sampling=0.5 * resolution), dtype=np.float64)
     # Cell centres of the padded grid are the odd lattice points; drop the pad ring.
     return np.asarray(dist[1::2, 1::2][1:-1, 1:-1], dtype=np.float64)
 

@@ -458,6 +458,7 @@ class PrioritizedPlanner:
         if keep and (base is None or base.order[:keep] != order[:keep]):
             raise ValueError("keep > 0 needs a base result with the same first robots")
         base_status = dict(base.failures) if base is not None else {}
+        kept = base.paths if base is not None else ()
         expected = int(self.lower_bounds.sum()) * 2 + self.n_robots
         resv = _Reservations(self, expected)
         paths: list[LatticePath | None] = [None] * self.n_robots
@@ -468,7 +469,7 @@ class PrioritizedPlanner:
             max_failures = 0
         for p, i in enumerate(order):
             if p < keep:
-                path = base.paths[i]
+                path = kept[i]
                 if path is None:
                     failures.append((i, base_status.get(i, core.NO_PATH)))
             else:
@@ -570,7 +571,7 @@ class PrioritizedPlanner:
         if kind is Objective.SOC:
             return float(arrivals.sum())
         speeds = np.array([r.speed for r in self.scenario.robots])
-        lengths = np.array([p.length for p in result.paths])
+        lengths = np.array([p.length for p in result.paths if p is not None])  # all of them: it is feasible
         idle = float(np.maximum(arrivals - lengths / speeds, 0.0).sum())
         return self.scenario.weights.performance_index(float(arrivals.max()), idle)
 

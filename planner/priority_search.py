@@ -296,7 +296,8 @@ class PrioritySearch:
             self.cycles += 1
             self._report()
             self._climb(scored[0])
-            log.debug("cycle %d done: best %s, %d evaluations", cycle, self.best.score, self.evaluations)
+            best = self.best.score if self.best is not None else None
+            log.debug("cycle %d done: best %s, %d evaluations", cycle, best, self.evaluations)
             if self.timed_out or (self.best is not None and self._optimal(self.best)):
                 break
         return self.best
