@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from planner import GridMap, InputError, Status, default_registry, find_violations, solve
@@ -31,7 +31,8 @@ def test_every_plan_is_safe_or_explained(method, seed, size, density, robots, co
             grid, robots, seed, connectivity=connectivity, safety_margin=0.0 if connectivity == 4 else 0.05
         )
     except InputError:
-        return  # the random map has no room for these robots
+        s = None
+    assume(s is not None)  # the random map has room for these robots
     r = solve(s, method=method, time_limit_s=2.0)
     assert "validation_error" not in r.diagnostics, r.diagnostics.get("validation_error")
     if r.status is Status.SOLVED:

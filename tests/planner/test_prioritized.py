@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from planner import NoPathError, Robot, SolveContext, Status, solve, validate_plan
@@ -264,7 +264,9 @@ def test_property_mapf_table_equals_disc_geometry(s):
     try:
         a, b = PrioritizedPlanner(s), PrioritizedPlanner(s, collision_model="disc")
     except NoPathError:
-        return  # a walled-in robot: solve() reports it (see test_a_robot_walled_in_is_infeasible_with_its_name)
+        a = b = None
+    # not a walled-in robot: solve() reports it (see test_a_robot_walled_in_is_infeasible_with_its_name)
+    assume(a is not None and b is not None)
     assert a.collision_model == "mapf"
     ra, rb = a.plan_order(a.longest_first()), b.plan_order(b.longest_first())
     assert ra.failures == rb.failures
@@ -287,7 +289,8 @@ def test_property_a_bound_only_prunes_orders_that_cannot_beat_it(s, objective, s
     try:
         p = PrioritizedPlanner(s)
     except NoPathError:
-        return
+        p = None
+    assume(p is not None)  # no walled-in robot
     order = tuple(np.random.default_rng(seed).permutation(p.n_robots).tolist())
     free = p.plan_order(order)
     if not free.feasible:
