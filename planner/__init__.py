@@ -13,7 +13,7 @@ Problem in, answer out::
 
 from .base import Cancelled, SolveContext
 from .collision import CollisionRegions, Lattice, PairRegion
-from .coordination import CoordinationOptions, CoordinationProblem
+from .coordination import CoordinationDiagnostics, CoordinationOptions, CoordinationProblem
 from .costgrid import CostGrid
 from .dstar import DStarLite, GridPath, plan_path
 from .errors import FleetplanError, InputError, MapFormatError, NoPathError, PlanViolation, ScenarioError
@@ -31,7 +31,7 @@ from .mapio import (
 from .maps import GridMap, inflate_occupancy
 from .methods import default_registry
 from .paths import RobotPath, constant_speed_trajectory, plan_paths
-from .prioritized import PrioritizedPlanner
+from .prioritized import CollisionModel, Objective, PrioritizedPlanner
 from .priority_search import PrioritySearch
 from .registry import MethodInfo, Registry
 from .result import Metrics, PlanResult, Status, Trajectory
@@ -50,7 +50,9 @@ from .validate import find_violations, validate_plan
 
 __all__ = [
     "Cancelled",
+    "CollisionModel",
     "CollisionRegions",
+    "CoordinationDiagnostics",
     "CoordinationOptions",
     "CoordinationProblem",
     "CostGrid",
@@ -65,6 +67,7 @@ __all__ = [
     "MethodInfo",
     "Metrics",
     "NoPathError",
+    "Objective",
     "PairRegion",
     "PlanResult",
     "PlanViolation",
