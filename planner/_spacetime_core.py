@@ -407,10 +407,11 @@ def backward_steps(kind, wp, dirs, msteps, goal_cell, mg):
 def astar(
     kind, wp, dirs, msteps, ox, oy, res,
     start_node, start_cell, m0, goal_cell, goal_node, mg, sx, sy, gx, gy, ri, h,
-    mode, res_arrays, res_params, max_expansions, max_arrival,
+    mode, res_arrays, res_params, max_expansions, max_arrival, k0,
 ):  # fmt: skip
     """Earliest-arrival path of one robot against the reservations, arriving by step ``max_arrival``
-    (states whose admissible f exceeds it are not generated: a bound, exact).
+    (states whose admissible f exceeds it are not generated: a bound, exact). The robot waits at its start
+    for the first ``k0`` steps (a delayed robot, in plan repair); the path then begins with that wait.
 
     Returns ``(status, nodes, steps, expansions, length)``: status FOUND / NO_PATH / GOAL_NEVER_FREE / LIMIT;
     on FOUND, ``nodes`` and ``steps`` (int64) are the action end points from (start, 0) to (goal, arrival)
@@ -423,6 +424,11 @@ def astar(
     g_from = goal_free_from(mode, goal_node, gx, gy, ri, res_arrays, res_params)
     if g_from >= INF_STEPS:
         return GOAL_NEVER_FREE, empty, empty, 0, 0.0
+    if k0 > 0:
+        x0, y0 = node_xy(start_node, ncp, wp, ox, oy, res, sx, sy, gx, gy)
+        for s in range(k0):  # one step at a time: the MAPF test checks one step
+            if not _action_free(mode, start_node, start_node, x0, y0, x0, y0, s, 1, ri, res_arrays, res_params):
+                return NO_PATH, empty, empty, 0, 0.0
     cap = 1024
     nd_node = np.empty(cap, dtype=np.int64)
     nd_k = np.empty(cap, dtype=np.int64)
@@ -438,11 +444,11 @@ def astar(
     succ_m = np.empty(10, dtype=np.int64)
     n_nodes = 1
     nd_node[0] = start_node
-    nd_k[0] = 0
+    nd_k[0] = k0
     nd_par[0] = -1
     nd_moved[0] = 0
-    hput(skeys, svals, start_node, 0)
-    hsize = _heap_push(hkeys, hsubs, hvals, 0, _key(max(h[start_node], g_from), 0), start_node, 0)
+    hput(skeys, svals, min(k0, t_static) * nn + start_node, 0)
+    hsize = _heap_push(hkeys, hsubs, hvals, 0, _key(k0 + max(h[start_node], g_from - k0), k0), start_node, 0)
     expansions = 0
     while hsize > 0:
         x, hsize = _heap_pop(hkeys, hsubs, hvals, hsize)
@@ -454,7 +460,7 @@ def astar(
             continue
         nd_closed[x] = 1
         if u == goal_node and k >= g_from:
-            n = 0
+            n = 1 if k0 > 0 else 0
             y = x
             while y >= 0:
                 n += 1
@@ -463,6 +469,10 @@ def astar(
             steps = np.empty(n, dtype=np.int64)
             y = x
             for i in range(n - 1, -1, -1):
+                if y < 0:  # the initial wait of a delayed robot
+                    nodes[i] = start_node
+                    steps[i] = 0
+                    break
                 nodes[i] = nd_node[y]
                 steps[i] = nd_k[y]
                 y = nd_par[y]

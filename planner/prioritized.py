@@ -23,7 +23,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -287,6 +287,12 @@ class PrioritizedPlanner:
         max_expansions: A* expansions allowed per robot.
         collision_model: ``"mapf"`` or ``"disc"``; default: ``"mapf"`` exactly when it is exact (MAPF mode:
             4-connected unit moves at cell centres, r_i + r_j + margin <= res/√2), else ``"disc"``.
+        start_cells: robot index → the (row, col) cell an off-centre start drives to first (default: the
+            start's own cell). Plan repair (:mod:`planner.replan`) gives a robot stopped mid-move the cell it
+            was heading for, so that it goes on instead of turning back; the caller checks that the straight
+            move there is clear.
+        only: the robot indices that will be planned (default: all); the others' heuristics (and their
+            no-path check) are skipped, for :meth:`plan_around`, which reserves them as given trajectories.
 
     Raises:
         NoPathError: a robot has no collision-free path to its goal even alone.
@@ -300,8 +306,11 @@ class PrioritizedPlanner:
         steps_per_cell: int | None = None,
         max_expansions: int = DEFAULT_MAX_EXPANSIONS,
         collision_model: str | None = None,
+        start_cells: Mapping[int, tuple[int, int]] | None = None,
+        only: Sequence[int] | None = None,
     ) -> None:
         self.scenario = scenario
+        self._start_cells = dict(start_cells or {})
         self.n_robots = scenario.n_robots
         self.max_expansions = int(max_expansions)
         self.time_step, self.steps_per_cell = choose_time_step(scenario, steps_per_cell)
@@ -314,7 +323,7 @@ class PrioritizedPlanner:
             )
         g = scenario.grid
         self._kinds: dict[float, npt.NDArray[np.uint8]] = {}
-        self._robots = [self._make_robot(r) for r in scenario.robots]
+        self._robots = [self._make_robot(r, self._start_cells.get(i)) for i, r in enumerate(scenario.robots)]
         self._wp, self._ncp = g.shape[1] + 2, (g.shape[0] + 2) * (g.shape[1] + 2)
         self._dirs = np.arange(0, 8, 8 // scenario.connectivity, dtype=np.int64)
         self._origin = (float(g.origin[0]), float(g.origin[1]), g.resolution)
@@ -337,7 +346,10 @@ class PrioritizedPlanner:
             self._n_buckets = nbx * nby
             self._bucket_grid = (nbx, nby, bs, float(x0), float(y0))
         self._h: dict[int, npt.NDArray[np.int64]] = {}
-        self.lower_bounds = np.array([self._heuristic(i)[self._robots[i].start_node] for i in range(self.n_robots)])
+        planned = range(self.n_robots) if only is None else sorted({int(i) for i in only})
+        self.lower_bounds = np.zeros(self.n_robots, dtype=np.int64)
+        for i in planned:
+            self.lower_bounds[i] = self._heuristic(i)[self._robots[i].start_node]
         for i in np.flatnonzero(self.lower_bounds >= core.INF_STEPS):
             rid = scenario.robots[i].id
             raise NoPathError(f"robot {rid!r} has no collision-free path to its goal", robot=rid)
@@ -352,7 +364,7 @@ class PrioritizedPlanner:
             self._kinds[clearance] = self._grid(clearance).kind
         return self._kinds[clearance]
 
-    def _make_robot(self, robot: Robot) -> _Robot:
+    def _make_robot(self, robot: Robot, start_cell: tuple[int, int] | None = None) -> _Robot:
         s, g = self.scenario, self.scenario.grid
         tau, res = self.time_step, g.resolution
         clear = s.clearance(robot)
@@ -360,8 +372,8 @@ class PrioritizedPlanner:
         wp, ncp = g.shape[1] + 2, (g.shape[0] + 2) * (g.shape[1] + 2)
         msteps = np.array([_steps(res * (math.sqrt(2.0) if d & 1 else 1.0), robot.speed, tau) for d in range(8)])
         ends = []
-        for p, virtual in ((robot.start, ncp), (robot.goal, ncp + 1)):
-            rc = g.world_to_cell(np.asarray(p, dtype=np.float64))
+        for p, virtual, given in ((robot.start, ncp, start_cell), (robot.goal, ncp + 1, None)):
+            rc = g.world_to_cell(np.asarray(p, dtype=np.float64)) if given is None else np.array(given, dtype=np.int64)
             cell = int((rc[0] + 1) * wp + rc[1] + 1)
             off = float(np.hypot(*(np.asarray(p) - g.cell_center(rc))))
             m = _steps(off, robot.speed, tau) if off > 1e-9 * res else 0
@@ -468,14 +480,77 @@ class PrioritizedPlanner:
             resv.add(i, *self._expand(i, path))
         return OrderResult(order, tuple(paths), tuple(failures), expansions)
 
-    def _search(self, i: int, resv: _Reservations, max_arrival: int) -> tuple[int, LatticePath | None, int]:
+    def plan_around(
+        self,
+        order: Sequence[int],
+        reserved: Mapping[int, Trajectory],
+        *,
+        deadline: float | None = None,
+        check_cancel: Callable[[], None] | None = None,
+        waits: Mapping[int, int] | None = None,
+    ) -> OrderResult:
+        """Plan only the robots in ``order`` (highest priority first) around the ``reserved`` robots' given
+        trajectories (robot index → trajectory from t = 0, resting at its end afterwards), which stay as they
+        are. The result's paths are None for the reserved robots; it stops at the first robot that fails.
+
+        The reserved trajectories are sampled at the lattice steps and taken as linear in between: exact when
+        their samples lie on the lattice (a plan of this planner, spliced at a lattice time), a close
+        approximation otherwise, so the caller validates the whole plan (plan repair does). ``waits``: robot
+        index → lattice steps it must first wait at its start (a delayed robot).
+        """
+        order = tuple(int(i) for i in order)
+        if set(order) & set(reserved) or len(set(order)) != len(order):
+            raise ValueError("the planned and the reserved robots must be distinct")
+        tau = self.time_step
+        expected = int(self.lower_bounds[list(order)].sum()) * 2 + self.n_robots
+        for traj in reserved.values():
+            expected += math.ceil(traj.arrival_time / tau) + 1
+        resv = _Reservations(self, expected)
+        g = self.scenario.grid
+        for j, traj in reserved.items():
+            k = math.ceil(traj.arrival_time / tau - _STEP_EPS)
+            pos = np.ascontiguousarray(traj.position_at(np.arange(k + 1) * tau))
+            rc = g.world_to_cell(pos)
+            resv.add(int(j), pos, ((rc[:, 0] + 1) * self._wp + rc[:, 1] + 1).astype(np.int64))
+        paths: list[LatticePath | None] = [None] * self.n_robots
+        failures: list[tuple[int, int]] = []
+        expansions = 0
+        for i in order:
+            if check_cancel is not None:
+                check_cancel()
+            if deadline is not None and time.monotonic() > deadline:
+                return OrderResult(order, tuple(paths), tuple(failures), expansions, complete=False)
+            status, path, n = self._search(i, resv, int(core.INF_STEPS), (waits or {}).get(i, 0))
+            expansions += n
+            if path is None:
+                failures.append((i, status))
+                break
+            paths[i] = path
+            resv.add(i, *self._expand(i, path))
+        return OrderResult(order, tuple(paths), tuple(failures), expansions)
+
+    def trajectory(self, i: int, path: LatticePath) -> Trajectory:
+        """Robot ``i``'s trajectory along a lattice path (a run of waits at one node is one segment)."""
+        robot = self.scenario.robots[i]
+        xy = self._node_xy(i, path.nodes)
+        same_prev = np.zeros(len(xy), dtype=bool)
+        same_prev[1:] = path.nodes[1:] == path.nodes[:-1]
+        same_next = np.zeros(len(xy), dtype=bool)
+        same_next[:-1] = same_prev[1:]
+        keep = ~(same_prev & same_next)
+        t = path.steps[keep] * self.time_step
+        return Trajectory(robot.id, robot.radius, robot.speed, np.column_stack([t, xy[keep]]))
+
+    def _search(
+        self, i: int, resv: _Reservations, max_arrival: int, wait: int = 0
+    ) -> tuple[int, LatticePath | None, int]:
         r = self._robots[i]
         ox, oy, res = self._origin
         status, nodes, steps, n, length = core.astar(
             self._kind(r.clearance), self._wp, self._dirs, r.msteps, ox, oy, res,
             r.start_node, r.start_cell, r.m0, r.goal_cell, r.goal_node, r.mg, *r.start, *r.goal, r.radius,
             self._heuristic(i), 0 if self.mode == MAPF else 1, resv.arrays(), resv.params(), self.max_expansions,
-            max_arrival,
+            max_arrival, int(wait),
         )  # fmt: skip
         if status != core.FOUND:
             return int(status), None, int(n)
@@ -558,14 +633,7 @@ class PrioritizedPlanner:
         for i, (robot, path) in enumerate(zip(self.scenario.robots, result.paths, strict=True)):
             if path is None:
                 raise ValueError(f"robot {robot.id!r} has no path in this result")
-            xy = self._node_xy(i, path.nodes)
-            same_prev = np.zeros(len(xy), dtype=bool)
-            same_prev[1:] = path.nodes[1:] == path.nodes[:-1]
-            same_next = np.zeros(len(xy), dtype=bool)
-            same_next[:-1] = same_prev[1:]
-            keep = ~(same_prev & same_next)
-            t = path.steps[keep] * self.time_step
-            out.append(Trajectory(robot.id, robot.radius, robot.speed, np.column_stack([t, xy[keep]])))
+            out.append(self.trajectory(i, path))
         return out
 
     def describe_failure(self, result: OrderResult) -> str:

@@ -31,6 +31,7 @@ class Status(enum.StrEnum):
     SOLVED = "solved"
     INFEASIBLE = "infeasible"
     TIMEOUT = "timeout"
+    UNSOLVED = "unsolved"
 
 
 @dataclass(frozen=True, eq=False)

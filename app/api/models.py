@@ -209,7 +209,7 @@ class PlanOut(BaseModel):
         }
     )
 
-    status: Literal["solved", "infeasible", "timeout"]
+    status: Literal["solved", "infeasible", "timeout", "unsolved"]
     method: str = Field(description="the method that ran (for auto: the one it chose)")
     reason: str | None = None
     note: str | None = Field(None, description="a remark for the user, e.g. why auto chose the method that ran")

@@ -1,0 +1,752 @@
+"""Online replanning: repair a plan from time t after events, keeping it unchanged up to t.
+
+The seed paper's robots replan in real time when what they sense differs from their map (Guo & Parker 2002,
+the map-discrepancy assumption): here a :class:`FleetState` holds the scenario as the robots know it now, the
+plan in force and one incremental D* Lite search per robot (Koenig & Likhachev 2002), and
+:meth:`FleetState.repair` applies events (:mod:`planner.events`) at time t:
+
+1. Every robot's state at t on the plan in force: its position and, for a robot between two cell centres, the
+   centre it is heading for. A robot mid-move keeps going to that centre (the straight rest of the move it is
+   on) instead of turning back to its own cell's, unless the new map blocks that move.
+2. The repair scenario: the robots at those states, the new map and goals. When two robots are momentarily in
+   one cell (not a valid start), the repair starts a little later on the current plan.
+3. The affected robots: those an event names, those whose remaining trajectory now passes within their
+   radius + margin of a newly blocked cell, and (freed cells) those whose D* Lite path got shorter. Their
+   D* Lite searches are repaired incrementally; a robot with no path at all either makes the repair
+   ``infeasible`` (a proof) or, with ``park_unreachable``, waits where it is.
+4. Strategies, tried in turn until one gives a plan that passes the validator from t on
+   (:func:`planner.validate.validate_plan` on the repair scenario): ``reprioritize`` plans only the affected
+   robots in space-time around the others' unchanged trajectories; ``recoordinate`` runs method
+   ``coordination`` on everybody's D* Lite paths (up to its robot limit); ``replan`` plans every robot afresh
+   (prioritized, longest first). A strategy is anything with a ``name`` and ``__call__(problem, context)``
+   returning a :class:`~planner.result.PlanResult` of the repair scenario, so an LNS refinement around the
+   affected robots plugs in the same way. The result says which one ran (``diagnostics["repair"]``).
+5. The new trajectories are spliced at t: up to t each robot's samples are the old ones.
+
+Time-0 of the repair scenario is t. Exceptions are typed: :class:`~planner.events.EventError` (an event that
+does not fit), :class:`NotRepairable` (no solved plan to repair); "cannot plan" is a non-solved result.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from .base import Cancelled, SolveContext
+from .coordination import MAX_ROBOTS as COORDINATION_MAX_ROBOTS
+from .dstar import DStarLite, with_endpoints
+from .errors import InputError, NoPathError, PlanViolation, ScenarioError
+from .events import (
+    AddRobot,
+    BlockCells,
+    Delay,
+    Event,
+    EventError,
+    FreeCells,
+    RemoveRobot,
+    Sensed,
+    SetGoal,
+    Stop,
+    event_from_dict,
+    events_from_list,
+)
+from .geometry import segment_clearance
+from .maps import GridMap
+from .paths import make_dstar, polyline_arclength
+from .prioritized import DISC, PrioritizedPlanner
+from .result import PlanResult, Status, Trajectory, compute_metrics
+from .scenario import DEFAULT_RADIUS_FRACTION, Robot, Scenario
+from .validate import validate_plan
+
+__all__ = [
+    "Event",
+    "EventError",
+    "FleetState",
+    "NotRepairable",
+    "Recoordinate",
+    "RepairInfo",
+    "RepairProblem",
+    "RepairStrategy",
+    "Replan",
+    "Reprioritize",
+    "default_strategies",
+    "event_from_dict",
+    "events_from_list",
+    "repair",
+    "sense",
+    "splice",
+]
+
+log = logging.getLogger(__name__)
+
+START_RETRY_STEPS = 30  # how often a repair start is moved later when robots share a cell at t
+_EPS_T = 1e-9
+
+
+class NotRepairable(InputError):
+    """There is no solved plan to repair (or it does not fit the scenario)."""
+
+
+# ---------------------------------------------------------------------------------------------- sensing
+def sense(
+    grid: GridMap, hidden: Iterable[tuple[int, int]], positions: npt.ArrayLike, sensor_range: float
+) -> list[tuple[tuple[int, int], int]]:
+    """Hidden cells within ``sensor_range`` (m, from the disc centre to the nearest point of the cell's
+    square) of any robot at ``positions`` ``(N, 2)``: ``(cell, index of the nearest robot)`` per cell."""
+    left = list(hidden)
+    if not left:
+        return []
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    centres = grid.cell_center(np.array(left, dtype=np.int64))
+    half = 0.5 * grid.resolution
+    gap = np.maximum(np.abs(pos[:, None, :] - centres[None, :, :]) - half, 0.0)  # (N, K, 2)
+    dist = np.hypot(gap[..., 0], gap[..., 1])
+    seen = np.flatnonzero(dist.min(axis=0) <= sensor_range)
+    return [(left[k], int(dist[:, k].argmin())) for k in seen.tolist()]
+
+
+# ---------------------------------------------------------------------------------------------- splicing
+def splice(old: Trajectory, t: float, new: Trajectory | None, *, hold_from: float | None = None) -> Trajectory:
+    """The old trajectory up to ``t`` and then ``new`` (whose time 0 is ``t``; None: rest at the position at
+    t). ``hold_from`` < t: the robot stood still from then to t (an added robot: from 0)."""
+    s = old.samples
+    cut = t if hold_from is None else hold_from
+    head = s[s[:, 0] < cut - _EPS_T]
+    p_cut = old.position_at(cut)
+    rows = [head, [[cut, *p_cut]]]
+    if cut < t - _EPS_T:
+        rows.append([[t, *p_cut]])
+    if new is not None and len(new.samples) > 1:
+        tail = np.array(new.samples[1:], copy=True)
+        tail[:, 0] += t
+        rows.append(tail)
+    samples = np.vstack([np.asarray(r, dtype=np.float64).reshape(-1, 3) for r in rows])
+    return Trajectory(old.robot_id, old.radius, old.speed, samples)
+
+
+def _shift(traj: Trajectory, t: float) -> Trajectory:
+    """The part of ``traj`` from t on, with t as time 0."""
+    s = traj.samples
+    tail = s[s[:, 0] > t + _EPS_T].copy()
+    tail[:, 0] -= t
+    head = np.array([[0.0, *traj.position_at(t)]])
+    return Trajectory(traj.robot_id, traj.radius, traj.speed, np.vstack([head, tail]))
+
+
+# ---------------------------------------------------------------------------------------------- states
+@dataclass(frozen=True)
+class _State:
+    position: tuple[float, float]
+    entry: tuple[int, int] | None  # the cell centre it is heading for (None: free to go anywhere)
+
+
+def _is_centre(grid: GridMap, p: npt.NDArray[np.float64]) -> bool:
+    c = grid.cell_center(grid.world_to_cell(p))
+    return bool(np.all(np.abs(c - p) <= 1e-9 * max(1.0, grid.resolution)))
+
+
+def _state_at(grid: GridMap, traj: Trajectory, t: float) -> _State:
+    """Position at t and, between cell centres, the next centre of the trajectory after t."""
+    p = traj.position_at(t)
+    pos = (float(p[0]), float(p[1]))
+    if _is_centre(grid, p):
+        return _State(pos, None)
+    s = traj.samples
+    for k in np.flatnonzero(s[:, 0] > t + _EPS_T).tolist():
+        q = s[k, 1:]
+        if np.hypot(*(q - p)) > 1e-9 and _is_centre(grid, q):
+            rc = grid.world_to_cell(q)
+            return _State(pos, (int(rc[0]), int(rc[1])))
+    return _State(pos, None)
+
+
+# ---------------------------------------------------------------------------------------------- strategies
+@dataclass(frozen=True, eq=False)
+class RepairProblem:
+    """What a repair strategy plans (times from t = 0).
+
+    Attributes:
+        scenario: the robots at their states at t, the new map and goals.
+        kept: robot id → its unchanged trajectory from t, for every robot not affected.
+        affected: the ids that must be planned anew (scenario order).
+        start_cells: robot id → the cell a robot stopped mid-move drives to first.
+        paths: robot id → ``(M, 2)`` D* Lite polyline from its state to its goal (affected robots; every robot
+            when a strategy asked for all, see :attr:`RepairStrategy.needs_all_paths`).
+        waits: robot id → seconds it must stand still first (delayed robots).
+        method: the method of the plan being repaired.
+        seed: the seed of the run.
+    """
+
+    scenario: Scenario
+    kept: Mapping[str, Trajectory]
+    affected: tuple[str, ...]
+    start_cells: Mapping[str, tuple[int, int]]
+    paths: Mapping[str, npt.NDArray[np.float64]]
+    waits: Mapping[str, float]
+    method: str
+    seed: int
+
+
+class RepairStrategy(Protocol):
+    """A way to plan a :class:`RepairProblem`; returns a result of ``problem.scenario`` (any status)."""
+
+    name: str
+    needs_all_paths: bool
+
+    def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult: ...
+
+
+def _index_maps(problem: RepairProblem) -> tuple[dict[int, tuple[int, int]], dict[str, int]]:
+    ids = {r.id: i for i, r in enumerate(problem.scenario.robots)}
+    return {ids[k]: v for k, v in problem.start_cells.items()}, ids
+
+
+def _prioritized(problem: RepairProblem, only: Sequence[int], kept: Mapping[int, Trajectory]) -> PrioritizedPlanner:
+    start_cells, _ = _index_maps(problem)
+    s = problem.scenario
+    model = DISC if (kept or start_cells or s.connectivity == 8) else None
+    return PrioritizedPlanner(s, start_cells=start_cells, only=only, collision_model=model)
+
+
+def _plan_subset(problem: RepairProblem, context: SolveContext, method: str, ids: Sequence[str]) -> PlanResult:
+    s = problem.scenario
+    _, index = _index_maps(problem)
+    only = [index[i] for i in ids]
+    kept = {index[k]: tr for k, tr in problem.kept.items()}
+    try:
+        planner = _prioritized(problem, only, kept)
+    except NoPathError as exc:
+        return PlanResult.failure(Status.INFEASIBLE, method, str(exc))
+    order = sorted(only, key=lambda i: -int(planner.lower_bounds[i]))
+    waits = {index[k]: math.ceil(v / planner.time_step - 1e-9) for k, v in problem.waits.items() if index[k] in only}
+    result = planner.plan_around(order, kept, deadline=context.deadline, check_cancel=context.check_cancel, waits=waits)
+    if not result.complete:
+        return PlanResult.failure(Status.TIMEOUT, method, "time limit reached while repairing")
+    if result.failures:
+        return PlanResult.failure(Status.UNSOLVED, method, planner.describe_failure(result))
+    trajs = [planner.trajectory(i, result.paths[i]) if i in only else kept[i] for i in range(s.n_robots)]
+    return PlanResult.success(s, method, trajs, diagnostics={"time_step_s": planner.time_step})
+
+
+@dataclass(frozen=True)
+class Reprioritize:
+    """Plan only the affected robots (longest first) in space-time around the others' kept trajectories."""
+
+    name: str = "reprioritize"
+    needs_all_paths: bool = False
+
+    def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult:
+        return _plan_subset(problem, context, "prioritized", problem.affected)
+
+
+@dataclass(frozen=True)
+class Replan:
+    """Plan every robot afresh from its state at t (prioritized, longest first)."""
+
+    name: str = "replan"
+    needs_all_paths: bool = False
+
+    def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult:
+        everyone = tuple(r.id for r in problem.scenario.robots)
+        return _plan_subset(replace(problem, kept={}), context, "prioritized", everyone)
+
+
+@dataclass(frozen=True)
+class Recoordinate:
+    """Method ``coordination`` on every robot's D* Lite path (robots keep their paths, only their timing is
+    planned; Guo & Parker's velocity planning). Declines (``unsolved``) above its robot limit or with delays."""
+
+    name: str = "recoordinate"
+    needs_all_paths: bool = True
+
+    def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult:
+        from .registry import default_registry
+
+        s = problem.scenario
+        if s.n_robots > COORDINATION_MAX_ROBOTS or problem.waits:
+            return PlanResult.failure(Status.UNSOLVED, "coordination", "not applicable to this repair")
+        info = default_registry().get("coordination")
+        ctx = replace(context, paths=dict(problem.paths))
+        try:
+            return info.planner(s, time_limit_s=max(context.time_left(), 1e-3), seed=problem.seed, context=ctx)
+        except Cancelled as exc:
+            return PlanResult.failure(Status.TIMEOUT, "coordination", f"cancelled: {exc}")
+
+
+def default_strategies(n_robots: int, method: str) -> tuple[RepairStrategy, ...]:
+    """Small fleets planned by coordination re-coordinate first; others re-prioritise the affected robots;
+    planning everyone afresh is the last resort."""
+    small = n_robots <= COORDINATION_MAX_ROBOTS and method in ("coordination", "auto")
+    first: tuple[RepairStrategy, ...] = (Recoordinate(),) if small else ()
+    return (*first, Reprioritize(), Replan())
+
+
+# ---------------------------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class RepairInfo:
+    """How a repair went (``PlanResult.diagnostics["repair"]``, as :meth:`to_dict`).
+
+    ``t`` the splice time (it may be a little later than asked, see the module docstring), ``strategy`` the
+    one whose plan was taken (None when none succeeded), ``tried`` every strategy run with its status,
+    ``replanned`` the robots given new trajectories, ``parked`` those cut off from their goals (waiting),
+    ``turned_back`` robots mid-move whose move ahead became blocked.
+    """
+
+    t: float
+    strategy: str | None
+    tried: tuple[tuple[str, str], ...]
+    replanned: tuple[str, ...]
+    parked: tuple[str, ...]
+    turned_back: tuple[str, ...]
+    events: tuple[Event, ...]
+    planning_time_s: float
+    validation_time_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "t": self.t,
+            "strategy": self.strategy,
+            "tried": [{"strategy": n, "status": s} for n, s in self.tried],
+            "replanned": list(self.replanned),
+            "parked": list(self.parked),
+            "turned_back": list(self.turned_back),
+            "events": [e.to_dict() for e in self.events],
+            "planning_time_s": self.planning_time_s,
+            "validation_time_s": self.validation_time_s,
+        }
+
+
+# ---------------------------------------------------------------------------------------------- fleet
+@dataclass
+class _Edit:
+    """The fleet after the events, before planning."""
+
+    occupancy: npt.NDArray[np.bool_]
+    robots: dict[str, Robot]  # id → robot (start as in the plan's scenario, the new goal)
+    added: dict[str, Robot] = field(default_factory=dict)
+    removed: set[str] = field(default_factory=set)
+    named: set[str] = field(default_factory=set)  # robots an event names: always replanned
+    stopped: set[str] = field(default_factory=set)
+    waits: dict[str, float] = field(default_factory=dict)
+    blocked: set[tuple[int, int]] = field(default_factory=set)
+    freed: set[tuple[int, int]] = field(default_factory=set)
+
+
+class FleetState:
+    """A fleet executing a plan: the scenario as the robots know it, the plan in force, one D* Lite search
+    per robot kept across repairs.
+
+    Args:
+        scenario: the problem the plan solves (its map is the robots' map; ``hidden_obstacles`` are ignored).
+        plan: a solved plan of it.
+        strategies: tried in order (default: :func:`default_strategies`).
+        park_unreachable: a robot that no longer has a path waits where it is (the others go on); otherwise
+            such a repair is ``infeasible``.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        plan: PlanResult,
+        *,
+        strategies: Sequence[RepairStrategy] | None = None,
+        park_unreachable: bool = False,
+    ) -> None:
+        if not plan.solved or not plan.trajectories:
+            raise NotRepairable(
+                f"the plan is {plan.status.value}, not solved: there is nothing to repair", field="plan"
+            )
+        ids = [r.id for r in scenario.robots]
+        if sorted(ids) != sorted(tr.robot_id for tr in plan.trajectories):
+            raise NotRepairable("the plan's robots are not the scenario's robots", field="plan")
+        self.scenario = scenario.replace(hidden_obstacles=()) if scenario.hidden_obstacles else scenario
+        self.plan = plan
+        self.version = 0
+        self.park_unreachable = park_unreachable
+        self._strategies = tuple(strategies) if strategies is not None else None
+        self._dstar: dict[str, DStarLite] = {}
+
+    # ------------------------------------------------------------------ D* Lite
+    def prepare(self) -> None:
+        """Build every robot's D* Lite search now (the first repair does it otherwise)."""
+        for r in self.scenario.robots:
+            self._dstar_path(self.scenario, r, None)
+
+    def _dstar_path(self, scen: Scenario, robot: Robot, start_cell: tuple[int, int] | None) -> npt.NDArray[np.float64]:
+        """The robot's D* Lite polyline from its start (via ``start_cell``) to its goal, repairing its search."""
+        g = scen.grid
+        occ = g.occupancy
+        goal_cell = tuple(int(v) for v in g.world_to_cell(robot.goal))
+        cell = start_cell or tuple(int(v) for v in g.world_to_cell(robot.start))
+        inst = self._dstar.get(robot.id)
+        c = inst.costs if inst is not None else None
+        w = scen.weights
+        if c is None or inst.goal != goal_cell or (c.rho, *c.alpha) != (w.rho, *w.alpha) or c.grid.shape != g.shape:
+            inst = make_dstar(scen, robot)
+            self._dstar[robot.id] = inst
+        else:
+            diff = np.argwhere(inst.costs.occupancy != occ)
+            if diff.size:
+                inst.update_cells(diff, occ[diff[:, 0], diff[:, 1]])
+        inst.move_to(cell)
+        try:
+            gp = inst.plan()
+        except NoPathError as exc:
+            raise NoPathError(f"robot {robot.id!r}: {exc}", robot=robot.id) from None
+        pts = with_endpoints(gp, robot.start, robot.goal)
+        if start_cell is not None and len(pts) >= 2 and np.hypot(*(pts[1] - gp.points[0])) > 1e-12:
+            pts = np.vstack([pts[:1], gp.points[:1], pts[1:]])  # keep going to the centre ahead
+        return pts
+
+    # ------------------------------------------------------------------ repair
+    def repair(
+        self,
+        t: float,
+        events: Sequence[Event] = (),
+        *,
+        time_limit_s: float | None = None,
+        seed: int | None = None,
+        context: SolveContext | None = None,
+    ) -> PlanResult:
+        """Apply ``events`` at time ``t`` and repair the plan; on success the state moves on to the new plan.
+
+        Returns the spliced plan (solved), or a non-solved result with a reason (the state is unchanged).
+        Raises EventError for an event that does not fit the fleet, InputError for a bad ``t``.
+        """
+        if isinstance(t, bool) or not isinstance(t, int | float) or not (math.isfinite(t) and t >= 0):
+            raise InputError(f"must be a finite time >= 0 (s), got {t!r}", field="t")
+        limit = self.scenario.time_limit_s if time_limit_s is None else float(time_limit_s)
+        if not limit > 0:
+            raise InputError(f"must be positive, got {limit}", field="time_limit_s")
+        ctx = (context or SolveContext()).start(limit)
+        t0 = time.perf_counter()
+        edit = self._apply(events)
+        t, scen, states = self._repair_scenario(float(t), edit)
+        by_id = {tr.robot_id: tr for tr in self.plan.trajectories}
+        kept_traj = {rid: _shift(by_id[rid], t) for rid in by_id if rid not in edit.removed}
+        start_cells, turned = self._start_cells(scen, states)
+        affected = self._affected(scen, edit, kept_traj, start_cells, turned)
+        parked: list[str] = []
+        try:
+            scen, paths = self._paths(scen, affected, start_cells, parked)
+        except NoPathError as exc:
+            return self._failure(Status.INFEASIBLE, str(exc), t, edit, events, t0)
+        strategies = self._strategies or default_strategies(scen.n_robots, self.plan.method)
+        if any(s.needs_all_paths for s in strategies):
+            for r in scen.robots:
+                if r.id not in paths:
+                    paths[r.id] = self._safe_path(scen, r, start_cells.get(r.id))
+        kept = {rid: tr for rid, tr in kept_traj.items() if rid not in affected}
+        problem = RepairProblem(
+            scen, kept, tuple(r.id for r in scen.robots if r.id in affected), start_cells, paths,
+            dict(edit.waits),
+            self.plan.method, self.scenario.seed if seed is None else int(seed),
+        )  # fmt: skip
+        tried: list[tuple[str, str]] = []
+        chosen: PlanResult | None = None
+        strategy_name = None
+        validation = 0.0
+        for strat in strategies:
+            try:
+                ctx.check_cancel()
+            except Cancelled as exc:
+                return self._failure(Status.TIMEOUT, f"cancelled: {exc}", t, edit, events, t0, tried)
+            if ctx.expired():
+                break
+            res = strat(problem, ctx)
+            if res.solved:
+                tv = time.perf_counter()
+                try:
+                    validate_plan(scen, res)
+                except PlanViolation as exc:
+                    log.info("repair strategy %s gave a plan that fails validation: %s", strat.name, exc)
+                    res = PlanResult.failure(Status.UNSOLVED, res.method, f"failed validation: {exc}")
+                validation += time.perf_counter() - tv
+            tried.append((strat.name, res.status.value))
+            if res.solved:
+                chosen, strategy_name = res, strat.name
+                break
+        if chosen is None:
+            status = Status.TIMEOUT if ctx.expired() else Status.UNSOLVED
+            why = "; ".join(f"{n}: {s}" for n, s in tried) or "no strategy ran"
+            return self._failure(status, f"no repair found at t={t:g} s ({why})", t, edit, events, t0, tried)
+        planning = time.perf_counter() - t0 - validation
+        new_by_id = {tr.robot_id: tr for tr in chosen.trajectories}
+        replanned = tuple(r.id for r in scen.robots if r.id in affected)
+        trajs = []
+        for r in scen.robots:
+            new = new_by_id[r.id]
+            if r.id in edit.added:
+                base = Trajectory(r.id, r.radius, r.speed, np.array([[0.0, *r.start]]))
+                trajs.append(splice(base, t, new, hold_from=0.0) if t > 0 else new)
+            else:
+                trajs.append(splice(by_id[r.id], t, new if r.id in affected else kept_traj[r.id]))
+        full = self._full_scenario(scen, edit)
+        info = RepairInfo(
+            t, strategy_name, tuple(tried), replanned, tuple(parked), tuple(turned), tuple(events), planning, validation
+        )
+        result = PlanResult(
+            Status.SOLVED, chosen.method, None, tuple(trajs),
+            compute_metrics(trajs, full.weights, planning),
+            {**chosen.diagnostics, "repair": info.to_dict()},
+            _note(parked),
+        )  # fmt: skip
+        self.scenario, self.plan = full, result
+        self.version += 1
+        return result
+
+    # ------------------------------------------------------------------ steps
+    def _apply(self, events: Sequence[Event]) -> _Edit:
+        s = self.scenario
+        g = s.grid
+        edit = _Edit(np.array(g.occupancy, copy=True), {r.id: r for r in s.robots})
+        for k, ev in enumerate(events):
+            where = f"events[{k}]"
+            if isinstance(ev, BlockCells | FreeCells | Sensed):
+                cells = np.array(ev.cells, dtype=np.int64).reshape(-1, 2)
+                inside = g.in_bounds(cells)
+                if not inside.all():
+                    bad = tuple(int(v) for v in cells[~inside][0])
+                    raise EventError(f"cell {bad} is outside the {g.shape[0]}x{g.shape[1]} map", field=f"{where}.cells")
+                occupied = not isinstance(ev, FreeCells)
+                edit.occupancy[cells[:, 0], cells[:, 1]] = occupied
+                for c in map(tuple, cells.tolist()):
+                    (edit.blocked if occupied else edit.freed).add(c)
+                    (edit.freed if occupied else edit.blocked).discard(c)
+                if isinstance(ev, Sensed):
+                    self._robot(edit, ev.robot, where)
+                continue
+            if isinstance(ev, AddRobot):
+                r = ev.robot
+                if r.id in edit.robots:
+                    raise EventError(f"robot {r.id!r} is already in the fleet", field=f"{where}.robot.id", robot=r.id)
+                radius = r.radius if r.radius > 0 else DEFAULT_RADIUS_FRACTION * g.resolution
+                r = Robot(r.id, r.start, _centre(g, r.goal, where, r.id), radius, r.speed)
+                edit.robots[r.id] = edit.added[r.id] = r
+                edit.named.add(r.id)
+                continue
+            robot = self._robot(edit, ev.robot, where)
+            if isinstance(ev, RemoveRobot):
+                del edit.robots[robot.id]
+                edit.added.pop(robot.id, None)
+                edit.removed.add(robot.id)
+                if not edit.robots:
+                    raise EventError("the last robot cannot leave the fleet", field=f"{where}.robot", robot=robot.id)
+            elif isinstance(ev, SetGoal):
+                edit.robots[robot.id] = replace(robot, goal=_centre(g, ev.goal, f"{where}.goal", robot.id))
+                edit.stopped.discard(robot.id)
+            elif isinstance(ev, Stop):
+                edit.stopped.add(robot.id)
+            elif isinstance(ev, Delay):
+                edit.waits[robot.id] = edit.waits.get(robot.id, 0.0) + ev.duration
+            edit.named.add(robot.id)
+        return edit
+
+    @staticmethod
+    def _robot(edit: _Edit, rid: str, where: str) -> Robot:
+        if rid not in edit.robots:
+            raise EventError(f"no robot {rid!r} in the fleet", field=f"{where}.robot", robot=rid)
+        return edit.robots[rid]
+
+    def _repair_scenario(self, t: float, edit: _Edit) -> tuple[float, Scenario, dict[str, _State]]:
+        """The robots at their states at t (or a little later, when two share a cell at t)."""
+        by_id = {tr.robot_id: tr for tr in self.plan.trajectories}
+        g = self.scenario.grid.with_occupancy(edit.occupancy)
+        vmax = max(r.speed for r in edit.robots.values())
+        step = 0.25 * g.resolution / vmax
+        for attempt in range(START_RETRY_STEPS + 1):
+            states = {
+                rid: _State(r.start, None) if rid in edit.added else _state_at(g, by_id[rid], t)
+                for rid, r in edit.robots.items()
+            }
+            cells = [tuple(g.world_to_cell(st.position).tolist()) for st in states.values()]
+            if len(set(cells)) == len(cells) or attempt == START_RETRY_STEPS:
+                break
+            t += step
+        robots = []
+        for rid, r in edit.robots.items():
+            p = states[rid].position
+            goal = p if rid in edit.stopped else r.goal
+            robots.append(Robot(rid, p, goal, r.radius, r.speed))
+        try:
+            scen = self.scenario.replace(grid=g, robots=tuple(robots))
+        except ScenarioError as exc:
+            raise EventError(
+                f"the fleet at t={t:g} s is not a valid start: {exc}", field=exc.field, robot=exc.robot
+            ) from None
+        return t, scen, states
+
+    def _start_cells(
+        self, scen: Scenario, states: Mapping[str, _State]
+    ) -> tuple[dict[str, tuple[int, int]], list[str]]:
+        """Robots mid-move go on to the centre ahead when that move is still clear; the others turn back."""
+        g = scen.grid
+        out: dict[str, tuple[int, int]] = {}
+        turned: list[str] = []
+        for r in scen.robots:
+            st = states[r.id]
+            if st.entry is None or tuple(g.world_to_cell(st.position).tolist()) == st.entry:
+                if st.entry is not None and not self._clear(scen, r, st.entry):
+                    turned.append(r.id)
+                continue
+            if self._clear(scen, r, st.entry):
+                out[r.id] = st.entry
+            else:
+                turned.append(r.id)
+        return out, turned
+
+    @staticmethod
+    def _clear(scen: Scenario, r: Robot, cell: tuple[int, int]) -> bool:
+        g = scen.grid
+        clear = scen.clearance(r)
+        centre = g.cell_center(np.array(cell))
+        return float(segment_clearance(g, r.start, centre, search_radius=clear)[0]) >= clear - 1e-9
+
+    def _affected(
+        self,
+        scen: Scenario,
+        edit: _Edit,
+        kept: Mapping[str, Trajectory],
+        start_cells: Mapping[str, tuple[int, int]],
+        turned: Sequence[str],
+    ) -> set[str]:
+        out = set(edit.named) | set(turned) | set(edit.added)
+        out |= {r.id for r in scen.robots if r.id in edit.stopped}
+        g = scen.grid
+        if edit.blocked:
+            new = np.zeros(g.shape, dtype=bool)
+            cells = np.array(sorted(edit.blocked), dtype=np.int64)
+            new[cells[:, 0], cells[:, 1]] = True
+            only_new = g.with_occupancy(new)
+            for r in scen.robots:
+                tr = kept.get(r.id)
+                if tr is None or r.id in out:
+                    continue
+                xy = tr.xy
+                a, b = (xy[:-1], xy[1:]) if len(xy) > 1 else (xy, xy)
+                need = scen.clearance(r)
+                d = segment_clearance(only_new, a, b, search_radius=need)
+                inner = _interior(g, a, b, need)
+                if np.any((d < need - 1e-9) & inner):
+                    out.add(r.id)
+        if edit.freed:
+            for r in scen.robots:
+                tr = kept.get(r.id)
+                if tr is None or r.id in out or tr.length <= 1e-9:
+                    continue
+                try:
+                    pts = self._dstar_path(scen, r, start_cells.get(r.id))
+                except NoPathError:
+                    continue
+                if polyline_arclength(pts)[-1] < tr.length - 1e-6:
+                    out.add(r.id)
+        return out
+
+    def _paths(
+        self, scen: Scenario, affected: set[str], start_cells: Mapping[str, tuple[int, int]], parked: list[str]
+    ) -> tuple[Scenario, dict[str, npt.NDArray[np.float64]]]:
+        """D* Lite paths of the affected robots; robots without one are parked (or NoPathError)."""
+        paths: dict[str, npt.NDArray[np.float64]] = {}
+        for r in scen.robots:
+            if r.id not in affected:
+                continue
+            if math.dist(r.start, r.goal) <= 1e-9:
+                paths[r.id] = np.array([r.goal], dtype=np.float64)
+                continue
+            try:
+                paths[r.id] = self._dstar_path(scen, r, start_cells.get(r.id))
+            except NoPathError:
+                if not self.park_unreachable:
+                    raise
+                parked.append(r.id)
+                paths[r.id] = np.array([r.start], dtype=np.float64)
+        if parked:
+            robots = tuple(replace(r, goal=r.start) if r.id in parked else r for r in scen.robots)
+            scen = scen.replace(robots=robots)
+        return scen, paths
+
+    def _safe_path(self, scen: Scenario, r: Robot, start_cell: tuple[int, int] | None) -> npt.NDArray[np.float64]:
+        if math.dist(r.start, r.goal) <= 1e-9:
+            return np.array([r.goal], dtype=np.float64)
+        try:
+            return self._dstar_path(scen, r, start_cell)
+        except NoPathError:
+            return np.array([r.start, r.goal], dtype=np.float64)  # a planner that needs it fails honestly
+
+    def _full_scenario(self, scen: Scenario, edit: _Edit) -> Scenario:
+        """The plan's scenario after the repair: the original starts (an added robot's where it joined), the
+        new goals and map."""
+        starts = {r.id: r.start for r in self.scenario.robots} | {k: r.start for k, r in edit.added.items()}
+        robots = tuple(replace(r, start=starts[r.id]) for r in scen.robots)
+        return _unchecked(self.scenario, grid=scen.grid, robots=robots)
+
+    def _failure(
+        self,
+        status: Status,
+        reason: str,
+        t: float,
+        edit: _Edit,
+        events: Sequence[Event],
+        t0: float,
+        tried: Sequence[tuple[str, str]] = (),
+    ) -> PlanResult:
+        info = RepairInfo(t, None, tuple(tried), (), (), (), tuple(events), time.perf_counter() - t0, 0.0)
+        return PlanResult.failure(status, self.plan.method, reason, diagnostics={"repair": info.to_dict()})
+
+
+def _interior(
+    grid: GridMap, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64], need: float
+) -> npt.NDArray[np.bool_]:
+    """Segments not merely at their clearance from the map border (segment_clearance counts the border)."""
+    (x0, y0), (x1, y1) = grid.extent
+    border = np.inf * np.ones(len(a))
+    for p in (a, b):
+        border = np.minimum(border, np.min([p[:, 0] - x0, x1 - p[:, 0], p[:, 1] - y0, y1 - p[:, 1]], axis=0))
+    return border >= need - 1e-9
+
+
+def _centre(grid: GridMap, xy: tuple[float, float], where: str, robot: str) -> tuple[float, float]:
+    p = np.asarray(xy, dtype=np.float64)
+    if not grid.contains(p):
+        raise EventError(f"{tuple(xy)} is outside the map", field=where, robot=robot)
+    c = grid.cell_center(grid.world_to_cell(p))
+    return (float(c[0]), float(c[1]))
+
+
+def _unchecked(s: Scenario, **changes: Any) -> Scenario:
+    """A scenario whose starts may no longer be valid placements on the new map (a cell blocked where a robot
+    started long ago): the repaired plan's record, not a planning input."""
+    try:
+        return s.replace(**changes)
+    except ScenarioError:
+        out = object.__new__(Scenario)
+        for f in Scenario.__dataclass_fields__:
+            object.__setattr__(out, f, changes.get(f, getattr(s, f)))
+        object.__setattr__(out, "map_spec", None)
+        return out
+
+
+def _note(parked: Sequence[str]) -> str | None:
+    if not parked:
+        return None
+    return f"robot(s) {', '.join(parked)} cannot reach their goals on the known map and wait where they are"
+
+
+def repair(
+    scenario: Scenario,
+    plan: PlanResult,
+    t: float,
+    events: Sequence[Event] = (),
+    **options: Any,
+) -> PlanResult:
+    """One-shot :meth:`FleetState.repair` (``options``: ``time_limit_s``, ``seed``, ``context``,
+    ``strategies``, ``park_unreachable``)."""
+    kw = {k: options.pop(k) for k in ("strategies", "park_unreachable") if k in options}
+    return FleetState(scenario, plan, **kw).repair(t, events, **options)
