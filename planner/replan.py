@@ -254,8 +254,13 @@ class Replan:
     needs_all_paths: bool = False
 
     def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult:
-        everyone = tuple(r.id for r in problem.scenario.robots)
-        return _plan_subset(replace(problem, kept={}), context, "prioritized", everyone)
+        s = problem.scenario
+        still = {r.id for r in s.robots if math.dist(r.start, r.goal) <= 1e-9 and r.id not in problem.waits}
+        rest = {
+            r.id: Trajectory(r.id, r.radius, r.speed, np.array([[0.0, *r.start]])) for r in s.robots if r.id in still
+        }
+        moving = tuple(r.id for r in s.robots if r.id not in still)
+        return _plan_subset(replace(problem, kept=rest), context, "prioritized", moving)
 
 
 @dataclass(frozen=True)
@@ -443,12 +448,15 @@ class FleetState:
             for r in scen.robots:
                 if r.id not in paths:
                     paths[r.id] = self._safe_path(scen, r, start_cells.get(r.id))
-        kept = {rid: tr for rid, tr in kept_traj.items() if rid not in affected}
-        problem = RepairProblem(
-            scen, kept, tuple(r.id for r in scen.robots if r.id in affected), start_cells, paths,
-            dict(edit.waits),
-            self.plan.method, self.scenario.seed if seed is None else int(seed),
-        )  # fmt: skip
+        resting = set()  # stopped or parked robots rest where they are: the others plan around them
+        for r in scen.robots:
+            if r.id in affected and math.dist(r.start, r.goal) <= 1e-9 and r.id not in edit.waits:
+                kept_traj[r.id] = Trajectory(r.id, r.radius, r.speed, np.array([[0.0, *r.start]]))
+                resting.add(r.id)
+        kept = {rid: tr for rid, tr in kept_traj.items() if rid not in affected or rid in resting}
+        planned = tuple(r.id for r in scen.robots if r.id in affected and r.id not in resting)
+        seed = self.scenario.seed if seed is None else int(seed)
+        problem = RepairProblem(scen, kept, planned, start_cells, paths, dict(edit.waits), self.plan.method, seed)
         tried: list[tuple[str, str]] = []
         chosen: PlanResult | None = None
         strategy_name = None
@@ -482,7 +490,7 @@ class FleetState:
         replanned = tuple(r.id for r in scen.robots if r.id in affected)
         trajs = []
         for r in scen.robots:
-            new = new_by_id[r.id]
+            new = new_by_id.get(r.id, kept_traj.get(r.id))
             if r.id in edit.added:
                 base = Trajectory(r.id, r.radius, r.speed, np.array([[0.0, *r.start]]))
                 trajs.append(splice(base, t, new, hold_from=0.0) if t > 0 else new)

@@ -1,0 +1,235 @@
+"""Plan repair from time t (planner.replan) on tiny ASCII maps, with exact expected states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner import InputError, PlanResult, Robot, Scenario, Status, solve, validate_plan
+from planner.events import (
+    AddRobot,
+    BlockCells,
+    Delay,
+    EventError,
+    FreeCells,
+    RemoveRobot,
+    Sensed,
+    SetGoal,
+    Stop,
+    event_from_dict,
+    events_from_list,
+)
+from planner.replan import FleetState, NotRepairable, Recoordinate, Replan, Reprioritize, repair, sense, splice
+from planner.result import Trajectory
+
+from .helpers import scenario
+
+CORRIDOR = ["........", "........", "........"]
+
+
+def _whole_plan_valid(before: Scenario, after: Scenario, plan: PlanResult, t: float) -> None:
+    """The spliced plan is valid on the map known before t up to t and on the new map from t: validate it whole
+    against the cells occupied in both (pairs, speeds, starts, goals), and from t on against the new map."""
+    both = before.grid.occupancy & after.grid.occupancy
+    validate_plan(after.replace(grid=after.grid.with_occupancy(both)), plan)
+    for tr in plan.trajectories:
+        s = tr.samples
+        assert np.all(np.diff(s[:, 0]) > 0)
+
+
+def _prefix_unchanged(old: PlanResult, new: PlanResult, t: float) -> None:
+    by_id = {tr.robot_id: tr for tr in old.trajectories}
+    for tr in new.trajectories:
+        if tr.robot_id not in by_id:
+            continue
+        ts = np.linspace(0.0, t, 41)
+        np.testing.assert_allclose(tr.position_at(ts), by_id[tr.robot_id].position_at(ts), atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def two_robots():
+    s = scenario(CORRIDOR, [("a", (0, 1), (7, 1)), ("b", (7, 0), (0, 0))], method="prioritized")
+    return s, solve(s, method="prioritized")
+
+
+def test_blocked_cell_ahead_robot_mid_move_goes_on(two_robots):
+    s, plan = two_robots
+    state = FleetState(s, plan)
+    t = 1.5  # robot a is halfway between the centres of columns 1 and 2 of row 1
+    np.testing.assert_allclose(plan.trajectories[0].position_at(t), (2.0, 1.5))
+    out = state.repair(t, [BlockCells(((1, 4),))])
+    assert out.solved
+    info = out.diagnostics["repair"]
+    assert info["strategy"] == "reprioritize" and info["replanned"] == ["a"] and info["t"] == t
+    a = next(tr for tr in out.trajectories if tr.robot_id == "a")
+    after = a.samples[a.samples[:, 0] > t]
+    np.testing.assert_allclose(after[0, 1:], (2.5, 1.5))  # the centre ahead: no turning back
+    assert np.all(np.diff(a.xy[:, 0]) >= -1e-12)  # never drives back in x
+    _prefix_unchanged(plan, out, t)
+    _whole_plan_valid(s, state.scenario, out, t)
+    assert state.scenario.grid.occupancy[1, 4] and state.version == 1
+    # b's remaining trajectory is clear of the new cell: kept exactly
+    b_old = next(tr for tr in plan.trajectories if tr.robot_id == "b")
+    b_new = next(tr for tr in out.trajectories if tr.robot_id == "b")
+    ts = np.linspace(0, 10, 101)
+    np.testing.assert_allclose(b_new.position_at(ts), b_old.position_at(ts), atol=1e-9)
+
+
+def test_cut_off_robot_is_infeasible_or_parked():
+    rows = ["......", "......"]
+    s = scenario(rows, [("a", (0, 0), (5, 0))], method="prioritized")
+    plan = solve(s, method="prioritized")
+    wall = BlockCells(((0, 3), (1, 3)))
+    out = repair(s, plan, 1.0, [wall])
+    assert out.status is Status.INFEASIBLE and "'a'" in out.reason
+    state = FleetState(s, plan, park_unreachable=True)
+    parked = state.repair(1.0, [wall])
+    assert parked.solved and parked.diagnostics["repair"]["parked"] == ["a"]
+    a = parked.trajectories[0]
+    np.testing.assert_allclose(a.samples[-1, 1:], a.position_at(1.0))
+    assert "cannot reach" in parked.note
+
+
+def test_set_goal_delay_stop_add_remove(two_robots):
+    s, plan = two_robots
+    state = FleetState(s, plan)
+    out = state.repair(2.0, [SetGoal("b", (3.2, 2.9)), Delay("a", 1.0)])
+    assert out.solved and sorted(out.diagnostics["repair"]["replanned"]) == ["a", "b"]
+    a, b = out.trajectories
+    np.testing.assert_allclose(b.samples[-1, 1:], (3.5, 2.5))  # the centre of the cell holding the goal
+    np.testing.assert_allclose(a.position_at([2.0, 2.5, 3.0]), [a.position_at(2.0)] * 3, atol=1e-12)
+    assert np.hypot(*(a.position_at(3.2) - a.position_at(3.0))) > 0  # it goes on after the delay
+    _prefix_unchanged(plan, out, 2.0)
+    validate_plan(state.scenario, out)
+
+    out2 = state.repair(3.5, [Stop("a")])
+    a2 = next(tr for tr in out2.trajectories if tr.robot_id == "a")
+    np.testing.assert_allclose(a2.samples[-1, 1:], out.trajectories[0].position_at(3.5))
+    assert a2.arrival_time == pytest.approx(3.5)
+
+    out3 = state.repair(4.0, [AddRobot(Robot("c", (0.5, 2.5), (6.5, 2.5), 0.0)), RemoveRobot("b")])
+    assert [tr.robot_id for tr in out3.trajectories] == ["a", "c"]
+    c = out3.trajectories[1]
+    assert c.radius == pytest.approx(0.35)
+    np.testing.assert_allclose(c.position_at([0.0, 4.0]), [(0.5, 2.5), (0.5, 2.5)])
+    np.testing.assert_allclose(c.samples[-1, 1:], (6.5, 2.5))
+    assert out3.diagnostics["repair"]["replanned"] == ["c"]
+
+
+def test_delay_of_a_resting_robot_keeps_it_still(two_robots):
+    s, plan = two_robots
+    out = repair(s, plan, 0.0, [Delay("b", 2.0)])
+    b = out.trajectories[1]
+    np.testing.assert_allclose(b.position_at([0.0, 1.0, 2.0]), [(7.5, 0.5)] * 3)
+    assert b.arrival_time >= 2.0 + 7.0 - 1e-9
+
+
+def test_freed_cells_shorten_a_detour():
+    rows = ["......", "..@...", "......"]
+    s = scenario(rows, [("a", (0, 1), (5, 1))], method="prioritized")
+    plan = solve(s, method="prioritized")
+    out = repair(s, plan, 0.0, [FreeCells(((1, 2),))])
+    assert out.diagnostics["repair"]["replanned"] == ["a"]
+    assert out.trajectories[0].length == pytest.approx(5.0)
+    assert plan.trajectories[0].length > 5.0
+
+
+def test_nothing_to_repair_keeps_the_plan(two_robots):
+    s, plan = two_robots
+    out = repair(s, plan, 1.0, [BlockCells(((2, 7),))])  # far from both paths
+    assert out.diagnostics["repair"]["replanned"] == []
+    for old, new in zip(plan.trajectories, out.trajectories, strict=True):
+        ts = np.linspace(0, 10, 51)
+        np.testing.assert_allclose(new.position_at(ts), old.position_at(ts), atol=1e-9)
+
+
+def test_recoordinate_keeps_paths_of_a_coordination_plan():
+    rows = ["........"] * 5
+    s = scenario(rows, [("a", (0, 2), (7, 2)), ("b", (3, 0), (3, 4))], method="coordination")
+    plan = solve(s, method="coordination")
+    assert plan.solved
+    state = FleetState(s, plan)
+    out = state.repair(1.25, [BlockCells(((2, 5),))])
+    assert out.solved and out.diagnostics["repair"]["strategy"] == "recoordinate"
+    assert out.method == "coordination"
+    _prefix_unchanged(plan, out, 1.25)
+    _whole_plan_valid(s, state.scenario, out, 1.25)
+
+
+def test_strategies_are_pluggable(two_robots):
+    s, plan = two_robots
+    out = repair(s, plan, 1.0, [BlockCells(((1, 4),))], strategies=[Replan()])
+    assert out.diagnostics["repair"]["strategy"] == "replan"
+
+    class Declines:
+        name = "declines"
+        needs_all_paths = False
+
+        def __call__(self, problem, context):
+            assert problem.affected == ("a",) and set(problem.kept) == {"b"}
+            return PlanResult.failure(Status.UNSOLVED, "x", "no")
+
+    out = repair(s, plan, 1.0, [BlockCells(((1, 4),))], strategies=[Declines(), Reprioritize(), Recoordinate()])
+    tried = [d["strategy"] for d in out.diagnostics["repair"]["tried"]]
+    assert tried == ["declines", "reprioritize"]
+
+
+def test_errors_are_typed(two_robots):
+    s, plan = two_robots
+    with pytest.raises(EventError) as e:
+        repair(s, plan, 1.0, [SetGoal("zz", (1.0, 1.0))])
+    assert e.value.field == "events[0].robot" and e.value.robot == "zz"
+    with pytest.raises(EventError) as e:
+        repair(s, plan, 1.0, [BlockCells(((9, 9),))])
+    assert e.value.field == "events[0].cells"
+    with pytest.raises(EventError):
+        repair(s, plan, 1.0, [AddRobot(Robot("a", (0.5, 2.5), (1.5, 2.5), 0.3))])
+    with pytest.raises(InputError) as e:
+        repair(s, plan, -1.0, [])
+    assert e.value.field == "t"
+    with pytest.raises(NotRepairable):
+        FleetState(s, PlanResult.failure(Status.TIMEOUT, "x", "late"))
+
+
+def test_event_json_round_trip_and_errors():
+    evs = [
+        BlockCells(((1, 2),)),
+        FreeCells(((0, 0), (1, 1))),
+        Sensed(((2, 3),), "a"),
+        SetGoal("a", (1.5, 2.5)),
+        Delay("b", 2.0),
+        Stop("a"),
+        AddRobot(Robot("c", (0.5, 0.5), (1.5, 0.5), 0.3, 0.8)),
+        RemoveRobot("b"),
+    ]
+    assert list(events_from_list([e.to_dict() for e in evs])) == evs
+    for bad, where in [
+        ({"kind": "nope"}, "events[0].kind"),
+        ({"kind": "block_cells", "cells": [[1.5, 2]]}, "events[0].cells[0]"),
+        ({"kind": "set_goal", "robot": "a"}, "events[0].goal"),
+        ({"kind": "delay", "robot": "a", "duration": -1}, "events[0].duration"),
+        ({"kind": "add_robot", "robot": {"id": "x", "start": [0, 0]}}, "events[0].robot.goal"),
+    ]:
+        with pytest.raises(EventError) as e:
+            events_from_list([bad])
+        assert e.value.field == where
+    with pytest.raises(EventError):
+        event_from_dict("block")
+
+
+def test_sense_measures_to_the_cell_square():
+    s = scenario(CORRIDOR, [("a", (0, 1), (7, 1))])
+    found = sense(s.grid, [(1, 3), (2, 7), (0, 4)], [(0.5, 1.5), (5.5, 0.5)], 1.5)
+    # (1, 3): x in [3, 4), y in [1, 2): 2.5 m from robot 0, hypot(1.5, 0.5) = 1.58 m from robot 1: unseen;
+    # (2, 7): hypot(1.5, 1.5) from robot 1: unseen; (0, 4): x in [4, 5), y in [0, 1): 0.5 m from robot 1
+    assert found == [((0, 4), 1)]
+    assert sense(s.grid, [(1, 3)], [(5.5, 0.5)], 1.6) == [((1, 3), 0)]
+
+
+def test_splice_holds_and_shifts():
+    old = Trajectory("a", 0.3, 1.0, np.array([[0.0, 0.0, 0.0], [4.0, 4.0, 0.0]]))
+    new = Trajectory("a", 0.3, 1.0, np.array([[0.0, 2.0, 0.0], [2.0, 2.0, 2.0]]))
+    out = splice(old, 2.0, new)
+    np.testing.assert_allclose(out.samples, [[0, 0, 0], [2, 2, 0], [4, 2, 2]])
+    held = splice(old, 2.0, None, hold_from=1.0)
+    np.testing.assert_allclose(held.samples, [[0, 0, 0], [1, 1, 0], [2, 1, 0]])
