@@ -436,6 +436,7 @@ class FleetState:
         t, scen, states = self._repair_scenario(float(t), edit)
         by_id = {tr.robot_id: tr for tr in self.plan.trajectories}
         kept_traj = {rid: _shift(by_id[rid], t) for rid in by_id if rid not in edit.removed}
+        suffixes = dict(kept_traj)
         start_cells, turned = self._start_cells(scen, states)
         affected = self._affected(scen, edit, kept_traj, start_cells, turned)
         parked: list[str] = []
@@ -471,8 +472,11 @@ class FleetState:
             res = strat(problem, ctx)
             if res.solved:
                 tv = time.perf_counter()
+                # robots whose trajectories from t are the old ones were validated with the old plan, and are
+                # clear of the new cells (see _affected): checking the others and their pairs is exact
+                changed = {tr.robot_id for tr in res.trajectories if tr is not suffixes.get(tr.robot_id)}
                 try:
-                    validate_plan(scen, res)
+                    validate_plan(scen, res, only=changed)
                 except PlanViolation as exc:
                     log.info("repair strategy %s gave a plan that fails validation: %s", strat.name, exc)
                     res = PlanResult.failure(Status.UNSOLVED, res.method, f"failed validation: {exc}")
@@ -629,20 +633,13 @@ class FleetState:
         out |= {r.id for r in scen.robots if r.id in edit.stopped}
         g = scen.grid
         if edit.blocked:
-            new = np.zeros(g.shape, dtype=bool)
-            cells = np.array(sorted(edit.blocked), dtype=np.int64)
-            new[cells[:, 0], cells[:, 1]] = True
-            only_new = g.with_occupancy(new)
+            lo = g.cell_center(np.array(sorted(edit.blocked), dtype=np.int64)) - 0.5 * g.resolution
+            hi = lo + g.resolution
             for r in scen.robots:
                 tr = kept.get(r.id)
                 if tr is None or r.id in out:
                     continue
-                xy = tr.xy
-                a, b = (xy[:-1], xy[1:]) if len(xy) > 1 else (xy, xy)
-                need = scen.clearance(r)
-                d = segment_clearance(only_new, a, b, search_radius=need)
-                inner = _interior(g, a, b, need)
-                if np.any((d < need - 1e-9) & inner):
+                if _segment_square_distance(tr.xy, lo, hi).min() < scen.clearance(r) + 1e-9:
                     out.add(r.id)
         if edit.freed:
             for r in scen.robots:
@@ -709,15 +706,46 @@ class FleetState:
         return PlanResult.failure(status, self.plan.method, reason, diagnostics={"repair": info.to_dict()})
 
 
-def _interior(
-    grid: GridMap, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64], need: float
-) -> npt.NDArray[np.bool_]:
-    """Segments not merely at their clearance from the map border (segment_clearance counts the border)."""
-    (x0, y0), (x1, y1) = grid.extent
-    border = np.inf * np.ones(len(a))
-    for p in (a, b):
-        border = np.minimum(border, np.min([p[:, 0] - x0, x1 - p[:, 0], p[:, 1] - y0, y1 - p[:, 1]], axis=0))
-    return border >= need - 1e-9
+def _segment_square_distance(
+    xy: npt.NDArray[np.float64], lo: npt.NDArray[np.float64], hi: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
+    """``(S, P)`` exact distance from each segment of the polyline ``xy`` ``(M, 2)`` to each axis-aligned
+    square ``[lo, hi]`` ``(P, 2)``: 0 when they meet, else the least of the end points' distances to the
+    square and the corners' distances to the segment (a segment and a convex polygon apart)."""
+    a = (xy[:-1] if len(xy) > 1 else xy)[:, None, :]
+    b = (xy[1:] if len(xy) > 1 else xy)[:, None, :]
+    lo_, hi_ = lo[None], hi[None]
+
+    def to_box(p: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        g = np.maximum(np.maximum(lo_ - p, p - hi_), 0.0)
+        return np.hypot(g[..., 0], g[..., 1])
+
+    best = np.minimum(to_box(a), to_box(b))
+    ab = b - a
+    ll = np.maximum((ab * ab).sum(-1), 1e-300)
+    for cx, cy in (
+        (lo_[..., 0], lo_[..., 1]),
+        (lo_[..., 0], hi_[..., 1]),
+        (hi_[..., 0], lo_[..., 1]),
+        (hi_[..., 0], hi_[..., 1]),
+    ):
+        c = np.stack(np.broadcast_arrays(cx, cy), -1)
+        u = np.clip(((c - a) * ab).sum(-1) / ll, 0.0, 1.0)
+        d = c - a - u[..., None] * ab
+        best = np.minimum(best, np.hypot(d[..., 0], d[..., 1]))
+    # Liang–Barsky: does the segment cross the square?
+    t0 = np.zeros(best.shape)
+    t1 = np.ones(best.shape)
+    for k in range(2):
+        dk = np.broadcast_to(ab[..., k], best.shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta = (lo_[..., k] - a[..., k]) / dk
+            tb = (hi_[..., k] - a[..., k]) / dk
+        flat = np.abs(dk) < 1e-300
+        inside = (a[..., k] >= lo_[..., k]) & (a[..., k] <= hi_[..., k])
+        t0 = np.where(flat, np.where(inside, t0, 2.0), np.maximum(t0, np.minimum(ta, tb)))
+        t1 = np.where(flat, np.where(inside, t1, -1.0), np.minimum(t1, np.maximum(ta, tb)))
+    return np.where(t0 <= t1, 0.0, best)
 
 
 def _centre(grid: GridMap, xy: tuple[float, float], where: str, robot: str) -> tuple[float, float]:

@@ -14,7 +14,7 @@ shares no code with the planners' own collision machinery. Used by every planner
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 
 import numpy as np
 
@@ -30,16 +30,27 @@ DIST_TOL = 1e-9  # m: discs may touch, not overlap
 _PAIR_CHUNK = 2_000_000  # pair-intervals per vectorised block
 
 
-def validate_plan(scenario: Scenario, plan: PlanResult | Sequence[Trajectory]) -> None:
+def validate_plan(
+    scenario: Scenario, plan: PlanResult | Sequence[Trajectory], *, only: Collection[str] | None = None
+) -> None:
     """Raise :class:`PlanViolation` for the first problem (format problems first, then the earliest in
-    time); return None when the plan is safe and complete."""
-    found = find_violations(scenario, plan, first_only=True)
+    time); return None when the plan is safe and complete.
+
+    ``only``: check the map clearance of these robots and every pair that involves one of them (the format
+    of every trajectory is checked anyway). Plan repair uses it for the robots it replanned: the others'
+    trajectories are unchanged and were checked before.
+    """
+    found = find_violations(scenario, plan, first_only=True, only=only)
     if found:
         raise found[0]
 
 
 def find_violations(
-    scenario: Scenario, plan: PlanResult | Sequence[Trajectory], *, first_only: bool = False
+    scenario: Scenario,
+    plan: PlanResult | Sequence[Trajectory],
+    *,
+    first_only: bool = False,
+    only: Collection[str] | None = None,
 ) -> list[PlanViolation]:
     """All violations found (sorted: format problems, then by time); empty when the plan is valid."""
     trajs = tuple(plan.trajectories if isinstance(plan, PlanResult) else plan)
@@ -48,7 +59,8 @@ def find_violations(
         return found[:1] if first_only else found
     by_id = {t.robot_id: t for t in trajs}
     ordered = [by_id[r.id] for r in scenario.robots]
-    found = _check_static(scenario, ordered) + _check_pairs(scenario, ordered)
+    mask = None if only is None else np.array([r.id in only for r in scenario.robots])
+    found = _check_static(scenario, ordered, mask) + _check_pairs(scenario, ordered, mask)
     found.sort(key=lambda v: v.time if v.time is not None else -1.0)
     return found[:1] if first_only else found
 
@@ -119,9 +131,11 @@ def _check_format(scenario: Scenario, trajs: tuple[Trajectory, ...]) -> list[Pla
     return out
 
 
-def _check_static(scenario: Scenario, trajs: list[Trajectory]) -> list[PlanViolation]:
+def _check_static(scenario: Scenario, trajs: list[Trajectory], mask: np.ndarray | None) -> list[PlanViolation]:
     out = []
-    for robot, t in zip(scenario.robots, trajs, strict=True):
+    for k, (robot, t) in enumerate(zip(scenario.robots, trajs, strict=True)):
+        if mask is not None and not mask[k]:
+            continue
         xy = t.xy
         p0 = xy[:-1] if len(xy) > 1 else xy
         p1 = xy[1:] if len(xy) > 1 else xy
@@ -151,14 +165,17 @@ def _first_contact(d0: np.ndarray, d1: np.ndarray, r: float) -> float:
     return float(np.clip((-b - np.sqrt(disc)) / (2 * a), 0.0, 1.0))
 
 
-def _check_pairs(scenario: Scenario, trajs: list[Trajectory]) -> list[PlanViolation]:
+def _check_pairs(scenario: Scenario, trajs: list[Trajectory], mask: np.ndarray | None) -> list[PlanViolation]:
     n = len(trajs)
-    if n < 2:
+    if n < 2 or (mask is not None and not mask.any()):
         return []
     times = np.unique(np.concatenate([t.times for t in trajs] + [np.zeros(1)]))
     pos = np.stack([t.position_at(times) for t in trajs])  # (N, K, 2)
     radii = np.array([r.radius for r in scenario.robots])
     ii, jj = np.triu_indices(n, k=1)
+    if mask is not None:
+        keep = mask[ii] | mask[jj]
+        ii, jj = ii[keep], jj[keep]
     k = len(times)
     per_chunk = max(1, _PAIR_CHUNK // max(k, 1))
     worst: dict[tuple[int, int], tuple[float, float, float]] = {}

@@ -233,3 +233,19 @@ def test_splice_holds_and_shifts():
     np.testing.assert_allclose(out.samples, [[0, 0, 0], [2, 2, 0], [4, 2, 2]])
     held = splice(old, 2.0, None, hold_from=1.0)
     np.testing.assert_allclose(held.samples, [[0, 0, 0], [1, 1, 0], [2, 1, 0]])
+
+
+def test_segment_square_distance_matches_dense_sampling():
+    from planner.replan import _segment_square_distance
+
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(0, 4, (6, 2))
+    lo = rng.uniform(0, 4, (5, 2))
+    hi = lo + 1.0
+    got = _segment_square_distance(xy, lo, hi)
+    u = np.linspace(0, 1, 4001)[:, None]
+    for k in range(len(xy) - 1):
+        pts = xy[k] + u * (xy[k + 1] - xy[k])
+        for p in range(len(lo)):
+            gap = np.maximum(np.maximum(lo[p] - pts, pts - hi[p]), 0.0)
+            assert got[k, p] == pytest.approx(np.hypot(*gap.T).min(), abs=2e-3)
