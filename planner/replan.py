@@ -286,11 +286,11 @@ class Recoordinate:
 
 
 def default_strategies(n_robots: int, method: str) -> tuple[RepairStrategy, ...]:
-    """Small fleets planned by coordination re-coordinate first; others re-prioritise the affected robots;
-    planning everyone afresh is the last resort."""
+    """Re-prioritise the affected robots (fast: the others keep their trajectories), else plan everyone afresh
+    (prioritized); small fleets planned by coordination then try re-coordinating (slower: seconds)."""
     small = n_robots <= COORDINATION_MAX_ROBOTS and method in ("coordination", "auto")
-    first: tuple[RepairStrategy, ...] = (Recoordinate(),) if small else ()
-    return (*first, Reprioritize(), Replan())
+    last: tuple[RepairStrategy, ...] = (Recoordinate(),) if small else ()
+    return (Reprioritize(), Replan(), *last)
 
 
 # ---------------------------------------------------------------------------------------------- results

@@ -148,7 +148,7 @@ def test_recoordinate_keeps_paths_of_a_coordination_plan():
     s = scenario(rows, [("a", (0, 2), (7, 2)), ("b", (3, 0), (3, 4))], method="coordination")
     plan = solve(s, method="coordination")
     assert plan.solved
-    state = FleetState(s, plan)
+    state = FleetState(s, plan, strategies=[Recoordinate()])
     out = state.repair(1.25, [BlockCells(((2, 5),))])
     assert out.solved and out.diagnostics["repair"]["strategy"] == "recoordinate"
     assert out.method == "coordination"
