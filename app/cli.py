@@ -51,6 +51,23 @@ def _build_parser(method_names: Sequence[str]) -> argparse.ArgumentParser:
     v.set_defaults(func=_cmd_validate)
     p.set_defaults(func=_cmd_plan)
 
+    sim = sub.add_parser(
+        "simulate",
+        help="execute a scenario against its true map (hidden obstacles), repairing at each discovery",
+        description="Plans the scenario on the map the robots know, then executes it in simulated time: robots "
+        "sense hidden obstacles within sensor_range and each discovery triggers a plan repair. With --tasks or "
+        "--random-tasks (lifelong mode) each robot takes the next task when it arrives, for --duration seconds.",
+    )
+    sim.add_argument("scenario", help="scenario JSON file")
+    sim.add_argument("--method", choices=list(method_names), help="planning method (default: the scenario's)")
+    sim.add_argument("--time-limit", type=float, help="seconds for the first plan and each repair")
+    sim.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    sim.add_argument("--out", help="write RUN.json here and print a summary instead")
+    sim.add_argument("--tasks", help='lifelong: a JSON file {"tasks": [[x, y], ...]} (or a bare list)')
+    sim.add_argument("--random-tasks", type=int, metavar="N", help="lifelong: N random tasks (seeded)")
+    sim.add_argument("--duration", type=float, help="lifelong: simulated seconds (default 600)")
+    sim.set_defaults(func=_cmd_simulate)
+
     b = sub.add_parser("bench", help="compare methods on maps x robot counts x seeds (CSV, table, plots)")
     bench.add_arguments(b, method_names)
     b.set_defaults(func=lambda args: bench.run(args, method_names))
@@ -106,11 +123,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     result = solve(scenario, method=args.method, time_limit_s=args.time_limit, seed=args.seed)
     doc = json.dumps(result.to_dict(diagnostics=args.diagnostics), indent=None if args.out is None else 2)
     if args.out:
-        try:
-            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-            Path(args.out).write_text(doc + "\n")
-        except OSError as exc:
-            raise _Usage(f"cannot write {args.out}: {exc.strerror or exc}") from None
+        _write(args.out, doc)
         print(_summary(scenario, result, args.out))
     else:
         print(doc)
@@ -118,6 +131,77 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         print(f"fleetplan: {result.status.value}: {result.reason}", file=sys.stderr)
         return EXIT_UNSOLVED
     return EXIT_OK
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from planner import InputError, load_scenario
+    from planner.simulate import random_tasks, simulate, simulate_lifelong
+
+    scenario = load_scenario(args.scenario)
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise _Usage(f"--time-limit must be positive, got {args.time_limit}")
+    if args.seed is not None and args.seed < 0:
+        raise _Usage(f"--seed must be >= 0, got {args.seed}")
+    if args.tasks and args.random_tasks is not None:
+        raise _Usage("give --tasks or --random-tasks, not both")
+    if args.duration is not None and not (args.tasks or args.random_tasks is not None):
+        raise _Usage("--duration goes with --tasks or --random-tasks (lifelong mode)")
+    opts = {"method": args.method, "time_limit_s": args.time_limit, "seed": args.seed}
+    if args.tasks or args.random_tasks is not None:
+        duration = 600.0 if args.duration is None else args.duration
+        if not duration > 0:
+            raise _Usage(f"--duration must be positive, got {duration}")
+        if args.tasks:
+            tasks = _read_tasks(args.tasks, InputError)
+        else:
+            tasks = random_tasks(scenario, args.random_tasks, scenario.seed if args.seed is None else args.seed)
+        run = simulate_lifelong(scenario, tasks, duration_s=duration, **opts)
+    else:
+        run = simulate(scenario, **opts)
+    doc = json.dumps(run.to_dict(), indent=None if args.out is None else 2)
+    if args.out:
+        _write(args.out, doc)
+        print(_run_summary(scenario, run, args.out))
+    else:
+        print(doc)
+    if run.status.value != "solved":
+        print(f"fleetplan: {run.status.value}: {run.reason}", file=sys.stderr)
+        return EXIT_UNSOLVED
+    return EXIT_OK
+
+
+def _read_tasks(path: str, error: type) -> list:
+    try:
+        data = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise error(f"cannot read tasks {path}: {exc.strerror or exc}", field="tasks") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{path} is not valid JSON: {exc}", field="tasks") from None
+    tasks = data.get("tasks") if isinstance(data, dict) else data
+    if not isinstance(tasks, list) or not tasks:
+        raise error('must be a non-empty list of [x, y] points (or {"tasks": [...]})', field="tasks")
+    return tasks
+
+
+def _write(out: str, doc: str) -> None:
+    try:
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        Path(out).write_text(doc + "\n")
+    except OSError as exc:
+        raise _Usage(f"cannot write {out}: {exc.strerror or exc}") from None
+
+
+def _run_summary(scenario, run, out: str) -> str:
+    lines = [f"scenario {scenario.name!r}: {scenario.n_robots} robots: {run.status.value}, {run.replans} repairs"]
+    if run.repair_times_s:
+        lines.append(f"  repair planning: max {max(run.repair_times_s) * 1e3:.0f} ms")
+    if run.tasks_completed is not None:
+        lines.append(
+            f"  lifelong: {run.tasks_completed} tasks in {run.duration_s:g} s: "
+            f"{run.throughput_per_min or 0.0:.1f} tasks per minute"
+        )
+    lines.append(f"run written to {out}")
+    return "\n".join(lines)
 
 
 def _summary(scenario, result, out: str) -> str:

@@ -323,11 +323,16 @@ class PrioritizedPlanner:
             )
         g = scenario.grid
         self._kinds: dict[float, npt.NDArray[np.uint8]] = {}
-        self._robots = [self._make_robot(r, self._start_cells.get(i)) for i, r in enumerate(scenario.robots)]
+        planned = range(self.n_robots) if only is None else sorted({int(i) for i in only})
+        # with a subset and the disc model the other robots need no lattice set-up (they are reserved)
+        want = set(planned) if only is not None and collision_model == DISC else set(range(self.n_robots))
+        self._robots: list[_Robot | None] = [
+            self._make_robot(r, self._start_cells.get(i)) if i in want else None for i, r in enumerate(scenario.robots)
+        ]
         self._wp, self._ncp = g.shape[1] + 2, (g.shape[0] + 2) * (g.shape[1] + 2)
         self._dirs = np.arange(0, 8, 8 // scenario.connectivity, dtype=np.int64)
         self._origin = (float(g.origin[0]), float(g.origin[1]), g.resolution)
-        exact = self._mapf_exact()
+        exact = False if collision_model == DISC else self._mapf_exact()
         if collision_model not in (None, MAPF, DISC):
             raise ValueError(f"collision_model must be {MAPF!r} or {DISC!r}, got {collision_model!r}")
         if collision_model == MAPF and not exact:
@@ -346,7 +351,6 @@ class PrioritizedPlanner:
             self._n_buckets = nbx * nby
             self._bucket_grid = (nbx, nby, bs, float(x0), float(y0))
         self._h: dict[int, npt.NDArray[np.int64]] = {}
-        planned = range(self.n_robots) if only is None else sorted({int(i) for i in only})
         self.lower_bounds = np.zeros(self.n_robots, dtype=np.int64)
         for i in planned:
             self.lower_bounds[i] = self._heuristic(i)[self._robots[i].start_node]
@@ -503,12 +507,12 @@ class PrioritizedPlanner:
             raise ValueError("the planned and the reserved robots must be distinct")
         tau = self.time_step
         expected = int(self.lower_bounds[list(order)].sum()) * 2 + self.n_robots
-        for traj in reserved.values():
-            expected += math.ceil(traj.arrival_time / tau) + 1
+        for traj in reserved.values():  # each rests at its last sample (at or after its arrival)
+            expected += math.ceil(float(traj.times[-1]) / tau) + 1
         resv = _Reservations(self, expected)
         g = self.scenario.grid
         for j, traj in reserved.items():
-            k = math.ceil(traj.arrival_time / tau - _STEP_EPS)
+            k = math.ceil(float(traj.times[-1]) / tau - _STEP_EPS)
             pos = np.ascontiguousarray(traj.position_at(np.arange(k + 1) * tau))
             rc = g.world_to_cell(pos)
             resv.add(int(j), pos, ((rc[:, 0] + 1) * self._wp + rc[:, 1] + 1).astype(np.int64))

@@ -218,7 +218,7 @@ def _prioritized(problem: RepairProblem, only: Sequence[int], kept: Mapping[int,
 def _plan_subset(problem: RepairProblem, context: SolveContext, method: str, ids: Sequence[str]) -> PlanResult:
     s = problem.scenario
     _, index = _index_maps(problem)
-    only = [index[i] for i in ids]
+    only = {index[i] for i in ids}
     kept = {index[k]: tr for k, tr in problem.kept.items()}
     try:
         planner = _prioritized(problem, only, kept)
@@ -231,8 +231,9 @@ def _plan_subset(problem: RepairProblem, context: SolveContext, method: str, ids
         return PlanResult.failure(Status.TIMEOUT, method, "time limit reached while repairing")
     if result.failures:
         return PlanResult.failure(Status.UNSOLVED, method, planner.describe_failure(result))
-    trajs = [planner.trajectory(i, result.paths[i]) if i in only else kept[i] for i in range(s.n_robots)]
-    return PlanResult.success(s, method, trajs, diagnostics={"time_step_s": planner.time_step})
+    trajs = tuple(planner.trajectory(i, result.paths[i]) if i in only else kept[i] for i in range(s.n_robots))
+    # no metrics here: the repair computes them once, on the spliced plan
+    return PlanResult(Status.SOLVED, method, None, trajs, None, {"time_step_s": planner.time_step})
 
 
 @dataclass(frozen=True)
@@ -301,7 +302,8 @@ class RepairInfo:
     ``t`` the splice time (it may be a little later than asked, see the module docstring), ``strategy`` the
     one whose plan was taken (None when none succeeded), ``tried`` every strategy run with its status,
     ``replanned`` the robots given new trajectories, ``parked`` those cut off from their goals (waiting),
-    ``turned_back`` robots mid-move whose move ahead became blocked.
+    ``turned_back`` robots mid-move whose move ahead became blocked. Times: wall-clock planning (validation
+    apart), validation, and the planning's CPU time (less sensitive to a busy machine).
     """
 
     t: float
@@ -313,6 +315,7 @@ class RepairInfo:
     events: tuple[Event, ...]
     planning_time_s: float
     validation_time_s: float
+    planning_cpu_s: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -325,6 +328,7 @@ class RepairInfo:
             "events": [e.to_dict() for e in self.events],
             "planning_time_s": self.planning_time_s,
             "validation_time_s": self.validation_time_s,
+            "planning_cpu_s": self.planning_cpu_s,
         }
 
 
@@ -431,7 +435,7 @@ class FleetState:
         if not limit > 0:
             raise InputError(f"must be positive, got {limit}", field="time_limit_s")
         ctx = (context or SolveContext()).start(limit)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         edit = self._apply(events)
         t, scen, states = self._repair_scenario(float(t), edit)
         by_id = {tr.robot_id: tr for tr in self.plan.trajectories}
@@ -461,7 +465,7 @@ class FleetState:
         tried: list[tuple[str, str]] = []
         chosen: PlanResult | None = None
         strategy_name = None
-        validation = 0.0
+        validation = cpu_validation = 0.0
         for strat in strategies:
             try:
                 ctx.check_cancel()
@@ -471,7 +475,7 @@ class FleetState:
                 break
             res = strat(problem, ctx)
             if res.solved:
-                tv = time.perf_counter()
+                tv, cv = time.perf_counter(), time.process_time()
                 # robots whose trajectories from t are the old ones were validated with the old plan, and are
                 # clear of the new cells (see _affected): checking the others and their pairs is exact
                 changed = {tr.robot_id for tr in res.trajectories if tr is not suffixes.get(tr.robot_id)}
@@ -481,6 +485,7 @@ class FleetState:
                     log.info("repair strategy %s gave a plan that fails validation: %s", strat.name, exc)
                     res = PlanResult.failure(Status.UNSOLVED, res.method, f"failed validation: {exc}")
                 validation += time.perf_counter() - tv
+                cpu_validation += time.process_time() - cv
             tried.append((strat.name, res.status.value))
             if res.solved:
                 chosen, strategy_name = res, strat.name
@@ -490,6 +495,7 @@ class FleetState:
             why = "; ".join(f"{n}: {s}" for n, s in tried) or "no strategy ran"
             return self._failure(status, f"no repair found at t={t:g} s ({why})", t, edit, events, t0, tried)
         planning = time.perf_counter() - t0 - validation
+        planning_cpu = time.process_time() - c0 - cpu_validation
         new_by_id = {tr.robot_id: tr for tr in chosen.trajectories}
         replanned = tuple(r.id for r in scen.robots if r.id in affected)
         trajs = []
@@ -502,8 +508,9 @@ class FleetState:
                 trajs.append(splice(by_id[r.id], t, new if r.id in affected else kept_traj[r.id]))
         full = self._full_scenario(scen, edit)
         info = RepairInfo(
-            t, strategy_name, tuple(tried), replanned, tuple(parked), tuple(turned), tuple(events), planning, validation
-        )
+            t, strategy_name, tuple(tried), replanned, tuple(parked), tuple(turned), tuple(events),
+            planning, validation, planning_cpu,
+        )  # fmt: skip
         result = PlanResult(
             Status.SOLVED, chosen.method, None, tuple(trajs),
             compute_metrics(trajs, full.weights, planning),
@@ -587,39 +594,64 @@ class FleetState:
             p = states[rid].position
             goal = p if rid in edit.stopped else r.goal
             robots.append(Robot(rid, p, goal, r.radius, r.speed))
+        self._check_start(t, g, edit, robots)
+        return t, _unchecked(self.scenario, grid=g, robots=tuple(robots)), states
+
+    def _check_start(self, t: float, g: GridMap, edit: _Edit, robots: Sequence[Robot]) -> None:
+        """Scenario's checks where they can fail: positions on the validated plan keep their clearance from
+        the old map (planners keep radius + margin) and from each other, so only the robots an event names,
+        added robots and those near newly blocked cells are checked in full; every goal must be unique."""
+        suspects = set(edit.named) | set(edit.added) | set(edit.stopped)
+        if edit.blocked:
+            centres = g.cell_center(np.array(sorted(edit.blocked), dtype=np.int64))
+            reach = max(self.scenario.clearance(r) for r in robots) + g.resolution
+            pos = np.array([r.start for r in robots])
+            near = np.hypot(*(pos[:, None, :] - centres[None, :, :]).transpose(2, 0, 1)).min(axis=1) <= reach
+            suspects |= {r.id for r, n in zip(robots, near, strict=True) if n}
         try:
-            scen = self.scenario.replace(grid=g, robots=tuple(robots))
+            sub = [r for r in robots if r.id in suspects]
+            if sub:
+                self.scenario.replace(grid=g, robots=tuple(sub))
+            goal_cells = [tuple(g.world_to_cell(r.goal).tolist()) for r in robots]
+            if len(set(goal_cells)) < len(goal_cells):
+                seen: dict[tuple[int, int], str] = {}
+                for r, c in zip(robots, goal_cells, strict=True):
+                    if c in seen:
+                        raise ScenarioError(
+                            f"robots {seen[c]!r} and {r.id!r} share a goal cell {c}", field="goal", robot=r.id
+                        )
+                    seen[c] = r.id
+            for rid in edit.added:
+                a = next(r for r in robots if r.id == rid)
+                for b in robots:
+                    if b.id != rid and math.dist(a.start, b.start) < a.radius + b.radius:
+                        raise ScenarioError(f"joins on top of robot {b.id!r}", field="start", robot=rid)
         except ScenarioError as exc:
             raise EventError(
                 f"the fleet at t={t:g} s is not a valid start: {exc}", field=exc.field, robot=exc.robot
             ) from None
-        return t, scen, states
 
     def _start_cells(
         self, scen: Scenario, states: Mapping[str, _State]
     ) -> tuple[dict[str, tuple[int, int]], list[str]]:
         """Robots mid-move go on to the centre ahead when that move is still clear; the others turn back."""
         g = scen.grid
+        ahead = [r for r in scen.robots if states[r.id].entry is not None]
+        if not ahead:
+            return {}, []
+        p0 = np.array([r.start for r in ahead])
+        p1 = g.cell_center(np.array([states[r.id].entry for r in ahead]))
+        need = np.array([scen.clearance(r) for r in ahead])
+        clear = segment_clearance(g, p0, p1, search_radius=float(need.max())) >= need - 1e-9
         out: dict[str, tuple[int, int]] = {}
         turned: list[str] = []
-        for r in scen.robots:
-            st = states[r.id]
-            if st.entry is None or tuple(g.world_to_cell(st.position).tolist()) == st.entry:
-                if st.entry is not None and not self._clear(scen, r, st.entry):
-                    turned.append(r.id)
-                continue
-            if self._clear(scen, r, st.entry):
-                out[r.id] = st.entry
-            else:
+        for r, ok in zip(ahead, clear.tolist(), strict=True):
+            entry = states[r.id].entry
+            if not ok:
                 turned.append(r.id)
+            elif tuple(g.world_to_cell(r.start).tolist()) != entry:
+                out[r.id] = entry
         return out, turned
-
-    @staticmethod
-    def _clear(scen: Scenario, r: Robot, cell: tuple[int, int]) -> bool:
-        g = scen.grid
-        clear = scen.clearance(r)
-        centre = g.cell_center(np.array(cell))
-        return float(segment_clearance(g, r.start, centre, search_radius=clear)[0]) >= clear - 1e-9
 
     def _affected(
         self,
@@ -635,12 +667,18 @@ class FleetState:
         if edit.blocked:
             lo = g.cell_center(np.array(sorted(edit.blocked), dtype=np.int64)) - 0.5 * g.resolution
             hi = lo + g.resolution
-            for r in scen.robots:
-                tr = kept.get(r.id)
-                if tr is None or r.id in out:
-                    continue
-                if _segment_square_distance(tr.xy, lo, hi).min() < scen.clearance(r) + 1e-9:
-                    out.add(r.id)
+            todo = [r for r in scen.robots if r.id in kept and r.id not in out]
+            if todo:
+                a, b, owner = [], [], []
+                for k, r in enumerate(todo):
+                    xy = kept[r.id].xy
+                    a.append(xy[:-1] if len(xy) > 1 else xy)
+                    b.append(xy[1:] if len(xy) > 1 else xy)
+                    owner.append(np.full(len(a[-1]), k))
+                d = _segment_square_distance(np.vstack(a), np.vstack(b), lo, hi).min(axis=1)
+                need = np.array([scen.clearance(r) for r in todo])[np.concatenate(owner)]
+                hit = np.unique(np.concatenate(owner)[d < need + 1e-9])
+                out |= {todo[k].id for k in hit.tolist()}
         if edit.freed:
             for r in scen.robots:
                 tr = kept.get(r.id)
@@ -690,7 +728,7 @@ class FleetState:
         new goals and map."""
         starts = {r.id: r.start for r in self.scenario.robots} | {k: r.start for k, r in edit.added.items()}
         robots = tuple(replace(r, start=starts[r.id]) for r in scen.robots)
-        return _unchecked(self.scenario, grid=scen.grid, robots=robots)
+        return _unchecked(self.scenario, grid=scen.grid, robots=robots)  # a record: its starts need no check
 
     def _failure(
         self,
@@ -707,13 +745,13 @@ class FleetState:
 
 
 def _segment_square_distance(
-    xy: npt.NDArray[np.float64], lo: npt.NDArray[np.float64], hi: npt.NDArray[np.float64]
+    a: npt.NDArray[np.float64], b: npt.NDArray[np.float64], lo: npt.NDArray[np.float64], hi: npt.NDArray[np.float64]
 ) -> npt.NDArray[np.float64]:
-    """``(S, P)`` exact distance from each segment of the polyline ``xy`` ``(M, 2)`` to each axis-aligned
-    square ``[lo, hi]`` ``(P, 2)``: 0 when they meet, else the least of the end points' distances to the
-    square and the corners' distances to the segment (a segment and a convex polygon apart)."""
-    a = (xy[:-1] if len(xy) > 1 else xy)[:, None, :]
-    b = (xy[1:] if len(xy) > 1 else xy)[:, None, :]
+    """``(S, P)`` exact distance from each segment ``a → b`` ``(S, 2)`` to each axis-aligned square
+    ``[lo, hi]`` ``(P, 2)``: 0 when they meet, else the least of the end points' distances to the square and
+    the corners' distances to the segment (a segment and a convex polygon apart)."""
+    a = a[:, None, :]
+    b = b[:, None, :]
     lo_, hi_ = lo[None], hi[None]
 
     def to_box(p: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -757,16 +795,14 @@ def _centre(grid: GridMap, xy: tuple[float, float], where: str, robot: str) -> t
 
 
 def _unchecked(s: Scenario, **changes: Any) -> Scenario:
-    """A scenario whose starts may no longer be valid placements on the new map (a cell blocked where a robot
-    started long ago): the repaired plan's record, not a planning input."""
-    try:
-        return s.replace(**changes)
-    except ScenarioError:
-        out = object.__new__(Scenario)
-        for f in Scenario.__dataclass_fields__:
-            object.__setattr__(out, f, changes.get(f, getattr(s, f)))
+    """``s`` with ``changes``, without :meth:`Scenario.check` (the caller has checked what can fail, or the
+    scenario is a record, e.g. starts that a cell blocked long after the robots left)."""
+    out = object.__new__(Scenario)
+    for f in Scenario.__dataclass_fields__:
+        object.__setattr__(out, f, changes.get(f, getattr(s, f)))
+    if "grid" in changes:
         object.__setattr__(out, "map_spec", None)
-        return out
+    return out
 
 
 def _note(parked: Sequence[str]) -> str | None:

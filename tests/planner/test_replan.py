@@ -242,7 +242,7 @@ def test_segment_square_distance_matches_dense_sampling():
     xy = rng.uniform(0, 4, (6, 2))
     lo = rng.uniform(0, 4, (5, 2))
     hi = lo + 1.0
-    got = _segment_square_distance(xy, lo, hi)
+    got = _segment_square_distance(xy[:-1], xy[1:], lo, hi)
     u = np.linspace(0, 1, 4001)[:, None]
     for k in range(len(xy) - 1):
         pts = xy[k] + u * (xy[k + 1] - xy[k])
