@@ -118,6 +118,7 @@ def run_job(
     paths: Mapping[str, Any] | None,
     make_registry: Callable[[], Registry],
     topic: str,
+    repair: Any = None,
 ) -> tuple:
     """One planning job, as a Dask task: the same protocol as the local workers (``app/service.py``)."""
     from distributed import Event, get_worker
@@ -144,6 +145,8 @@ def run_job(
 
     ctx = SolveContext(progress=progress, should_stop=should_stop, executor=DaskExecutor(), paths=paths)
     try:
+        if repair is not None:
+            return ("done", job_id, repair.run(time_limit_s=time_limit_s, context=ctx))
         return (
             "done",
             job_id,
@@ -212,7 +215,9 @@ class DaskPool:
         return self.capacity
 
     def launch(self, slot: int, job: Job) -> None:
-        args = (job.id, job.scenario, job.method, job.time_limit_s, job.paths, self._make_registry, self._topic)
+        args = (
+            job.id, job.scenario, job.method, job.time_limit_s, job.paths, self._make_registry, self._topic, job.repair,
+        )  # fmt: skip
         future = self._client.submit(run_job, *args, pure=False, key=f"fleetplan-job-{job.id}")
         self._slots[slot] = {"job": job.id, "future": future}
         future.add_done_callback(lambda f, job_id=job.id: self._on_done(job_id, f))

@@ -119,6 +119,7 @@ class Job:
     method: str
     time_limit_s: float
     paths: Mapping[str, Any] | None = None
+    repair: Any = None  # a planner.replan.RepairJob: the job repairs a plan instead of planning afresh
     created: float = field(default_factory=time.time)
     state: JobState = JobState.QUEUED
     progress: float = 0.0
@@ -192,7 +193,7 @@ def _worker_main(
             continue
         if task is None:
             break
-        job_id, scenario, method, limit, paths = task
+        job_id, scenario, method, limit, paths, repair = task
         cancel.value = 0
         results.put(("started", job_id, time.time()))
         last = [0.0]
@@ -205,7 +206,10 @@ def _worker_main(
 
         ctx = SolveContext(progress=progress, should_stop=lambda: cancel.value == 1, executor=executor, paths=paths)
         try:
-            result = solve(scenario, method=method, time_limit_s=limit, context=ctx, registry=registry)
+            if repair is not None:
+                result = repair.run(time_limit_s=limit, context=ctx)
+            else:
+                result = solve(scenario, method=method, time_limit_s=limit, context=ctx, registry=registry)
             results.put(("done", job_id, result))
         except FleetplanError as exc:
             results.put(("failed", job_id, str(exc)))
@@ -281,7 +285,7 @@ class ProcessPool:
     def launch(self, slot: int, job: Job) -> None:
         s = self._slots[slot]
         s["busy"] = True
-        s["tasks"].put((job.id, job.scenario, job.method, job.time_limit_s, job.paths))
+        s["tasks"].put((job.id, job.scenario, job.method, job.time_limit_s, job.paths, job.repair))
 
     def release(self, slot: int) -> None:
         self._slots[slot]["busy"] = False
@@ -418,14 +422,16 @@ class PlanningService:
         time_limit_s: float | None = None,
         listener: Callable[[JobView], None] | None = None,
         paths: Mapping[str, Any] | None = None,
+        repair: Any = None,
     ) -> Job:
         """Queue a planning job. Raises InputError (bad request) or QueueFull (try later).
 
         ``listener(view)`` is called (in the supervisor thread: keep it short) on progress and at the end;
-        ``paths`` are path hints for planners that keep fixed paths (see ``SolveContext.paths``).
+        ``paths`` are path hints for planners that keep fixed paths (see ``SolveContext.paths``); ``repair`` (a
+        :class:`planner.replan.RepairJob`) makes the job repair a plan of ``scenario`` instead.
         """
         name, limit = self.check(scenario, method, time_limit_s)
-        job = Job(f"{next(self._ids):06d}-{uuid.uuid4().hex[:8]}", scenario, name, limit, paths)
+        job = Job(f"{next(self._ids):06d}-{uuid.uuid4().hex[:8]}", scenario, name, limit, paths, repair)
         if listener is not None:
             job._listeners.append(listener)
         with self._lock:

@@ -72,6 +72,7 @@ __all__ = [
     "NotRepairable",
     "Recoordinate",
     "RepairInfo",
+    "RepairJob",
     "RepairProblem",
     "RepairStrategy",
     "Replan",
@@ -80,6 +81,7 @@ __all__ = [
     "event_from_dict",
     "events_from_list",
     "repair",
+    "scenario_after",
     "sense",
     "splice",
 ]
@@ -415,6 +417,12 @@ class FleetState:
         return pts
 
     # ------------------------------------------------------------------ repair
+    def check(self, t: float, events: Sequence[Event] = ()) -> None:
+        """Raise what :meth:`repair` would raise for these events at ``t``, without planning (cheap: for a
+        service that answers bad requests before queueing the repair)."""
+        _check_time(t)
+        self._repair_scenario(float(t), self._apply(events))
+
     def repair(
         self,
         t: float,
@@ -429,8 +437,7 @@ class FleetState:
         Returns the spliced plan (solved), or a non-solved result with a reason (the state is unchanged).
         Raises EventError for an event that does not fit the fleet, InputError for a bad ``t``.
         """
-        if isinstance(t, bool) or not isinstance(t, int | float) or not (math.isfinite(t) and t >= 0):
-            raise InputError(f"must be a finite time >= 0 (s), got {t!r}", field="t")
+        _check_time(t)
         limit = self.scenario.time_limit_s if time_limit_s is None else float(time_limit_s)
         if not limit > 0:
             raise InputError(f"must be positive, got {limit}", field="time_limit_s")
@@ -786,6 +793,11 @@ def _segment_square_distance(
     return np.where(t0 <= t1, 0.0, best)
 
 
+def _check_time(t: Any) -> None:
+    if isinstance(t, bool) or not isinstance(t, int | float) or not (math.isfinite(t) and t >= 0):
+        raise InputError(f"must be a finite time >= 0 (s), got {t!r}", field="t")
+
+
 def _centre(grid: GridMap, xy: tuple[float, float], where: str, robot: str) -> tuple[float, float]:
     p = np.asarray(xy, dtype=np.float64)
     if not grid.contains(p):
@@ -822,3 +834,37 @@ def repair(
     ``strategies``, ``park_unreachable``)."""
     kw = {k: options.pop(k) for k in ("strategies", "park_unreachable") if k in options}
     return FleetState(scenario, plan, **kw).repair(t, events, **options)
+
+
+def scenario_after(scenario: Scenario, events: Sequence[Event], plan: PlanResult) -> Scenario:
+    """The scenario a repaired ``plan`` solves (for a caller that only has the plan, e.g. from a worker
+    process): the map with the events' cells applied, each robot from its trajectory's first to its last
+    sample. A record, not re-checked (see :func:`_unchecked`)."""
+    g = scenario.grid
+    occ = np.array(g.occupancy, copy=True)
+    for ev in events:
+        if isinstance(ev, BlockCells | FreeCells | Sensed):
+            cells = np.array(ev.cells, dtype=np.int64).reshape(-1, 2)
+            occ[cells[:, 0], cells[:, 1]] = not isinstance(ev, FreeCells)
+    robots = tuple(
+        Robot(tr.robot_id, tuple(tr.xy[0]), tuple(tr.xy[-1]), tr.radius, tr.speed) for tr in plan.trajectories
+    )
+    return _unchecked(scenario.replace(hidden_obstacles=()), grid=g.with_occupancy(occ), robots=robots)
+
+
+@dataclass(frozen=True, eq=False)
+class RepairJob:
+    """A repair to run elsewhere (a planning service's worker process): picklable, one call."""
+
+    scenario: Scenario
+    plan: PlanResult
+    t: float
+    events: tuple[Event, ...]
+
+    def run(self, *, time_limit_s: float, seed: int | None = None, context: SolveContext | None = None) -> PlanResult:
+        ctx = context or SolveContext()
+        result = FleetState(self.scenario, self.plan).repair(
+            self.t, self.events, time_limit_s=time_limit_s, seed=seed, context=ctx
+        )
+        ctx.report(1.0, result.metrics.performance_index if result.metrics else None)
+        return result

@@ -24,7 +24,7 @@ from ..service import PlanningService
 from ..settings import Settings
 from ..store import ScenarioStore
 from .errors import install_handlers
-from .routers import health, maps, methods, plan, plans, scenarios
+from .routers import health, maps, methods, plan, plans, repairs, scenarios
 
 __all__ = ["Scene", "SceneFactory", "create_app"]
 
@@ -114,7 +114,7 @@ def create_app(
         ],
     )
     install_handlers(app)
-    for module in (health, methods, maps, plan, plans, scenarios):
+    for module in (health, methods, maps, plan, plans, repairs, scenarios):
         app.include_router(module.router, prefix="/api")
 
     @app.get("/", include_in_schema=False)

@@ -239,6 +239,8 @@ class JobSummaryOut(BaseModel):
 
 
 class JobOut(JobSummaryOut):
+    version: int | None = Field(None, description="the plan version shown (0: as first planned; k: k-th repair)")
+    job: str | None = Field(None, description="the job that planned this version (versions > 0)")
     best: float | None = Field(None, description="best objective so far (planners that report one)")
     plan: PlanOut | None = Field(None, description="the plan JSON once done")
     error: str | None = Field(None, description="what went wrong once failed or cancelled")

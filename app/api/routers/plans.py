@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter, Response
+from fastapi import APIRouter, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 from ...service import CANCEL_GRACE_S
@@ -13,6 +13,7 @@ from ..convert import job_to_dict, scenario_from_request
 from ..deps import CatalogDep, ServiceDep
 from ..jobs import wait_final
 from ..models import JobCreatedOut, JobOut, JobSummaryOut, MessageOut, ScenarioIn
+from .repairs import version_view
 
 router = APIRouter(tags=["plans"])
 
@@ -52,8 +53,11 @@ def list_jobs(service: ServiceDep) -> list[dict[str, Any]]:
     responses=NOT_FOUND,
     summary="A job's status, progress and (once done) plan",
 )
-def get_job(job_id: str, service: ServiceDep, diagnostics: bool = False) -> dict[str, Any]:
-    return job_to_dict(service.get(job_id).view(), diagnostics=diagnostics)
+def get_job(
+    job_id: str, request: Request, service: ServiceDep, diagnostics: bool = False, version: int | None = None
+) -> dict[str, Any]:
+    """The newest version of the plan (see `POST /api/plans/{id}/events`), or `?version=k`."""
+    return version_view(request, service, job_id, version, diagnostics=diagnostics)
 
 
 @router.delete(

@@ -13,7 +13,7 @@ from app.api.models import TINY_SCENARIO
 OPERATIONS = {
     "health", "list_methods", "get_method", "list_maps", "get_map", "plan", "submit_plan_job", "list_plan_jobs",
     "get_plan_job", "cancel_plan_job", "create_scenario", "list_scenarios", "get_scenario", "replace_scenario",
-    "delete_scenario",
+    "delete_scenario", "post_plan_events", "stream_plan",
 }  # fmt: skip
 
 
