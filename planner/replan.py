@@ -89,6 +89,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 START_RETRY_STEPS = 30  # how often a repair start is moved later when robots share a cell at t
+START_RETRY_S = 0.1  # by this much each time
 _EPS_T = 1e-9
 
 
@@ -184,6 +185,8 @@ class RepairProblem:
         waits: robot id → seconds it must stand still first (delayed robots).
         method: the method of the plan being repaired.
         seed: the seed of the run.
+        t0: the plan's time of the scenario's time 0 (the splice time).
+        parked: robots cut off from their goals, waiting where they are (their goal is their start).
     """
 
     scenario: Scenario
@@ -194,6 +197,8 @@ class RepairProblem:
     waits: Mapping[str, float]
     method: str
     seed: int
+    t0: float = 0.0
+    parked: tuple[str, ...] = ()
 
 
 class RepairStrategy(Protocol):
@@ -350,6 +355,25 @@ class _Edit:
     freed: set[tuple[int, int]] = field(default_factory=set)
 
 
+@dataclass
+class _Prepared:
+    t: float
+    edit: _Edit
+    problem: RepairProblem
+    by_id: dict[str, Trajectory]
+    kept_traj: dict[str, Trajectory]
+    suffixes: dict[str, Trajectory]
+    affected: set[str]
+    parked: list[str]
+    turned: list[str]
+
+
+class _CutOff(Exception):
+    def __init__(self, reason: str, robot: str | None, t: float, edit: _Edit) -> None:
+        super().__init__(reason)
+        self.reason, self.robot, self.t, self.edit = reason, robot, t, edit
+
+
 class FleetState:
     """A fleet executing a plan: the scenario as the robots know it, the plan in force, one D* Lite search
     per robot kept across repairs.
@@ -443,32 +467,14 @@ class FleetState:
             raise InputError(f"must be positive, got {limit}", field="time_limit_s")
         ctx = (context or SolveContext()).start(limit)
         t0, c0 = time.perf_counter(), time.process_time()
-        edit = self._apply(events)
-        t, scen, states = self._repair_scenario(float(t), edit)
-        by_id = {tr.robot_id: tr for tr in self.plan.trajectories}
-        kept_traj = {rid: _shift(by_id[rid], t) for rid in by_id if rid not in edit.removed}
-        suffixes = dict(kept_traj)
-        start_cells, turned = self._start_cells(scen, states)
-        affected = self._affected(scen, edit, kept_traj, start_cells, turned)
-        parked: list[str] = []
+        strategies = self._strategies or default_strategies(len(self.scenario.robots), self.plan.method)
         try:
-            scen, paths = self._paths(scen, affected, start_cells, parked)
-        except NoPathError as exc:
-            return self._failure(Status.INFEASIBLE, str(exc), t, edit, events, t0)
-        strategies = self._strategies or default_strategies(scen.n_robots, self.plan.method)
-        if any(s.needs_all_paths for s in strategies):
-            for r in scen.robots:
-                if r.id not in paths:
-                    paths[r.id] = self._safe_path(scen, r, start_cells.get(r.id))
-        resting = set()  # stopped or parked robots rest where they are: the others plan around them
-        for r in scen.robots:
-            if r.id in affected and math.dist(r.start, r.goal) <= 1e-9 and r.id not in edit.waits:
-                kept_traj[r.id] = Trajectory(r.id, r.radius, r.speed, np.array([[0.0, *r.start]]))
-                resting.add(r.id)
-        kept = {rid: tr for rid, tr in kept_traj.items() if rid not in affected or rid in resting}
-        planned = tuple(r.id for r in scen.robots if r.id in affected and r.id not in resting)
-        seed = self.scenario.seed if seed is None else int(seed)
-        problem = RepairProblem(scen, kept, planned, start_cells, paths, dict(edit.waits), self.plan.method, seed)
+            prep = self._prepare(float(t), events, any(s.needs_all_paths for s in strategies), seed)
+        except _CutOff as exc:
+            return self._failure(Status.INFEASIBLE, exc.reason, exc.t, exc.edit, events, t0)
+        t, edit, scen, problem = prep.t, prep.edit, prep.problem.scenario, prep.problem
+        by_id, kept_traj, suffixes, affected = prep.by_id, prep.kept_traj, prep.suffixes, prep.affected
+        parked, turned = prep.parked, prep.turned
         tried: list[tuple[str, str]] = []
         chosen: PlanResult | None = None
         strategy_name = None
@@ -528,6 +534,56 @@ class FleetState:
         self.version += 1
         return result
 
+    def problem(self, t: float, events: Sequence[Event] = (), *, seed: int | None = None) -> RepairProblem:
+        """The repair problem at ``t`` after ``events``, with every robot's D* Lite path, without planning it
+        (a robot cut off from its goal waits; see ``park_unreachable``): for a caller that plans it elsewhere,
+        e.g. with a method of its choice on a planning service, and hands the plan back with :meth:`accept`.
+        ``problem.scenario`` may start a little after ``t`` (see the module docstring): its time 0 is
+        ``problem.t0``."""
+        _check_time(t)
+        try:
+            return self._prepare(float(t), events, True, seed).problem
+        except _CutOff as exc:
+            raise NoPathError(exc.reason, robot=exc.robot) from None
+
+    def accept(self, scenario: Scenario, plan: PlanResult) -> None:
+        """Continue from a solved ``plan`` of ``scenario`` made elsewhere (the D* Lite searches are kept)."""
+        if not plan.solved:
+            raise NotRepairable(f"the plan is {plan.status.value}, not solved", field="plan")
+        self.scenario = scenario.replace(hidden_obstacles=()) if scenario.hidden_obstacles else scenario
+        self.plan = plan
+        self.version += 1
+
+    def _prepare(self, t: float, events: Sequence[Event], all_paths: bool, seed: int | None) -> _Prepared:
+        edit = self._apply(events)
+        t, scen, states = self._repair_scenario(t, edit)
+        by_id = {tr.robot_id: tr for tr in self.plan.trajectories}
+        kept_traj = {rid: _shift(by_id[rid], t) for rid in by_id if rid not in edit.removed}
+        suffixes = dict(kept_traj)
+        start_cells, turned = self._start_cells(scen, states)
+        affected = self._affected(scen, edit, kept_traj, start_cells, turned)
+        parked: list[str] = []
+        try:
+            scen, paths = self._paths(scen, affected, start_cells, parked)
+        except NoPathError as exc:
+            raise _CutOff(str(exc), exc.robot, t, edit) from None
+        if all_paths:
+            for r in scen.robots:
+                if r.id not in paths:
+                    paths[r.id] = self._safe_path(scen, r, start_cells.get(r.id))
+        resting = set()  # stopped or parked robots rest where they are: the others plan around them
+        for r in scen.robots:
+            if r.id in affected and math.dist(r.start, r.goal) <= 1e-9 and r.id not in edit.waits:
+                kept_traj[r.id] = Trajectory(r.id, r.radius, r.speed, np.array([[0.0, *r.start]]))
+                resting.add(r.id)
+        kept = {rid: tr for rid, tr in kept_traj.items() if rid not in affected or rid in resting}
+        planned = tuple(r.id for r in scen.robots if r.id in affected and r.id not in resting)
+        seed = self.scenario.seed if seed is None else int(seed)
+        problem = RepairProblem(
+            scen, kept, planned, start_cells, paths, dict(edit.waits), self.plan.method, seed, t, tuple(parked)
+        )
+        return _Prepared(t, edit, problem, by_id, kept_traj, suffixes, affected, parked, turned)
+
     # ------------------------------------------------------------------ steps
     def _apply(self, events: Sequence[Event]) -> _Edit:
         s = self.scenario
@@ -585,8 +641,7 @@ class FleetState:
         """The robots at their states at t (or a little later, when two share a cell at t)."""
         by_id = {tr.robot_id: tr for tr in self.plan.trajectories}
         g = self.scenario.grid.with_occupancy(edit.occupancy)
-        vmax = max(r.speed for r in edit.robots.values())
-        step = 0.25 * g.resolution / vmax
+        step = START_RETRY_S
         for attempt in range(START_RETRY_STEPS + 1):
             states = {
                 rid: _State(r.start, None) if rid in edit.added else _state_at(g, by_id[rid], t)
@@ -634,8 +689,12 @@ class FleetState:
                     if b.id != rid and math.dist(a.start, b.start) < a.radius + b.radius:
                         raise ScenarioError(f"joins on top of robot {b.id!r}", field="start", robot=rid)
         except ScenarioError as exc:
+            where = exc.field
+            if exc.robot is not None and where and where.startswith("robots["):  # the index in the whole fleet
+                k = next((i for i, r in enumerate(robots) if r.id == exc.robot), None)
+                where = f"robots[{k}]{where[where.index(']') + 1 :]}" if k is not None else where
             raise EventError(
-                f"the fleet at t={t:g} s is not a valid start: {exc}", field=exc.field, robot=exc.robot
+                f"the fleet at t={t:g} s is not a valid start: {exc.message}", field=where, robot=exc.robot
             ) from None
 
     def _start_cells(
