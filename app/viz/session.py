@@ -5,27 +5,28 @@ robots have discovered, one incremental D* Lite instance per robot, the spliced 
 :class:`~app.viz.timeline.Timeline`) and the playback clock, all under one lock.
 
 Threads: GUI callbacks and the animation thread only *post* commands or read snapshots, so they never wait
-for planning. One session worker thread applies the commands: it builds the replanning scenario (robot starts
-= their positions at the splice time), repairs each robot's D* Lite search for the changed cells (Koenig &
-Likhachev's incremental repair), and submits the re-coordination to the shared
-:class:`~app.service.PlanningService` with those paths as hints. The job's listener only queues the finished
-result; the worker splices it into the timeline.
+for planning. One session worker thread applies the commands. Planning is the library's
+(:class:`planner.replan.FleetState`: one incremental D* Lite search per robot, plan repair from time t): an
+edit or a discovery is an event the worker repairs at once (tens of milliseconds; the animation thread goes on
+meanwhile), while loading a scenario and the "re-plan" button submit a planning job with the chosen method to
+the shared :class:`~app.service.PlanningService`, on the fleet's repair problem (robot starts = their states at
+the splice time, D* Lite paths as hints). The job's listener only queues the finished result; the worker
+splices it into the timeline.
 
-Sensing follows Guo & Parker's map-discrepancy assumption: the scenario's hidden obstacles are occupied in
-reality but absent from the robots' map; a robot that comes within ``sensor_range`` of one discovers it, the
-cells enter the map, and the robots replan from that moment.
+Sensing (:func:`planner.replan.sense`) follows Guo & Parker's map-discrepancy assumption: the scenario's hidden
+obstacles are occupied in reality but absent from the robots' map; a robot that comes within ``sensor_range``
+of one discovers it, the cells enter the map, and the robots replan from that moment.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
-import math
 import queue
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -36,19 +37,18 @@ from app.service import JobState, JobView, PlanningService, QueueFull, ServiceUn
 from planner import (
     DStarLite,
     FleetplanError,
-    GridMap,
     InputError,
     NoPathError,
     PlanResult,
     Robot,
     Scenario,
-    ScenarioError,
     Status,
     Weights,
 )
-from planner.dstar import with_endpoints
-from planner.geometry import segment_clearance
-from planner.paths import make_dstar
+from planner.events import BlockCells, Event, FreeCells, Sensed, SetGoal
+from planner.paths import plan_paths
+from planner.replan import FleetState, sense
+from planner.result import Trajectory, compute_metrics
 
 from .timeline import MotionState, Playback, Segment, Timeline, TrajectoryBundle
 
@@ -56,8 +56,6 @@ __all__ = ["Frame", "Notice", "SceneState", "Session"]
 
 log = logging.getLogger(__name__)
 
-SPLICE_RETRY_S = 0.1  # when robots are momentarily too close to form a valid start, splice a bit later
-SPLICE_RETRIES = 30
 MAX_TICK_S = 0.25  # a stalled animation thread must not make the robots jump
 
 
@@ -109,6 +107,7 @@ class _Pending:
     t: float
     scenario: Scenario
     hints: dict[str, npt.NDArray[np.float64]]
+    starts: npt.NDArray[np.float64] | None = None  # where the robots halt when the plan fails (default: starts)
 
 
 @dataclass
@@ -141,7 +140,8 @@ class Session:
         self._gen = 0
         self._version = 0
         self._installed = 0
-        self._dstar: dict[str, DStarLite] = {}
+        self._fleet: FleetState | None = None  # the plan the robots follow, from global time self._base
+        self._base = 0.0
         self._last_tick: float | None = None
         self._w = self._fresh_world(scenario, method)
         self._thread: threading.Thread | None = None
@@ -228,6 +228,12 @@ class Session:
         with self._lock:
             return self._installed
 
+    @property
+    def _dstar(self) -> Mapping[str, DStarLite]:
+        """The robots' D* Lite searches (kept across repairs by the fleet state)."""
+        fleet = self._fleet
+        return fleet._dstar if fleet is not None else {}
+
     def state(self) -> SceneState:
         with self._lock:
             w = self._w
@@ -293,29 +299,24 @@ class Session:
         w = self._w
         s = w.scenario
         left = [c for c in s.hidden_obstacles if c not in w.discovered]
-        if not left:
+        found = sense(s.grid, left, positions, s.sensor_range)
+        if not found:
             return
-        cells = np.array(left, dtype=np.int64)
-        centres = s.grid.cell_center(cells)
-        half = 0.5 * s.grid.resolution
-        gap = np.maximum(np.abs(positions[:, None, :] - centres[None, :, :]) - half, 0.0)  # (N, K, 2)
-        dist = np.hypot(gap[..., 0], gap[..., 1])
-        seen = np.flatnonzero(dist.min(axis=0) <= s.sensor_range)
-        if seen.size == 0:
-            return
-        for k in seen.tolist():
-            who = s.robots[int(dist[:, k].argmin())].id
-            w.discovered[left[k]] = (t, who)
-        first = s.robots[int(dist[:, seen].min(axis=1).argmin())].id
-        where = centres[seen].mean(axis=0)
+        by_robot: dict[str, list[tuple[int, int]]] = {}
+        for cell, i in found:
+            w.discovered[cell] = (t, s.robots[i].id)
+            by_robot.setdefault(s.robots[i].id, []).append(cell)
+        first = next(iter(by_robot))
+        where = s.grid.cell_center(np.array([c for c, _ in found])).mean(axis=0)
         self._notify(
             "warning",
             "Obstacle discovered",
-            f"robot {first} sensed {seen.size} unmapped cell(s) near ({where[0]:.1f}, {where[1]:.1f}) at "
-            f"t = {t:.1f} s; D* Lite repairs the paths and the robots re-coordinate",
+            f"robot {first} sensed {len(found)} unmapped cell(s) near ({where[0]:.1f}, {where[1]:.1f}) at "
+            f"t = {t:.1f} s; D* Lite repairs the paths and the robots replan",
         )
         self._version += 1
-        self._post(self._do_replan, "sensed")
+        events = [Sensed(tuple(cells), rid) for rid, cells in by_robot.items()]
+        self._post(self._do_replan, "sensed", None, events)
 
     # ------------------------------------------------------------------ the worker
     def _post(self, fn: Callable[..., None], *args: Any) -> None:
@@ -357,7 +358,7 @@ class Session:
             clock = self._w.clock
             self._w = self._fresh_world(scenario, method)
             self._w.clock.playing, self._w.clock.speed, self._w.clock.loop = clock.playing, clock.speed, clock.loop
-            self._dstar.clear()
+            self._fleet = None
             self._version += 1
         if old is not None and old.job_id is not None:
             self._cancel(old.job_id)
@@ -371,14 +372,16 @@ class Session:
             if cell in w.added:
                 w.added.discard(cell)
                 undo = lambda: w.added.add(cell)  # noqa: E731
+                event: Event = FreeCells((cell,))
             elif w.scenario.grid.occupancy[cell] or cell in w.discovered:
                 self._notify("info", "Map obstacle", f"cell {cell} is part of the map; only added obstacles go")
                 return
             else:
                 w.added.add(cell)
                 undo = lambda: w.added.discard(cell)  # noqa: E731
+                event = BlockCells((cell,))
             self._version += 1
-        self._do_replan("edit", undo)
+        self._do_replan("edit", undo, [event])
 
     def _do_move_goal(self, robot_id: str, xy: tuple[float, float]) -> None:
         with self._lock:
@@ -397,10 +400,11 @@ class Session:
             def undo() -> None:
                 w.goals[robot_id] = old
 
-        self._do_replan("goal", undo)
+        self._do_replan("goal", undo, [SetGoal(robot_id, w.goals[robot_id])])
 
-    def _do_replan(self, why: str, undo: Callable[[], None] | None = None) -> None:
-        """Splice a new plan at the current time: valid starts, D* Lite repairs, a service job."""
+    def _do_replan(self, why: str, undo: Callable[[], None] | None = None, events: Sequence[Event] = ()) -> None:
+        """Splice a new plan at the current time: an edit or a discovery is repaired here at once; loading and
+        the re-plan button (or an edit while such a plan is on its way) plan through a service job."""
         with self._lock:
             w = self._w
             self._gen += 1
@@ -410,35 +414,32 @@ class Session:
             w.clock.hold = t
             for cell in [c for c, (td, _) in w.discovered.items() if td > t]:
                 del w.discovered[cell]  # the timeline after t is replaced, and with it these discoveries
-            goals = dict(w.goals)
+            fleet, base, weights = self._fleet, self._base, w.weights
         if old is not None and old.job_id is not None:
             self._cancel(old.job_id)
-        try:
-            t, scen = self._splice_scenario(t, goals)
-        except ScenarioError as exc:
-            self._abandon(gen, undo, "Cannot replan", _edit_message(exc, why))
+        park = why in ("sensed", "replan")
+        same_weights = fleet is not None and fleet.scenario.weights == weights
+        if fleet is not None and old is None and same_weights and why in ("sensed", "edit", "goal"):
+            self._repair_now(gen, fleet, base, t, why, undo, events)
             return
         try:
-            # after a discovery (or on request) a robot cut off from its goal waits where it is; an edit that
-            # cuts one off is undone instead, and a scenario loaded without a way through is reported
-            hints, parked = self._repair_paths(scen, park=why in ("sensed", "replan"))
-            if parked:
-                scen = self._park(scen, parked)
-        except ScenarioError as exc:
-            self._abandon(gen, None, "Cannot replan", str(exc))
+            t, scen, hints = self._service_problem(t, fleet, base, events, park=park)
+        except InputError as exc:
+            self._abandon(gen, undo, "Cannot replan", _edit_message(exc, why))
             return
         except NoPathError as exc:
             if undo is not None and why in ("edit", "goal"):
                 self._abandon(gen, undo, "Edit undone", f"{exc}: the edit would cut a robot off its goal")
                 return
             with self._lock:
-                self._w.pending = _Pending(gen, None, t, scen, {})
+                self._w.pending = _Pending(gen, None, t, fleet.scenario if fleet else self._w.scenario, {})
                 method = self._w.method
             self._install(gen, PlanResult.failure(Status.INFEASIBLE, method, str(exc)), None)
             return
         with self._lock:
             if gen != self._gen:
                 return
+            self._w.clock.hold = t
             self._w.pending = _Pending(gen, None, t, scen, hints)
             self._w.progress = 0.0
             method = self._w.method
@@ -454,6 +455,90 @@ class Session:
         if gen != self._gen:  # superseded while submitting
             self._cancel(job.id)
 
+    def _repair_now(
+        self,
+        gen: int,
+        fleet: FleetState,
+        base: float,
+        t: float,
+        why: str,
+        undo: Callable[[], None] | None,
+        events: Sequence[Event],
+    ) -> None:
+        """Repair the plan in force from ``t`` (the library's plan repair, in this worker thread)."""
+        fleet.park_unreachable = why == "sensed"  # an edit that cuts a robot off is undone instead
+        try:
+            res = fleet.repair(max(0.0, t - base), events)
+        except InputError as exc:
+            self._abandon(gen, undo, "Cannot replan", _edit_message(exc, why))
+            return
+        if not res.solved:
+            if undo is not None:
+                self._abandon(gen, undo, "Edit undone", f"{res.reason}: the edit would cut a robot off its goal")
+                return
+            with self._lock:
+                self._w.pending = _Pending(gen, None, t, fleet.scenario, {}, self._w.timeline.positions(t))
+                self._fleet = None
+            self._install(gen, res, None)
+            return
+        info = res.diagnostics["repair"]
+        t_fleet = float(info["t"])
+        suffix = [_from(tr, t_fleet) for tr in res.trajectories]
+        result = PlanResult(
+            Status.SOLVED,
+            res.method,
+            None,
+            tuple(suffix),
+            compute_metrics(suffix, fleet.scenario.weights, info["planning_time_s"]),
+            res.diagnostics,
+        )
+        if info["parked"]:
+            self._notify_parked(info["parked"])
+        with self._lock:
+            if gen != self._gen:
+                return
+            self._w.clock.hold = base + t_fleet
+            ids = [r.id for r in fleet.scenario.robots]
+            self._w.pending = _Pending(gen, None, base + t_fleet, fleet.scenario, {})
+            self._splice(
+                result, ids, f"{res.method}: repaired ({info['strategy']}, {1e3 * info['planning_time_s']:.0f} ms)"
+            )
+
+    def _service_problem(
+        self, t: float, fleet: FleetState | None, base: float, events: Sequence[Event], *, park: bool
+    ) -> tuple[float, Scenario, dict[str, npt.NDArray[np.float64]]]:
+        """The scenario to plan from ``t`` (robot starts at their states then, or a little later when two share
+        a cell) and every robot's D* Lite path as a hint."""
+        with self._lock:
+            w = self._w
+            s = w.scenario
+            goals = dict(w.goals)
+            weights = w.weights
+            known = s.grid.with_cells(np.array(sorted(self._world_cells()), dtype=np.int64).reshape(-1, 2), True)
+            pos = w.timeline.positions(t)
+        if fleet is None:  # no plan in force: the robots stand where they are
+            robots = tuple(
+                Robot(r.id, (float(p[0]), float(p[1])), goals[r.id], r.radius, r.speed)
+                for r, p in zip(s.robots, pos, strict=True)
+            )
+            scen = s.replace(grid=known, robots=robots, weights=weights, hidden_obstacles=())
+            hints = {rp.robot.id: rp.points for rp in plan_paths(scen)}
+            return t, scen, hints
+        fleet.park_unreachable = park
+        problem = fleet.problem(max(0.0, t - base), events)
+        scen = problem.scenario.replace(weights=weights)
+        if problem.parked:
+            self._notify_parked(problem.parked)
+        return base + problem.t0, scen, dict(problem.paths)
+
+    def _notify_parked(self, parked: Sequence[str]) -> None:
+        self._notify(
+            "warning",
+            "No way to the goal",
+            f"robot(s) {', '.join(parked)} cannot reach their goals on the map the robots know now; they wait where "
+            "they are while the others go on (remove an obstacle or move a goal to free them)",
+        )
+
     def _abandon(self, gen: int, undo: Callable[[], None] | None, title: str, body: str) -> None:
         with self._lock:
             if undo is not None:
@@ -465,89 +550,9 @@ class Session:
             self._w.status = f"{title}: {body}"
             self._notify("warning", title, body)
 
-    def _splice_scenario(self, t: float, goals: Mapping[str, tuple[float, float]]) -> tuple[float, Scenario]:
-        """The scenario to replan at time ``t`` or, when robots are momentarily too close to be valid starts,
-        at a slightly later time on the current plan (the clock then waits there)."""
-        for attempt in range(SPLICE_RETRIES + 1):
-            with self._lock:
-                w = self._w
-                t = min(t, w.timeline.end) if attempt else t
-                pos = w.timeline.positions(t)
-                s = w.scenario
-                world = self._world_cells()
-                robots = tuple(
-                    Robot(r.id, (float(p[0]), float(p[1])), goals[r.id], r.radius, r.speed)
-                    for r, p in zip(s.robots, pos, strict=True)
-                )
-                grid = s.grid.with_cells(np.array(sorted(world), dtype=np.int64).reshape(-1, 2), True)
-                weights = w.weights
-            try:
-                scen = s.replace(grid=grid, robots=robots, weights=weights, hidden_obstacles=())
-            except ScenarioError as exc:
-                if "share a start" not in exc.message or attempt == SPLICE_RETRIES:
-                    raise
-                t += SPLICE_RETRY_S
-                with self._lock:
-                    if self._w.clock.hold is not None:
-                        self._w.clock.hold = t
-                continue
-            return t, scen
-        raise AssertionError("unreachable")  # pragma: no cover
-
-    def _park(self, scen: Scenario, parked: list[str]) -> Scenario:
-        """The scenario with the cut-off robots' goals at their current positions (they wait there)."""
-        robots = tuple(
-            Robot(r.id, r.start, r.start if r.id in parked else r.goal, r.radius, r.speed) for r in scen.robots
-        )
-        who = ", ".join(parked)
-        self._notify(
-            "warning",
-            "No way to the goal",
-            f"robot(s) {who} cannot reach their goals on the map the robots know now; they wait where they are "
-            "while the others go on (remove an obstacle or move a goal to free them)",
-        )
-        return scen.replace(robots=robots)
-
     def _world_cells(self) -> set[tuple[int, int]]:
         """Cells the robots know to be occupied beyond the loaded map: added and discovered ones."""
         return set(self._w.added) | set(self._w.discovered)
-
-    def _repair_paths(self, scen: Scenario, *, park: bool) -> tuple[dict[str, npt.NDArray[np.float64]], list[str]]:
-        """Each robot's D* Lite path on the scenario's map, repaired incrementally from the last search
-        (only the changed cells are re-inflated and re-expanded), and the ids of the robots that have no path.
-
-        With ``park`` a robot without a path stays where it is (its hint is its start); otherwise NoPathError
-        names it.
-        """
-        g = scen.grid
-        occ = g.occupancy
-        hints: dict[str, npt.NDArray[np.float64]] = {}
-        parked: list[str] = []
-        for robot in scen.robots:
-            if math.dist(robot.start, robot.goal) <= 1e-9:
-                hints[robot.id] = np.array([robot.goal], dtype=np.float64)
-                continue
-            goal_cell = tuple(int(v) for v in g.world_to_cell(robot.goal))
-            inst = self._dstar.get(robot.id)
-            c = inst.costs if inst is not None else None
-            if c is None or inst.goal != goal_cell or (c.rho, *c.alpha) != (scen.weights.rho, *scen.weights.alpha):
-                inst = make_dstar(scen, robot)
-                self._dstar[robot.id] = inst
-            else:
-                diff = np.argwhere(inst.costs.occupancy != occ)
-                if diff.size:
-                    inst.update_cells(diff, occ[diff[:, 0], diff[:, 1]])
-                inst.move_to(tuple(int(v) for v in g.world_to_cell(robot.start)))
-            try:
-                gp = inst.plan()
-            except NoPathError as exc:
-                if not park:
-                    raise NoPathError(f"robot {robot.id!r}: {exc}", robot=robot.id) from None
-                hints[robot.id] = np.array([robot.start], dtype=np.float64)
-                parked.append(robot.id)
-                continue
-            hints[robot.id] = _no_reversal(g, with_endpoints(gp, robot.start, robot.goal), scen.clearance(robot))
-        return hints, parked
 
     def _on_job(self, gen: int, view: JobView) -> None:
         """The service's listener (its supervisor thread): store progress, queue a finished result."""
@@ -568,33 +573,52 @@ class Session:
             p = w.pending
             if gen != self._gen or p is None or p.gen != gen:
                 return
+            ids = [r.id for r in p.scenario.robots]
+            if result is not None and result.solved:
+                m = result.metrics
+                self._splice(result, ids, f"{result.method}: solved, makespan {m.makespan:.1f} s" if m else "")
+                if self._fleet is None:
+                    self._fleet = FleetState(p.scenario, result, park_unreachable=True)
+                    self._fleet.prepare()
+                else:
+                    self._fleet.accept(p.scenario, result)
+                self._base = p.t
+                return
             w.pending = None
             w.clock.hold = None
             w.progress = 1.0
-            ids = [r.id for r in p.scenario.robots]
-            if result is not None and result.solved:
-                by_id = {tr.robot_id: tr for tr in result.trajectories}
-                trajs = [by_id[i] for i in ids]
-                seg = Segment(
-                    p.t,
-                    TrajectoryBundle.from_trajectories(trajs),
-                    result,
-                    {i: np.asarray(by_id[i].xy) for i in ids},
-                    _coordination(result),
-                )
-                m = result.metrics
-                w.status = f"{result.method}: solved, makespan {m.makespan:.1f} s" if m else result.method
-            else:
-                reason = (result.reason if result is not None else None) or error or "no plan"
-                starts = np.array([r.start for r in p.scenario.robots])
-                goals = np.array([r.goal for r in p.scenario.robots])
-                seg = Segment(p.t, TrajectoryBundle.static(starts, goals), result, p.hints)
-                status = result.status.value if result is not None else "failed"
-                w.status = f"{status}: {reason}"
-                self._notify("warning", f"No plan ({status})", reason)
+            reason = (result.reason if result is not None else None) or error or "no plan"
+            starts = np.array([r.start for r in p.scenario.robots]) if p.starts is None else p.starts
+            goals = np.array([r.goal for r in p.scenario.robots])
+            seg = Segment(p.t, TrajectoryBundle.static(starts, goals), result, p.hints)
+            status = result.status.value if result is not None else "failed"
+            w.status = f"{status}: {reason}"
+            self._notify("warning", f"No plan ({status})", reason)
+            self._fleet = None
             w.timeline.splice(seg)
             self._installed += 1
             self._version += 1
+
+    def _splice(self, result: PlanResult, ids: Sequence[str], status: str) -> None:
+        """Splice a solved plan whose time 0 is the pending splice time (under the lock)."""
+        w = self._w
+        p = w.pending
+        w.pending = None
+        w.clock.hold = None
+        w.progress = 1.0
+        by_id = {tr.robot_id: tr for tr in result.trajectories}
+        trajs = [by_id[i] for i in ids]
+        seg = Segment(
+            p.t,
+            TrajectoryBundle.from_trajectories(trajs),
+            result,
+            {i: np.asarray(by_id[i].xy) for i in ids},
+            _coordination(result),
+        )
+        w.status = status
+        w.timeline.splice(seg)
+        self._installed += 1
+        self._version += 1
 
     def _cancel(self, job_id: str) -> None:
         with contextlib.suppress(UnknownJob, FleetplanError):
@@ -605,14 +629,13 @@ class Session:
             self._notices.append(Notice(level, title, body))
 
 
-def _no_reversal(grid: GridMap, pts: npt.NDArray[np.float64], clearance: float) -> npt.NDArray[np.float64]:
-    """A path from a splice point mid-move runs first to its cell's centre, which may lie behind the robot:
-    go straight to the next centre instead when that does not double back through a tighter spot."""
-    if len(pts) < 3 or float(np.dot(pts[1] - pts[0], pts[2] - pts[1])) >= 0:
-        return pts
-    if segment_clearance(grid, pts[0], pts[2], search_radius=clearance)[0] < clearance:
-        return pts
-    return np.vstack([pts[:1], pts[2:]])
+def _from(traj: Trajectory, t: float) -> Trajectory:
+    """The part of a trajectory from ``t`` on, with ``t`` as time 0 (a segment's plan)."""
+    samples = traj.samples
+    tail = samples[samples[:, 0] > t + 1e-9].copy()
+    tail[:, 0] -= t
+    head = np.array([[0.0, *traj.position_at(t)]])
+    return Trajectory(traj.robot_id, traj.radius, traj.speed, np.vstack([head, tail]))
 
 
 def _coordination(result: PlanResult) -> Mapping[str, Any] | None:
@@ -620,6 +643,6 @@ def _coordination(result: PlanResult) -> Mapping[str, Any] | None:
     return diag if isinstance(diag, Mapping) else None
 
 
-def _edit_message(exc: ScenarioError, why: str) -> str:
+def _edit_message(exc: InputError, why: str) -> str:
     what = {"edit": "the obstacle was not added", "goal": "the goal was not moved"}.get(why, "no new plan")
     return f"{exc}; {what}"
