@@ -41,6 +41,7 @@ import numpy.typing as npt
 
 from .base import Cancelled, SolveContext
 from .coordination import MAX_ROBOTS as COORDINATION_MAX_ROBOTS
+from .coordination import solve as coordinate
 from .dstar import DStarLite, with_endpoints
 from .errors import InputError, NoPathError, PlanViolation, ScenarioError
 from .events import (
@@ -60,7 +61,7 @@ from .events import (
 from .geometry import segment_clearance
 from .maps import GridMap
 from .paths import make_dstar, polyline_arclength
-from .prioritized import DISC, PrioritizedPlanner
+from .prioritized import CollisionModel, PrioritizedPlanner
 from .result import PlanResult, Status, Trajectory, compute_metrics
 from .scenario import DEFAULT_RADIUS_FRACTION, Robot, Scenario
 from .validate import validate_plan
@@ -218,7 +219,7 @@ def _index_maps(problem: RepairProblem) -> tuple[dict[int, tuple[int, int]], dic
 def _prioritized(problem: RepairProblem, only: Sequence[int], kept: Mapping[int, Trajectory]) -> PrioritizedPlanner:
     start_cells, _ = _index_maps(problem)
     s = problem.scenario
-    model = DISC if (kept or start_cells or s.connectivity == 8) else None
+    model = CollisionModel.DISC if (kept or start_cells or s.connectivity == 8) else None
     return PrioritizedPlanner(s, start_cells=start_cells, only=only, collision_model=model)
 
 
@@ -280,15 +281,12 @@ class Recoordinate:
     needs_all_paths: bool = True
 
     def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult:
-        from .registry import default_registry
-
         s = problem.scenario
         if s.n_robots > COORDINATION_MAX_ROBOTS or problem.waits:
             return PlanResult.failure(Status.UNSOLVED, "coordination", "not applicable to this repair")
-        info = default_registry().get("coordination")
         ctx = replace(context, paths=dict(problem.paths))
         try:
-            return info.planner(s, time_limit_s=max(context.time_left(), 1e-3), seed=problem.seed, context=ctx)
+            return coordinate(s, time_limit_s=max(context.time_left(), 1e-3), seed=problem.seed, context=ctx)
         except Cancelled as exc:
             return PlanResult.failure(Status.TIMEOUT, "coordination", f"cancelled: {exc}")
 

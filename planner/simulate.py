@@ -32,10 +32,11 @@ from .errors import InputError, PlanViolation
 from .events import Event, Sensed, SetGoal
 from .maps import GridMap
 from .prioritized import choose_time_step
-from .registry import Registry, solve
+from .registry import Registry
 from .replan import FleetState, _unchecked, sense, splice
 from .result import PlanResult, Status
 from .scenario import Scenario
+from .solver import solve
 from .validate import validate_plan
 
 __all__ = ["Run", "SimEvent", "random_tasks", "simulate", "simulate_lifelong"]

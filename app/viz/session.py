@@ -45,6 +45,7 @@ from planner import (
     Status,
     Weights,
 )
+from planner.coordination import CoordinationDiagnostics
 from planner.events import BlockCells, Event, FreeCells, Sensed, SetGoal
 from planner.paths import plan_paths
 from planner.replan import FleetState, sense
@@ -638,9 +639,9 @@ def _from(traj: Trajectory, t: float) -> Trajectory:
     return Trajectory(traj.robot_id, traj.radius, traj.speed, np.vstack([head, tail]))
 
 
-def _coordination(result: PlanResult) -> Mapping[str, Any] | None:
+def _coordination(result: PlanResult) -> CoordinationDiagnostics | None:
     diag = result.diagnostics.get("coordination") if result.diagnostics else None
-    return diag if isinstance(diag, Mapping) else None
+    return diag if isinstance(diag, CoordinationDiagnostics) else None
 
 
 def _edit_message(exc: InputError, why: str) -> str:
