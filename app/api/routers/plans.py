@@ -13,7 +13,7 @@ from ..convert import job_to_dict, scenario_from_request
 from ..deps import CatalogDep, ServiceDep
 from ..jobs import wait_final
 from ..models import JobCreatedOut, JobOut, JobSummaryOut, MessageOut, ScenarioIn
-from .repairs import version_view
+from .repairs import version_view, versions_of
 
 router = APIRouter(tags=["plans"])
 
@@ -68,9 +68,11 @@ def get_job(
     responses=NOT_FOUND,
     summary="Cancel a queued or running job",
 )
-async def cancel_job(job_id: str, service: ServiceDep) -> dict[str, Any]:
-    """The job after the cancel: `cancelled` once it stopped (a finished job stays as it was)."""
-    job = await run_in_threadpool(service.get, job_id)
-    await run_in_threadpool(service.cancel, job_id)
+async def cancel_job(job_id: str, request: Request, service: ServiceDep) -> dict[str, Any]:
+    """The job after the cancel: `cancelled` once it stopped (a finished job stays as it was). On a plan with
+    versions (`POST /api/plans/{id}/events`) it cancels the newest version's job."""
+    _, newest = await run_in_threadpool(versions_of(request).job_id, service, job_id, None)
+    job = await run_in_threadpool(service.get, newest)
+    await run_in_threadpool(service.cancel, newest)
     await wait_final(job, CANCEL_GRACE_S + 1.0)  # a running job stops by itself or is killed after the grace
-    return job_to_dict(job.view())
+    return await run_in_threadpool(version_view, request, service, job_id, None)
