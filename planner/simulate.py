@@ -339,7 +339,7 @@ def simulate_lifelong(
             status, reason = Status.UNSOLVED, f"stuck: no task completed for {STUCK_S:g} s (at t={t:g} s)"
             break
         t += sim.dt
-    end = min(t, duration_s)
+    end = float(duration_s) if t >= duration_s - 1e-9 else t  # the clock's sum of ticks may fall a hair short
     return sim.finish(status, reason, end=end, tasks_completed=done, duration_s=end)
 
 
