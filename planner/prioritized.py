@@ -383,7 +383,7 @@ class PrioritizedPlanner:
         self._h: dict[int, npt.NDArray[np.int64]] = {}
         self.lower_bounds = np.zeros(self.n_robots, dtype=np.int64)
         for i in planned:
-            self.lower_bounds[i] = self._heuristic(i)[self._robots[i].start_node]
+            self.lower_bounds[i] = self._heuristic(i)[self._lattice_robot(i).start_node]
         for i in np.flatnonzero(self.lower_bounds >= core.INF_STEPS):
             rid = scenario.robots[i].id
             raise NoPathError(f"robot {rid!r} has no collision-free path to its goal", robot=rid)
@@ -413,10 +413,22 @@ class PrioritizedPlanner:
         goal = tuple(float(v) for v in robot.goal)
         return _Robot(clear, msteps, sn, sc, start_steps, gc, gn, goal_steps, start, goal, robot.radius, robot.speed)
 
+    def _lattice_robot(self, i: int) -> _Robot:
+        """Robot ``i``'s lattice set-up (a robot only reserved in a partial plan has none)."""
+        r = self._robots[i]
+        if r is None:
+            raise ValueError(f"robot {self.scenario.robots[i].id!r} is only reserved here: it has no lattice set-up")
+        return r
+
+    def _lattice_robots(self) -> list[_Robot]:
+        return [self._lattice_robot(i) for i in range(self.n_robots)]
+
     def _mapf_exact(self) -> bool:
         """Vertex and swap conflicts are exactly the disc model's collisions (see the core's docstring)."""
         s = self.scenario
-        if s.connectivity != 4 or any(r.msteps[0] != 1 or r.start_steps or r.goal_steps for r in self._robots):
+        if s.connectivity != 4 or any(
+            r.msteps[0] != 1 or r.start_steps or r.goal_steps for r in self._lattice_robots()
+        ):
             return False
         radii = sorted(r.radius for r in s.robots)
         widest = radii[-1] + (radii[-2] if len(radii) > 1 else radii[-1]) + self.margin
@@ -424,7 +436,7 @@ class PrioritizedPlanner:
 
     def _heuristic(self, i: int) -> npt.NDArray[np.int64]:
         if i not in self._h:
-            r = self._robots[i]
+            r = self._lattice_robot(i)
             h = core.backward_steps(self._kind(r.clearance), self._wp, self._dirs, r.msteps, r.goal_cell, r.goal_steps)
             h_start = h[r.start_cell] + r.start_steps if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
             self._h[i] = np.concatenate([h, [h_start, 0]]).astype(np.int64)
@@ -575,7 +587,7 @@ class PrioritizedPlanner:
     def _search(
         self, i: int, resv: _Reservations, max_arrival: int, wait: int = 0
     ) -> tuple[int, LatticePath | None, int]:
-        r = self._robots[i]
+        r = self._lattice_robot(i)
         ox, oy, res = self._origin
         status, nodes, steps, n, length = core.astar(
             self._kind(r.clearance), self._wp, self._dirs, r.msteps, ox, oy, res,
@@ -588,13 +600,13 @@ class PrioritizedPlanner:
         return int(status), LatticePath(nodes, steps, float(length)), int(n)
 
     def _expand(self, i: int, path: LatticePath) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
-        r = self._robots[i]
+        r = self._lattice_robot(i)
         ox, oy, res = self._origin
         return core.expand_path(path.nodes, path.steps, self._ncp, self._wp, ox, oy, res, *r.start, *r.goal)
 
     def _node_xy(self, i: int, nodes: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
         """``(A, 2)`` world positions of path nodes of robot ``i``."""
-        r = self._robots[i]
+        r = self._lattice_robot(i)
         ox, oy, res = self._origin
         xy = np.column_stack(cell_centre(*padded_cell(nodes, self._wp), ox, oy, res))
         xy[nodes == self._ncp] = r.start
@@ -622,11 +634,11 @@ class PrioritizedPlanner:
     @property
     def goal_cells(self) -> npt.NDArray[np.int64]:
         """``(N,)`` padded cell of each robot's goal."""
-        return np.array([r.goal_cell for r in self._robots], dtype=np.int64)
+        return np.array([r.goal_cell for r in self._lattice_robots()], dtype=np.int64)
 
     def cells_visited(self, i: int, path: LatticePath) -> npt.NDArray[np.int64]:
         """``(K+1,)`` padded cell robot ``i`` is in (or leaving) at every step of its path."""
-        r = self._robots[i]
+        r = self._lattice_robot(i)
         at = self._expand(i, path)[1]
         at[at == self._ncp] = r.start_cell
         at[at == self._ncp + 1] = r.goal_cell
