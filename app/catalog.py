@@ -21,6 +21,8 @@ import numpy as np
 from planner import FleetplanError, load_heightmap, load_scenario, map_from_spec
 from planner.mapio import default_map_dirs, rows_from_grid
 
+from .errors import NotFound
+
 __all__ = ["CatalogEntry", "MapCatalog", "UnknownMap", "catalog_dirs"]
 
 log = logging.getLogger(__name__)
@@ -28,7 +30,9 @@ log = logging.getLogger(__name__)
 _MAP_SUFFIXES = {".map": "map", ".yaml": "map", ".yml": "map", ".npy": "terrain"}
 
 
-class UnknownMap(FleetplanError, KeyError):
+class UnknownMap(NotFound):
+    what = "shipped map or scenario"
+
     def __str__(self) -> str:
         return f"no shipped map or scenario {self.args[0]!r} (GET /api/maps lists them)"
 

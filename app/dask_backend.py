@@ -2,7 +2,7 @@
 
 Two pieces behind the interfaces the rest of fleetplan already uses:
 
-- :class:`DaskPool`, a second implementation of the service's ``Pool`` (``app/service.py``): each job is one
+- :class:`DaskPool`, a second implementation of the service's ``Pool`` (``app/service/pool.py``): each job is one
   Dask task that calls :func:`planner.solve`. Progress and "started" travel as Dask events
   (``Worker.log_event`` → ``Client.subscribe_topic``: pushed, no polling); the result comes back through the
   task's future; a cancel sets a ``distributed.Event`` the task polls; a job that overruns its limit by 10 % or
@@ -119,7 +119,7 @@ def run_job(
     make_registry: Callable[[], Registry],
     topic: str,
 ) -> tuple:
-    """One planning job, as a Dask task: the same protocol as the local workers (``app/service.py``)."""
+    """One planning job, as a Dask task: the same protocol as the local workers (``app/service/worker.py``)."""
     from distributed import Event, get_worker
 
     from planner import SolveContext, solve

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from planner import FleetplanError
+from .errors import NotFound
 
 __all__ = ["SavedScenario", "ScenarioStore", "UnknownScenario"]
 
@@ -41,9 +41,8 @@ _SCHEMA = (
 )
 
 
-class UnknownScenario(FleetplanError, KeyError):
-    def __str__(self) -> str:
-        return f"no saved scenario {self.args[0]!r}"
+class UnknownScenario(NotFound):
+    what = "saved scenario"
 
 
 @dataclass(frozen=True)

@@ -26,9 +26,8 @@ from starlette.exceptions import HTTPException
 from planner import InputError, ScenarioError
 from planner.result import to_jsonable
 
-from ..catalog import UnknownMap
-from ..service import QueueFull, ServiceUnavailable, UnknownJob
-from ..store import UnknownScenario
+from ..errors import NotFound
+from ..service import QueueFull, ServiceUnavailable
 
 __all__ = ["field_loc", "install_handlers"]
 
@@ -118,8 +117,7 @@ def install_handlers(app: FastAPI) -> None:
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(HTTPException, _http_error)
     app.add_exception_handler(InputError, _input_error)
-    for exc in (UnknownJob, UnknownScenario, UnknownMap):
-        app.add_exception_handler(exc, _not_found)
+    app.add_exception_handler(NotFound, _not_found)
     app.add_exception_handler(QueueFull, _busy)
     app.add_exception_handler(ServiceUnavailable, _busy)
     app.add_exception_handler(Exception, _bug)

@@ -1,0 +1,19 @@
+"""The errors the app layer adds to the planner's (:class:`planner.FleetplanError`)."""
+
+from __future__ import annotations
+
+from planner import FleetplanError
+
+__all__ = ["NotFound"]
+
+
+class NotFound(FleetplanError, KeyError):
+    """An id or name that names nothing: a planning job, a saved scenario or a shipped map (the API's 404).
+
+    ``args[0]`` is the id asked for; subclasses say what kind of thing was not found in ``__str__``.
+    """
+
+    what = "item"
+
+    def __str__(self) -> str:
+        return f"no {self.what} {self.args[0]!r}"

@@ -1,0 +1,41 @@
+"""The planning service: planning jobs on a bounded pool of worker processes.
+
+One :class:`PlanningService` serves both the REST API (``app/api``) and the viser scene (``app/viz``), so every
+plan, whoever asks for it, goes through the same limits, queue and workers, and planning never runs on the
+web server's event loop or in the scene's thread.
+
+A job is queued (a bounded queue: :class:`QueueFull` beyond it), then runs in a worker process that calls
+:func:`planner.solve`; it reports progress (hill climbing's callback), can be cancelled (cooperatively, then by
+killing the worker), and is stopped at its time limit: planners stop themselves at the limit, and the service
+kills a worker that overruns it by 10 % and starts a fresh one. Finished jobs keep their
+:class:`~planner.result.PlanResult` (with diagnostics) for ``GET /api/plans/{id}``.
+
+The pool is pluggable (the :class:`Pool` protocol): :class:`ProcessPool` here, ``app.dask_backend.DaskPool`` on
+a Dask cluster.
+
+Modules: :mod:`~app.service.jobs` (the job model), :mod:`~app.service.errors`, :mod:`~app.service.worker` (what a
+worker process runs), :mod:`~app.service.pool` (the pool protocol and local processes),
+:mod:`~app.service.service` (the supervisor).
+"""
+
+from .errors import QueueFull, ServiceUnavailable, UnknownJob
+from .jobs import FINAL, Job, JobState, JobView
+from .pool import Pool, ProcessPool
+from .service import CANCEL_GRACE_S, OVERRUN, PlanningService
+from .worker import PROGRESS_EVERY_S
+
+__all__ = [
+    "CANCEL_GRACE_S",
+    "FINAL",
+    "OVERRUN",
+    "PROGRESS_EVERY_S",
+    "Job",
+    "JobState",
+    "JobView",
+    "PlanningService",
+    "Pool",
+    "ProcessPool",
+    "QueueFull",
+    "ServiceUnavailable",
+    "UnknownJob",
+]

@@ -1,0 +1,72 @@
+"""The code a worker process runs: warm up, say it is ready, then plan the jobs it is given, one at a time.
+
+Messages to the service are tuples (see :class:`app.service.pool.Pool`); the worker throttles progress to one
+message per :data:`PROGRESS_EVERY_S`.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import queue
+import time
+from collections.abc import Callable
+from typing import Any
+
+from planner import FleetplanError, Registry
+from planner.warmup import warm_up
+
+__all__ = ["PROGRESS_EVERY_S", "worker_main"]
+
+PROGRESS_EVERY_S = 0.05  # workers throttle progress messages
+
+
+def worker_main(
+    tasks: Any,
+    results: Any,
+    cancel: Any,
+    candidate_workers: int,
+    parent: int,
+    make_registry: Callable[[], Registry],
+    token: str,
+) -> None:
+    """A worker process: warm up, say it is ready, then plan the jobs it is given, one at a time."""
+    from planner import ProcessExecutor, SerialExecutor, SolveContext, solve
+
+    logging.basicConfig(level=logging.WARNING)
+    registry = make_registry()
+    warm_up()  # the shipped planners (they honour time limits), not the test registries
+    results.put(("ready", token))
+    executor = ProcessExecutor(candidate_workers) if candidate_workers > 1 else SerialExecutor()
+    while True:
+        try:
+            task = tasks.get(timeout=1.0)
+        except queue.Empty:
+            if os.getppid() != parent:  # orphaned: the service is gone
+                return
+            continue
+        if task is None:
+            break
+        job_id, scenario, method, limit, paths = task
+        cancel.value = 0
+        results.put(("started", job_id, time.time()))
+        last = [0.0]
+
+        def progress(fraction: float, best: float | None, job_id: str = job_id, last: list = last) -> None:
+            now = time.monotonic()
+            if now - last[0] >= PROGRESS_EVERY_S or fraction >= 1.0:
+                last[0] = now
+                results.put(("progress", job_id, fraction, best))
+
+        ctx = SolveContext(progress=progress, should_stop=lambda: cancel.value == 1, executor=executor, paths=paths)
+        try:
+            result = solve(scenario, method=method, time_limit_s=limit, context=ctx, registry=registry)
+            results.put(("done", job_id, result))
+        except FleetplanError as exc:
+            results.put(("failed", job_id, str(exc)))
+        except Exception as exc:  # a planner bug must not take the worker down silently
+            logging.getLogger(__name__).exception("planning job %s crashed", job_id)
+            results.put(("failed", job_id, f"internal error: {exc.__class__.__name__}: {exc}"))
+    close = getattr(executor, "close", None)
+    if close:
+        close()
