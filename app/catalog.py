@@ -34,7 +34,7 @@ class UnknownMap(NotFound):
     what = "shipped map or scenario"
 
     def __str__(self) -> str:
-        return f"no shipped map or scenario {self.args[0]!r} (GET /api/maps lists them)"
+        return f"{super().__str__()} (GET /api/maps lists them)"
 
 
 @dataclass(frozen=True)

@@ -200,8 +200,9 @@ def _banner(settings, port: int) -> str:
     host = f"[{settings.host}]" if ":" in settings.host else settings.host
     n = settings.workers
     where = f"a Dask cluster at {settings.dask_scheduler}" if settings.dask_scheduler else "local processes"
+    auth = "; requests need Authorization: Bearer <FLEETPLAN_TOKEN>" if settings.token is not None else ""
     return (
-        f"fleetplan: REST API on http://{host}:{port}/api (docs: http://{host}:{port}/docs); "
+        f"fleetplan: REST API on http://{host}:{port}/api (docs: http://{host}:{port}/docs){auth}; "
         f"scenario {settings.default_scenario!r}; {n} planning worker{'s' if n != 1 else ''} on {where}"
     )
 
@@ -213,6 +214,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     from .catalog import MapCatalog, catalog_dirs
 
     settings = _serve_settings(args)
+    exposed = settings.exposure_error()
+    if exposed is not None:
+        raise _Usage(exposed)
     if settings.dask_scheduler and importlib.util.find_spec("distributed") is None:
         raise _Usage("--dask-scheduler needs Dask: pip install 'fleetplan[dask]'")
     scenarios = MapCatalog(catalog_dirs(settings.map_dirs)).scenario_names()
@@ -224,7 +228,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 
     def announced_scene(service, settings_):
         scene = factory(service, settings_)
-        print(f"fleetplan: 3D scene on {scene.url}", flush=True)
+        where = f"{scene.url}/?token=<FLEETPLAN_TOKEN>" if settings_.token is not None else scene.url
+        print(f"fleetplan: 3D scene on {where}", flush=True)
         return scene
 
     class Server(uvicorn.Server):

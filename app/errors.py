@@ -16,4 +16,10 @@ class NotFound(FleetplanError, KeyError):
     what = "item"
 
     def __str__(self) -> str:
-        return f"no {self.what} {self.args[0]!r}"
+        return f"no {self.what} {self.asked}"
+
+    @property
+    def asked(self) -> str:
+        """The id asked for, quoted, cut to 80 characters (ids come from URLs, which may be long)."""
+        text = repr(str(self.args[0]) if self.args else "")
+        return text if len(text) <= 80 else text[:76] + "...'"

@@ -28,7 +28,9 @@ def _sub_context(ctx: SolveContext, seconds: float, lo: float, hi: float) -> Sol
     def progress(fraction: float, best: float | None) -> None:
         ctx.report(lo + (hi - lo) * fraction, best)
 
-    sub = SolveContext(progress=progress, should_stop=ctx.should_stop, executor=ctx.executor, paths=ctx.paths)
+    sub = SolveContext(
+        progress=progress, should_stop=ctx.should_stop, executor=ctx.executor, paths=ctx.paths, incumbent=ctx.incumbent
+    )
     return sub.start(max(seconds, 0.0))
 
 

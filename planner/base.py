@@ -20,10 +20,14 @@ from .executor import DefaultExecutor, Executor
 from .result import PlanResult
 from .scenario import Scenario
 
-__all__ = ["Cancelled", "Planner", "ProgressFn", "SolveContext"]
+__all__ = ["Cancelled", "IncumbentFn", "Planner", "ProgressFn", "SolveContext"]
 
 #: ``progress(fraction_done in [0, 1], best objective so far or None)``
 ProgressFn = Callable[[float, float | None], None]
+#: ``incumbent(plan)``: a complete plan found while the search goes on, better than those offered before it
+#: (anytime planners), or the final plan before :func:`planner.solve` validates it. Not validated yet: whoever
+#: keeps one (the service, when it must stop a worker that overran its limit) validates it before use.
+IncumbentFn = Callable[[PlanResult], None]
 
 
 class Cancelled(Exception):
@@ -43,6 +47,7 @@ class SolveContext:
         paths: optional path hints, robot id → ``(M, 2)`` world polyline from its start to its goal (e.g. the
             visualiser's incrementally repaired D* Lite paths); planners that keep fixed paths use them
             instead of planning from scratch (see :func:`planner.paths.plan_paths`).
+        incumbent: optional callback, see :data:`IncumbentFn`; planners call :meth:`offer`.
     """
 
     progress: ProgressFn | None = None
@@ -51,6 +56,7 @@ class SolveContext:
     paths: Mapping[str, npt.NDArray[np.float64]] | None = None
     deadline: float = float("inf")
     started: float = 0.0
+    incumbent: IncumbentFn | None = None
 
     def start(self, time_limit_s: float) -> SolveContext:
         self.started = time.monotonic()
@@ -70,6 +76,12 @@ class SolveContext:
     def report(self, fraction: float, best: float | None = None) -> None:
         if self.progress is not None:
             self.progress(min(1.0, max(0.0, float(fraction))), best)
+
+    def offer(self, make: Callable[[], PlanResult]) -> None:
+        """Hand a better complete plan to the :attr:`incumbent` listener; ``make()`` builds it only if one
+        listens (building trajectories costs time)."""
+        if self.incumbent is not None:
+            self.incumbent(make())
 
 
 class Planner(Protocol):

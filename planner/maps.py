@@ -117,6 +117,25 @@ class GridMap:
         """``(H, W)`` bool: cells whose centre is closer than ``clearance`` (m) to an obstacle or the border."""
         return inflate_occupancy(self.occupancy, self.resolution, clearance)
 
+    def inflated_at(self, cells: npt.ArrayLike, clearance: float) -> npt.NDArray[np.bool_]:
+        """``(N,)`` bool: :meth:`inflated` at the given ``(N, 2)`` (row, col) cells only.
+
+        The same exact distances, computed on a window around each cell (the nearest occupied square that can
+        matter lies within ``clearance`` + half a cell) instead of over the whole map: checking a few starts
+        and goals on a large map costs microseconds, not a whole-map distance transform.
+        """
+        rc = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        if clearance < 0 or not np.isfinite(clearance):
+            raise ValueError(f"clearance must be a finite distance >= 0, got {clearance}")
+        k = int(np.ceil(clearance / self.resolution)) + 1
+        padded = np.pad(self.occupancy, k, constant_values=True)  # outside the map is a wall
+        out = np.empty(len(rc), dtype=bool)
+        for i, (r, c) in enumerate(rc.tolist()):
+            window = padded[r : r + 2 * k + 1, c : c + 2 * k + 1]
+            dist = obstacle_distance(window, self.resolution, border_is_wall=False)[k, k]
+            out[i] = bool(self.occupancy[r, c]) or dist < clearance
+        return out
+
     def with_occupancy(self, occupancy: npt.ArrayLike) -> GridMap:
         """A copy with another occupancy of the same shape (terrain kept)."""
         return GridMap(np.asarray(occupancy, dtype=bool), self.resolution, self.origin, self.heightmap)

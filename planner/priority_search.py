@@ -146,9 +146,13 @@ class PrioritySearch:
         self.evaluations += len(results)
         self.expansions += sum(r.expansions for r in results)
         scored = [_Scored(r, self._score(r)) for r in results if r.complete]
+        improved = False
         for s in scored:
             if self.best is None or s.score < self.best.score:
-                self.best = s
+                self.best, improved = s, True
+        if improved and self.best is not None and self.best.result.feasible:
+            best = self.best
+            self.ctx.offer(lambda: self.planner.to_plan(best.result, METHOD, incumbent=True))
         return scored if len(scored) == len(results) else None
 
     # ------------------------------------------------------------------ neighbours

@@ -216,11 +216,8 @@ class Scenario:
 
     def _check_placements(self) -> None:
         g = self.grid
-        inflated: dict[float, np.ndarray] = {}
         for i, r in enumerate(self.robots):
             clear = self.clearance(r)
-            if clear not in inflated:
-                inflated[clear] = g.inflated(clear)
             for key in ("start", "goal"):
                 where, p = f"robots[{i}].{key}", np.asarray(getattr(r, key), dtype=np.float64)
                 if not g.contains(p):
@@ -232,7 +229,7 @@ class Scenario:
                     )
                 cell = g.world_to_cell(p)
                 centre = g.cell_center(cell)
-                blocked = bool(inflated[clear][cell[0], cell[1]])
+                blocked = bool(g.inflated_at(cell, clear)[0])
                 reach = float(segment_clearance(g, p, centre, search_radius=clear)[0])
                 if blocked or reach < clear:
                     what = "an obstacle" if g.occupancy[cell[0], cell[1]] else "an inflated obstacle"

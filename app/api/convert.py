@@ -79,14 +79,25 @@ def saved_to_dict(saved: SavedScenario) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------------------------- checks
 def _check_size(data: dict[str, Any], settings: Settings) -> None:
-    """Refuse oversized requests before parsing them (the service checks the built Scenario again)."""
-    rows = data["map"].get("rows")
-    if rows:
-        cells = len(rows) * max(len(r) for r in rows)
-        if cells > settings.max_cells:
-            raise InputError(
-                f"the map has {cells} cells, this service plans on at most {settings.max_cells}", field="map"
-            )
+    """Refuse oversized requests before building the scenario (the service checks the built Scenario again).
+    The body itself is at most ``max_body_bytes`` (``app/api/limits.py``) and its texts are bounded by the
+    models; building the scenario is then cheap (its placement checks look at a window around each start and
+    goal), and the expensive preprocessing happens in the worker, inside the job's time limit."""
+    for key in ("rows", "heightmap"):
+        rows = data["map"].get(key)
+        if isinstance(rows, list) and rows:
+            cells = len(rows) * max(len(r) for r in rows)
+            if cells > settings.max_cells:
+                raise InputError(
+                    f"the map has {cells} cells, this service plans on at most {settings.max_cells}",
+                    field="map" if key == "rows" else "map.heightmap",
+                )
+    hidden = data.get("hidden_obstacles") or ()
+    if len(hidden) > settings.max_hidden_obstacles:
+        raise InputError(
+            f"{len(hidden)} hidden obstacles, this service takes at most {settings.max_hidden_obstacles}",
+            field="hidden_obstacles",
+        )
     if len(data["robots"]) > settings.max_robots:
         raise InputError(
             f"{len(data['robots'])} robots, this service plans for at most {settings.max_robots}", field="robots"

@@ -6,7 +6,11 @@
   :class:`~planner.InputError` / :class:`~planner.ScenarioError` (``.field``, ``.robot``) both come out so.
 - an unknown job, saved scenario or map → ``404``;
 - a full queue → ``429`` with ``Retry-After``; a service that is stopping → ``503`` with ``Retry-After``;
-- anything else is a bug: logged with its traceback, and a ``500``.
+- a body over ``max_body_bytes`` → ``413`` (``app/api/limits.py``, before the body is read);
+- anything else is a bug: logged with its traceback (inputs cut to a few hundred characters), and a ``500``.
+
+Every error answer is made safe before it is encoded (:func:`safe_json`): echoed strings are cut to
+:data:`MAX_ECHO` characters and anything UTF-8 cannot encode is escaped, so building the answer cannot fail.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from __future__ import annotations
 import logging
 import math
 import re
+import traceback
 from collections.abc import Mapping
 from typing import Any
 
@@ -24,14 +29,16 @@ from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException
 
 from planner import InputError, ScenarioError
-from planner.result import to_jsonable
 
 from ..errors import NotFound
 from ..service import QueueFull, ServiceUnavailable
 
-__all__ = ["field_loc", "install_handlers"]
+__all__ = ["MAX_ECHO", "field_loc", "install_handlers", "safe_json", "short"]
 
 log = logging.getLogger(__name__)
+
+MAX_ECHO = 80  # characters of an input string an error answer echoes
+MAX_LOG = 4000  # characters of an exception's text (and traceback) a log record holds
 
 _PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 
@@ -42,6 +49,42 @@ def field_loc(field: str | None) -> list[str | int]:
     for name, index in _PART.findall(field or ""):
         loc.append(int(index) if index else name)
     return loc
+
+
+def short(text: str, limit: int = MAX_ECHO) -> str:
+    """``text`` cut to ``limit`` characters (with "…"), with what UTF-8 cannot encode escaped."""
+    if len(text) > limit:
+        text = text[: limit - 1] + "…"
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        text = text.encode("utf-8", "backslashreplace").decode("utf-8")
+    return text
+
+
+def safe_json(value: Any, *, limit: int = MAX_ECHO) -> Any:
+    """``value`` made JSON-safe for an error answer: strings :func:`short`, no non-finite floats, containers
+    walked (depth-bounded), anything else as its (short) ``str``."""
+    return _safe(value, limit, 0)
+
+
+def _safe(value: Any, limit: int, depth: int) -> Any:
+    if value is None or isinstance(value, bool | int):
+        return value
+    if isinstance(value, float):
+        return value if math.isfinite(value) else str(value)
+    if isinstance(value, str):
+        return short(value, limit)
+    if depth < 8 and isinstance(value, Mapping):
+        return {short(str(k), limit): _safe(v, limit, depth + 1) for k, v in list(value.items())[:50]}
+    if depth < 8 and isinstance(value, list | tuple):
+        return [_safe(v, limit, depth + 1) for v in list(value)[:50]]
+    return short(str(value), limit)
+
+
+def _error(content: Any, status_code: int, headers: Mapping[str, str] | None = None) -> JSONResponse:
+    """Every error answer goes out through here: safe content, so rendering it cannot raise."""
+    return JSONResponse(safe_json(content, limit=max(MAX_ECHO, 1000)), status_code=status_code, headers=headers)
 
 
 def _robot_at(body: Any, loc: tuple | list) -> str | None:
@@ -59,21 +102,19 @@ def _clean(error: Mapping[str, Any], body: Any) -> dict[str, Any]:
     """A pydantic error made JSON-safe: no echo of large inputs, no non-finite numbers, no exception objects."""
     out: dict[str, Any] = {"loc": list(error.get("loc", ())), "msg": str(error.get("msg", "")), "type": error["type"]}
     value = error.get("input")
-    if isinstance(value, float) and not math.isfinite(value):
-        out["input"] = str(value)  # JSON has no NaN
-    elif value is None or isinstance(value, int | float) or (isinstance(value, str) and len(value) <= 200):
-        out["input"] = value  # scalars only: a whole body is not echoed back
+    if value is None or isinstance(value, int | float | str):
+        out["input"] = safe_json(value)  # scalars only (strings cut short): a whole body is not echoed back
     if "ctx" in error:
         out["ctx"] = {k: v if isinstance(v, int | float | str) else str(v) for k, v in error["ctx"].items()}
     robot = _robot_at(body, out["loc"])
     if robot is not None:
         out["robot"] = robot
-    return to_jsonable(out)
+    return safe_json(out)
 
 
 async def _validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
     body = getattr(exc, "body", None)
-    return JSONResponse({"detail": [_clean(e, body) for e in exc.errors()]}, status_code=422)
+    return _error({"detail": [_clean(e, body) for e in exc.errors()[:20]]}, 422)
 
 
 async def _http_error(request: Request, exc: HTTPException) -> Response:
@@ -82,8 +123,10 @@ async def _http_error(request: Request, exc: HTTPException) -> Response:
     if exc.status_code == 400 and exc.__cause__ is not None:
         cause = exc.__cause__.__class__.__name__
         item = {"loc": ["body"], "msg": f"the body is not valid JSON ({cause})", "type": "json_invalid"}
-        return JSONResponse({"detail": [item]}, status_code=422)
-    return await http_exception_handler(request, exc)
+        return _error({"detail": [item]}, 422)
+    if exc.status_code >= 500 or exc.status_code in (204, 304):
+        return await http_exception_handler(request, exc)
+    return _error({"detail": exc.detail}, exc.status_code, exc.headers)
 
 
 async def _input_error(request: Request, exc: InputError) -> JSONResponse:
@@ -95,21 +138,25 @@ async def _input_error(request: Request, exc: InputError) -> JSONResponse:
     robot = getattr(exc, "robot", None)
     if robot is not None:
         item["robot"] = robot
-    return JSONResponse({"detail": [item]}, status_code=422)
+    return _error({"detail": [item]}, 422)
 
 
-async def _not_found(request: Request, exc: Exception) -> JSONResponse:
-    return JSONResponse({"detail": str(exc)}, status_code=404)
+async def _not_found(request: Request, exc: NotFound) -> JSONResponse:
+    return _error({"detail": str(exc)}, 404)
 
 
 async def _busy(request: Request, exc: QueueFull | ServiceUnavailable) -> JSONResponse:
     status = 429 if isinstance(exc, QueueFull) else 503
     retry = str(max(1, math.ceil(exc.retry_after)))
-    return JSONResponse({"detail": str(exc)}, status_code=status, headers={"Retry-After": retry})
+    return _error({"detail": str(exc)}, status, {"Retry-After": retry})
 
 
 async def _bug(request: Request, exc: Exception) -> JSONResponse:
-    log.error("internal error on %s %s", request.method, request.url.path, exc_info=exc)
+    """A bug: logged with a bounded traceback (an exception's text may hold a whole input), a fixed answer."""
+    text = "".join(traceback.format_exception(exc))
+    if len(text) > MAX_LOG:
+        text = text[: MAX_LOG // 2] + "\n[... cut ...]\n" + text[-MAX_LOG // 2 :]
+    log.error("internal error on %s %s\n%s", request.method, short(request.url.path, 200), short(text, MAX_LOG + 20))
     return JSONResponse({"detail": f"internal error: {exc.__class__.__name__}"}, status_code=500)
 
 

@@ -12,9 +12,12 @@ import logging
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from typing import Any, Protocol
+from urllib.parse import urlencode
 
 from fastapi import FastAPI, Request
+from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import RedirectResponse
+from fastapi_offline import FastAPIOffline
 from starlette.concurrency import run_in_threadpool
 
 from planner import Registry, default_registry
@@ -24,7 +27,9 @@ from ..service import PlanningService
 from ..settings import Settings
 from ..store import ScenarioStore
 from .errors import install_handlers
+from .limits import BodyLimit
 from .routers import health, maps, methods, plan, plans, scenarios
+from .security import SecurityHeaders, TokenAuth, bearer_token, token_matches
 
 __all__ = ["Scene", "SceneFactory", "create_app"]
 
@@ -36,7 +41,9 @@ DESCRIPTION = """Multi-robot motion planning as a service (fleetplan).
 Scenario and plan JSON follow fleetplan's interface contract: positions in metres in the world frame, times in
 seconds. Small problems plan synchronously (`POST /api/plan`); larger ones run as jobs (`POST /api/plans`, then
 poll `GET /api/plans/{id}`). Bad input is a `422` whose `detail[].loc` names the field (and `robot` the robot);
-a full queue is a `429` with `Retry-After`.
+a full queue is a `429` with `Retry-After`; a body over the server's `max_body_bytes` is a `413`. A server
+with a token (`FLEETPLAN_TOKEN`) wants `Authorization: Bearer <token>` on every `/api` call but
+`/api/health` (`401` otherwise).
 """
 
 
@@ -99,7 +106,7 @@ def create_app(
                 await run_in_threadpool(svc.stop)
             store.close()
 
-    app = FastAPI(
+    app = FastAPIOffline(  # FastAPI with Swagger UI and ReDoc served from the package's files, not a CDN
         title="fleetplan",
         version=API_VERSION,
         description=DESCRIPTION,
@@ -116,10 +123,53 @@ def create_app(
     install_handlers(app)
     for module in (health, methods, maps, plan, plans, scenarios):
         app.include_router(module.router, prefix="/api")
+    _install_middleware(app, settings)
+    token = settings.token_value()
+    if token is not None:
+        _document_bearer(app)
 
     @app.get("/", include_in_schema=False)
     def root(request: Request) -> Any:
+        """To the scene; with the token (``?token=`` or a bearer header), to the scene's URL that carries it."""
         scene = getattr(request.app.state, "scene", None)
-        return RedirectResponse(scene.url if scene is not None else "/docs", status_code=307)
+        if scene is None:
+            return RedirectResponse("/docs", status_code=307)
+        given = request.query_params.get("token") or bearer_token(request.scope["headers"])
+        url = scene.url
+        if token is not None and token_matches(given, token):
+            url = f"{url.rstrip('/')}/?{urlencode({'token': token})}"  # the scene sets its cookie from it
+        return RedirectResponse(url, status_code=307)
 
     return app
+
+
+def _install_middleware(app: FastAPI, settings: Settings) -> None:
+    """Outermost first: security headers, CORS (only if configured), the token, the body cap."""
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    token = settings.token_value()
+    if token is not None:
+        app.add_middleware(TokenAuth, token=token)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=list(settings.cors_origins),
+            allow_methods=["GET", "POST", "PUT", "DELETE"],
+            allow_headers=["Authorization", "Content-Type"],
+            expose_headers=["Location", "Retry-After"],
+        )
+    app.add_middleware(SecurityHeaders)
+
+
+def _document_bearer(app: FastAPI) -> None:
+    """The bearer scheme in the OpenAPI schema, so Swagger UI's "Authorize" sends the token."""
+    make = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            schema = make()
+            schema.setdefault("components", {})["securitySchemes"] = {"bearer": {"type": "http", "scheme": "bearer"}}
+            schema["security"] = [{"bearer": []}]
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]

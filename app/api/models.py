@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, Strict
+from pydantic import BaseModel, ConfigDict, Field, Strict, StringConstraints
 
 __all__ = [
     "CatalogEntryOut",
@@ -31,6 +31,27 @@ __all__ = [
     "WeightsIn",
 ]
 
+#: Longest texts a request may hold (characters); longer ones are a 422 before any other work.
+MAX_NAME = 200
+MAX_ID = 64
+MAX_METHOD = 64
+MAX_PATH = 255
+MAX_ROW = 1 << 20  # the real bound on a map is the service's max_cells
+
+
+def _text(max_length: int, min_length: int = 0) -> Any:
+    """A JSON string of at most ``max_length`` characters that is encodable as UTF-8: a lone surrogate (from a
+    ``\\ud800`` escape, which no database, log or response can hold) is a 422 ``string_unicode``. Pydantic checks
+    that for constrained strings only, so every text field of a request is one of these (a test sends a surrogate
+    to each)."""
+    return Annotated[str, StringConstraints(min_length=min_length, max_length=max_length)]
+
+
+Name = _text(MAX_NAME)
+RobotId = _text(MAX_ID, min_length=1)
+MethodName = _text(MAX_METHOD)
+FileName = _text(MAX_PATH)
+Row = _text(MAX_ROW)
 Num = Annotated[float, Strict()]  # a JSON number (an integer is fine); not a string, not a boolean
 Point = Annotated[list[Num], Field(min_length=2, max_length=2, description="world [x, y] in m")]
 _STRICT = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
@@ -64,11 +85,11 @@ class MapIn(BaseModel):
 
     model_config = ConfigDict(**_STRICT, json_schema_extra={"examples": [TINY_SCENARIO["map"], FILE_SCENARIO["map"]]})
 
-    path: str | None = Field(None, description="map file name: .map, ROS .yaml, or a .npy terrain")
-    rows: list[str] | None = Field(None, description="inline rows of MovingAI characters")
+    path: FileName | None = Field(None, description="map file name: .map, ROS .yaml, or a .npy terrain")
+    rows: list[Row] | None = Field(None, description="inline rows of MovingAI characters")
     resolution: Num = Field(1.0, gt=0, description="m per cell (ROS maps: from the .yaml)")
     origin: Point | None = Field(None, description="world [x, y] of the corner of cell (0, 0); default [0, 0]")
-    heightmap: str | list[list[Num]] | None = Field(None, description="a .npy file, or inline rows of heights (m)")
+    heightmap: FileName | list[list[Num]] | None = Field(None, description="a .npy file, or inline rows of heights (m)")
     height_scale: Num = Field(1.0, gt=0, description="m per unit of a PNG heightmap")
     max_slope: Num | None = Field(None, gt=0, description="rad: steeper cells become obstacles")
 
@@ -78,7 +99,7 @@ class RobotIn(BaseModel):
 
     model_config = _STRICT
 
-    id: str = Field(min_length=1, examples=["r1"])
+    id: RobotId = Field(examples=["r1"])
     start: Point
     goal: Point
     radius: Num | None = Field(None, gt=0, description="m (default 0.35 · resolution)")
@@ -101,10 +122,10 @@ class ScenarioIn(BaseModel):
 
     model_config = ConfigDict(**_STRICT, json_schema_extra={"examples": [TINY_SCENARIO, FILE_SCENARIO]})
 
-    name: str = "scenario"
+    name: Name = "scenario"
     map: MapIn
     robots: list[RobotIn] = Field(min_length=1)
-    method: str = Field("auto", description="a name from GET /api/methods")
+    method: MethodName = Field("auto", description="a name from GET /api/methods")
     time_limit_s: Num = Field(10.0, gt=0, description="s; the server caps it (max_time_limit_s)")
     seed: Annotated[int, Strict()] = Field(0, ge=0, le=2**63 - 1)
     weights: WeightsIn | None = None
@@ -146,7 +167,7 @@ class CatalogEntryOut(BaseModel):
 class CatalogItemOut(CatalogEntryOut):
     scenario: dict[str, Any] | None = Field(None, description="a scenario's JSON (kind scenario)")
     map: dict[str, Any] | None = Field(None, description="the map object to use in a scenario")
-    rows: list[str] | None = Field(None, description="the occupancy as MovingAI rows (kind map)")
+    rows: list[Row] | None = Field(None, description="the occupancy as MovingAI rows (kind map)")
     origin: list[float] | None = None
     obstacle_cells: int | None = None
     height_range: list[float] | None = Field(None, description="[min, max] height in m (kind terrain)")

@@ -6,9 +6,12 @@ web server's event loop or in the scene's thread.
 
 A job is queued (a bounded queue: :class:`QueueFull` beyond it), then runs in a worker process that calls
 :func:`planner.solve`; it reports progress (hill climbing's callback), can be cancelled (cooperatively, then by
-killing the worker), and is stopped at its time limit: planners stop themselves at the limit, and the service
-kills a worker that overruns it by 10 % and starts a fresh one. Finished jobs keep their
-:class:`~planner.result.PlanResult` (with diagnostics) for ``GET /api/plans/{id}``.
+killing the worker), and is stopped at its time limit: planners stop themselves at the limit (returning their
+best plan), and the service kills a worker that overruns it by max(10 %, ``stop_grace_s``) and starts a fresh
+one; the best plan that worker had reported (``SolveContext.offer``) is kept once it passes the validator. A
+worker found dead before a job is sent to it is replaced, and a job whose worker died before starting it goes to
+another. Finished jobs keep a summary and their :class:`~planner.result.PlanResult` (with diagnostics) for
+``GET /api/plans/{id}``, for ``job_ttl_s`` (10 min) and at most ``job_history`` of them.
 
 The pool is pluggable (the :class:`Pool` protocol): :class:`ProcessPool` here, ``app.dask_backend.DaskPool`` on
 a Dask cluster.
@@ -21,7 +24,7 @@ worker process runs), :mod:`~app.service.pool` (the pool protocol and local proc
 from .errors import QueueFull, ServiceUnavailable, UnknownJob
 from .jobs import FINAL, Job, JobState, JobView
 from .pool import Pool, ProcessPool
-from .service import CANCEL_GRACE_S, OVERRUN, PlanningService
+from .service import CANCEL_GRACE_S, OVERRUN, PlanningService, kill_after_s
 from .worker import PROGRESS_EVERY_S
 
 __all__ = [
@@ -38,4 +41,5 @@ __all__ = [
     "QueueFull",
     "ServiceUnavailable",
     "UnknownJob",
+    "kill_after_s",
 ]

@@ -1,4 +1,8 @@
-"""The job model: a planning request and its life (:class:`Job`), its states, and the snapshot readers get."""
+"""The job model: a planning request and its life (:class:`Job`), its states, and the snapshot readers get.
+
+A finished job keeps a summary and its result only: the request (the scenario, path hints) is let go when the
+job becomes final, so what the service remembers of a job is small whatever was asked.
+"""
 
 from __future__ import annotations
 
@@ -53,10 +57,11 @@ class Job:
     """A planning request and its life. Mutated only by the service's supervisor thread (under its lock)."""
 
     id: str
-    scenario: Scenario
+    scenario: Scenario | None  # None once the job is final
     method: str
     time_limit_s: float
     paths: Mapping[str, Any] | None = None
+    scenario_name: str = ""
     created: float = field(default_factory=time.time)
     state: JobState = JobState.QUEUED
     progress: float = 0.0
@@ -66,8 +71,20 @@ class Job:
     started: float | None = None
     finished: float | None = None
     cancel_requested: float | None = None
+    incumbent: PlanResult | None = None  # the best plan its planner reported so far (not validated)
+    launches: int = 0  # times a worker was given it (a worker that died before starting it is retried)
     _done: threading.Event = field(default_factory=threading.Event, repr=False)
     _listeners: list[Callable[[JobView], None]] = field(default_factory=list, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.scenario is not None and not self.scenario_name:
+            self.scenario_name = self.scenario.name
+
+    def release_request(self) -> None:
+        """Forget the request once final (see the module docstring)."""
+        self.scenario = None
+        self.paths = None
+        self.incumbent = None
 
     def view(self) -> JobView:
         return JobView(
@@ -76,7 +93,7 @@ class Job:
             self.progress,
             self.best,
             self.method,
-            self.scenario.name,
+            self.scenario_name,
             self.result,
             self.error,
             self.created,

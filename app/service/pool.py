@@ -4,6 +4,7 @@ processes (``app.dask_backend.DaskPool`` is the other implementation)."""
 from __future__ import annotations
 
 import contextlib
+import logging
 import multiprocessing as mp
 import os
 import queue
@@ -18,12 +19,15 @@ from .worker import worker_main
 
 __all__ = ["Pool", "ProcessPool"]
 
+log = logging.getLogger(__name__)
+
 
 class Pool(Protocol):
     """What the service needs from a backend that runs jobs (:class:`ProcessPool`, ``app.dask_backend.DaskPool``).
 
     A slot runs one job at a time. Messages are tuples ``("started", job_id, wall_time)``, ``("progress", job_id,
-    fraction, best)``, ``("done", job_id, PlanResult)`` and ``("failed", job_id, message)``. The service calls
+    fraction, best)``, ``("incumbent", job_id, PlanResult)`` (the best plan so far, not validated; optional),
+    ``("done", job_id, PlanResult)`` and ``("failed", job_id, message)``. The service calls
     ``release(slot)`` after a job's final message and ``kill(slot)`` (which must leave the slot idle and usable)
     for a job that overran its limit, ignored a cancel, or whose slot is no longer ``alive``.
     """
@@ -72,17 +76,29 @@ class ProcessPool:
         return {"proc": proc, "tasks": tasks, "cancel": cancel, "busy": False, "token": token, "ready": False}
 
     def idle_slot(self) -> int | None:
+        """A ready, idle worker that is alive; an idle worker found dead (killed from outside, out of memory) is
+        replaced here, before any job is sent to it."""
         for i, s in enumerate(self._slots):
             if s["ready"] and not s["busy"]:
-                return i
+                if s["proc"].is_alive():
+                    return i
+                log.warning(
+                    "worker %d (pid %s) died while idle (exit %s); starting another",
+                    i,
+                    s["proc"].pid,
+                    s["proc"].exitcode,
+                )
+                s["proc"].join(timeout=1)
+                self._slots[i] = self._spawn()
         return None
 
     def ready_count(self) -> int:
-        return sum(1 for s in self._slots if s["ready"])
+        return sum(1 for s in self._slots if s["ready"] and s["proc"].is_alive())
 
     def launch(self, slot: int, job: Job) -> None:
         s = self._slots[slot]
         s["busy"] = True
+        s["cancel"].value = 0  # here, not in the worker: a cancel that comes before the worker reads the task holds
         s["tasks"].put((job.id, job.scenario, job.method, job.time_limit_s, job.paths))
 
     def release(self, slot: int) -> None:

@@ -3,6 +3,7 @@ hands them to the pool's slots and enforces time limits and cancels (see the pac
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import logging
 import threading
@@ -12,19 +13,26 @@ from collections import OrderedDict, deque
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from planner import InputError, PlanResult, Registry, Scenario, Status, default_registry
+from planner import InputError, PlanResult, PlanViolation, Registry, Scenario, Status, default_registry, validate_plan
 
 from ..settings import Settings
 from .errors import QueueFull, ServiceUnavailable, UnknownJob
 from .jobs import Job, JobState, JobView
 from .pool import Pool, ProcessPool
 
-__all__ = ["CANCEL_GRACE_S", "OVERRUN", "PlanningService"]
+__all__ = ["CANCEL_GRACE_S", "MAX_LAUNCHES", "OVERRUN", "PlanningService", "kill_after_s"]
 
 log = logging.getLogger(__name__)
 
-OVERRUN = 1.10  # a job may run 10 % past its time limit before its worker is killed
+OVERRUN = 1.10  # a job may run 10 % (at least ``stop_grace_s``) past its time limit before its worker is killed
 CANCEL_GRACE_S = 0.5  # a cancelled job that does not stop by itself within this is killed
+MAX_LAUNCHES = 3  # a job whose worker died before it started is given to another worker, this often at most
+EVICT_EVERY_S = 1.0  # how often the supervisor drops finished jobs past their TTL
+
+
+def kill_after_s(time_limit_s: float, grace_s: float) -> float:
+    """Seconds after its start at which a job's worker is killed: the limit plus max(10 %, ``grace_s``)."""
+    return time_limit_s + max((OVERRUN - 1.0) * time_limit_s, grace_s)
 
 
 class PlanningService:
@@ -52,6 +60,7 @@ class PlanningService:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._ids = itertools.count(1)
+        self._evicted_at = 0.0
 
     # ------------------------------------------------------------------ life
     def start(self) -> PlanningService:
@@ -158,10 +167,15 @@ class PlanningService:
                 events.append(self._finish(job, JobState.CANCELLED, error="cancelled before it started"))
             elif job.state is JobState.RUNNING and job.cancel_requested is None:
                 job.cancel_requested = time.monotonic()
-                self._pool.request_cancel(self._slot_of(job))
+                if job in self._running.values():  # not while its best plan is being checked (_keep_best)
+                    self._pool.request_cancel(self._slot_of(job))
             view = job.view()
         self._notify(events)
         return view
+
+    def kill_after_s(self, job: Job) -> float:
+        """Seconds after its start at which ``job``'s worker is killed (see :func:`kill_after_s`)."""
+        return kill_after_s(job.time_limit_s, self.settings.stop_grace_s)
 
     def solve(self, scenario: Scenario, method: str | None = None, *, time_limit_s: float | None = None) -> JobView:
         """Submit and wait for the job to finish (for callers that may block, e.g. tests and scripts)."""
@@ -200,6 +214,8 @@ class PlanningService:
                         events.extend(self._handle(m))
                     events.extend(self._enforce_limits())
                     self._dispatch()
+                    if time.monotonic() - self._evicted_at > EVICT_EVERY_S:
+                        self._evict()
                 self._notify(events)
             except Exception:  # the supervisor must survive anything a job does
                 log.exception("planning supervisor error")
@@ -208,18 +224,22 @@ class PlanningService:
     def _handle(self, msg: tuple) -> list[tuple[Job, JobView]]:
         kind, job_id, *rest = msg
         job = self._jobs.get(job_id)
-        if job is None or job.final:
+        if job is None or job.final or job.state is JobState.QUEUED:  # a late message of a killed worker
             return []
         if kind == "started":
             job.started = rest[0]
-            self._deadline[job.id] = time.monotonic() + OVERRUN * job.time_limit_s
+            self._deadline[job.id] = time.monotonic() + self.kill_after_s(job)
             return []
         if kind == "progress":
             job.progress, job.best = float(rest[0]), rest[1]
             return [(job, job.view())]
-        slot = self._slot_of(job)
-        self._running.pop(slot, None)
-        self._pool.release(slot)
+        if kind == "incumbent":
+            job.incumbent = rest[0]
+            return []
+        if job in self._running.values():  # else its worker was killed and its best plan is being checked
+            slot = self._slot_of(job)
+            self._running.pop(slot, None)
+            self._pool.release(slot)
         if kind == "done":
             result: PlanResult = rest[0]
             if job.cancel_requested is not None:
@@ -240,14 +260,46 @@ class PlanningService:
             self._pool.kill(slot)
             if cancel_late:
                 events.append(self._finish(job, JobState.CANCELLED, error="cancelled"))
+            elif over and job.incumbent is not None:
+                self._keep_best(job)
             elif over:
-                reason = f"stopped at the time limit of {job.time_limit_s:g} s"
-                events.append(
-                    self._finish(job, JobState.DONE, result=PlanResult.failure(Status.TIMEOUT, job.method, reason))
-                )
+                events.append(self._finish(job, JobState.DONE, result=self._timeout(job)))
+            elif job.id not in self._deadline and job.launches < MAX_LAUNCHES:
+                log.warning("the worker of job %s died before starting it; the job goes to another", job.id)
+                job.state = JobState.QUEUED
+                self._queue.appendleft(job)
             else:
                 events.append(self._finish(job, JobState.FAILED, error="internal error: the worker process died"))
         return events
+
+    @staticmethod
+    def _timeout(job: Job) -> PlanResult:
+        return PlanResult.failure(Status.TIMEOUT, job.method, f"stopped at the time limit of {job.time_limit_s:g} s")
+
+    def _keep_best(self, job: Job) -> None:
+        """A job whose worker was killed past its limit ends with the best plan its planner had reported, once
+        that plan passes the validator (in a thread of its own: checking a large plan takes a while)."""
+        plan, scenario = job.incumbent, job.scenario
+        started = time.monotonic() - self.kill_after_s(job)
+
+        def check() -> None:
+            result = self._timeout(job)
+            try:
+                validate_plan(scenario, plan)
+                result = dataclasses.replace(
+                    plan.with_planning_time(time.monotonic() - started).with_diagnostics(stopped_after_limit=True),
+                    note=f"the planner overran its time limit of {job.time_limit_s:g} s and was stopped; this is "
+                    "the best plan it had found",
+                )
+            except PlanViolation as exc:
+                log.error("the best plan reported by job %s is unsafe (%s); not kept", job.id, exc)
+            except Exception:
+                log.exception("checking the best plan of job %s failed", job.id)
+            with self._lock:
+                event = None if job.final else self._finish(job, JobState.DONE, result=result)
+            self._notify([event] if event else [])
+
+        threading.Thread(target=check, name=f"fleetplan-keep-best-{job.id}", daemon=True).start()
 
     def _dispatch(self) -> None:
         while self._queue:
@@ -257,6 +309,7 @@ class PlanningService:
             job = self._queue.popleft()
             job.state = JobState.RUNNING
             job.started = time.time()
+            job.launches += 1
             self._running[slot] = job
             self._pool.launch(slot, job)
 
@@ -276,13 +329,21 @@ class PlanningService:
         if state is JobState.DONE:
             job.progress = 1.0
         self._deadline.pop(job.id, None)
+        job.release_request()
         job._done.set()
         return (job, job.view())
 
     def _evict(self) -> None:
+        """Drop finished jobs older than ``job_ttl_s``, and the oldest finished ones beyond ``job_history``."""
+        self._evicted_at = time.monotonic()
         excess = len(self._jobs) - self.settings.job_history
-        for jid in [j for j, job in self._jobs.items() if job.final][: max(0, excess)]:
-            del self._jobs[jid]
+        expired = time.time() - self.settings.job_ttl_s
+        for jid, job in list(self._jobs.items()):
+            if not job.final:
+                continue
+            if excess > 0 or (job.finished is not None and job.finished < expired):
+                del self._jobs[jid]
+                excess -= 1
 
     @staticmethod
     def _notify(events: list[tuple[Job, JobView]]) -> None:

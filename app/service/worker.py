@@ -1,7 +1,8 @@
 """The code a worker process runs: warm up, say it is ready, then plan the jobs it is given, one at a time.
 
 Messages to the service are tuples (see :class:`app.service.pool.Pool`); the worker throttles progress to one
-message per :data:`PROGRESS_EVERY_S`.
+message per :data:`PROGRESS_EVERY_S`, and passes on every better plan an anytime planner offers (see
+:data:`planner.base.IncumbentFn`), so that a job stopped past its limit still has the best plan found.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from planner import FleetplanError, Registry
+from planner import FleetplanError, PlanResult, Registry
 from planner.warmup import warm_up
 
 __all__ = ["PROGRESS_EVERY_S", "worker_main"]
@@ -48,7 +49,6 @@ def worker_main(
         if task is None:
             break
         job_id, scenario, method, limit, paths = task
-        cancel.value = 0
         results.put(("started", job_id, time.time()))
         last = [0.0]
 
@@ -58,7 +58,16 @@ def worker_main(
                 last[0] = now
                 results.put(("progress", job_id, fraction, best))
 
-        ctx = SolveContext(progress=progress, should_stop=lambda: cancel.value == 1, executor=executor, paths=paths)
+        def incumbent(plan: PlanResult, job_id: str = job_id) -> None:
+            results.put(("incumbent", job_id, plan))
+
+        ctx = SolveContext(
+            progress=progress,
+            should_stop=lambda: cancel.value == 1,
+            executor=executor,
+            paths=paths,
+            incumbent=incumbent,
+        )
         try:
             result = solve(scenario, method=method, time_limit_s=limit, context=ctx, registry=registry)
             results.put(("done", job_id, result))

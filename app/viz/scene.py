@@ -28,6 +28,7 @@ from planner import GridMap, Scenario
 
 from . import geometry as geo
 from .diagram import Diagram, DiagramFormatError, PairImage, pair_image
+from .guard import SceneGuard, guarded_viser_server
 from .layers import DiagramLayer, MapLayer, MarkerLayer, PathLayer, RobotLayer, scene_scale
 from .library import ScenarioLibrary
 from .panels import Panels
@@ -369,7 +370,9 @@ def start_scene(
         scen = scenario if scenario is not None else library.resolve(settings.default_scenario)
         # viser 1.1.1 prints a banner on stdout whatever `verbose` says; keep `fleetplan serve`'s stdout clean
         with contextlib.redirect_stdout(io.StringIO()):
-            server = viser.ViserServer(host=settings.host, port=settings.viz_port, verbose=False)
+            server = guarded_viser_server(
+                SceneGuard.from_settings(settings), host=settings.host, port=settings.viz_port, verbose=False
+            )
     except BaseException:
         if own is not None:
             own.close()

@@ -24,6 +24,14 @@ def stubborn(scenario, *, time_limit_s, seed, context=None):
     raise AssertionError("unreachable")
 
 
+def overrunning(scenario, *, time_limit_s, seed, context=None):
+    """Reports a (safe) plan early, then overruns its deadline in a call it cannot leave (a long compiled step)."""
+    plan = independent.solve(scenario, time_limit_s=time_limit_s, seed=seed)
+    context.offer(lambda: plan.with_diagnostics(incumbent=True))
+    time.sleep(3600)
+    raise AssertionError("unreachable")
+
+
 def crashing(scenario, *, time_limit_s, seed, context=None):
     raise ZeroDivisionError("planner bug")
 
@@ -44,6 +52,7 @@ def make_registry() -> Registry:
     reg.add(MethodInfo("patient", patient, "waits for its deadline"))
     reg.add(MethodInfo("stubborn", stubborn, "never returns"))
     reg.add(MethodInfo("crashing", crashing, "raises"))
+    reg.add(MethodInfo("overrunning", overrunning, "offers a plan, then never returns"))
     reg.add(MethodInfo("capped", independent.solve, "independent, for at most 2 robots", max_robots=2))
     reg.add(MethodInfo("fanout", fanout, "independent after candidates on the executor"))
     return reg

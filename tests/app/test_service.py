@@ -171,3 +171,76 @@ def test_jobs_wait_for_warm_workers():
         assert job.view().started >= job.view().created
     finally:
         svc.stop()
+
+
+# ---------------------------------------------------------------------------------------------- hardening
+def test_a_planner_killed_past_its_limit_keeps_the_best_plan_it_reported(service, arena):
+    job = service.submit(arena, "overrunning", time_limit_s=0.5)
+    assert job.wait(timeout=20)
+    v = job.view()
+    assert v.state is JobState.DONE and v.result.status is Status.SOLVED
+    assert "overran its time limit" in v.result.note and v.result.diagnostics["stopped_after_limit"]
+    validate_plan(arena, v.result)
+    assert v.finished - v.started >= 0.5 + service.settings.stop_grace_s - 0.05  # killed only after the grace
+    assert service.solve(arena, "independent").result.solved  # the replacement worker plans
+
+
+def test_the_kill_comes_after_max_of_10_percent_and_the_grace():
+    from app.service import kill_after_s
+
+    assert kill_after_s(2.0, 1.0) == 3.0
+    assert kill_after_s(60.0, 1.0) == pytest.approx(66.0)
+
+
+def test_an_idle_worker_found_dead_is_replaced_before_a_job_goes_to_it(service, arena):
+    pool = service._pool
+    victim = pool._slots[0]["proc"]
+    victim.kill()
+    victim.join(timeout=10)
+    for _ in range(3):  # every job lands on a live worker
+        v = service.solve(arena, "independent")
+        assert v.state is JobState.DONE and v.result.solved, v.error
+
+
+def test_a_job_whose_worker_died_before_starting_it_goes_to_another(service, arena):
+    import os
+    import signal
+
+    pool = service._pool
+    assert service.wait_ready(timeout=120)
+    first = pool._slots[0]["proc"]
+    os.kill(first.pid, signal.SIGSTOP)  # alive, but it will never read its task
+    try:
+        job = service.submit(arena, "independent")
+        assert service._slot_of(job) == 0
+    finally:
+        os.kill(first.pid, signal.SIGKILL)
+    assert job.wait(timeout=60)
+    v = job.view()
+    assert v.state is JobState.DONE and v.result.solved, v.error
+
+
+def test_finished_jobs_keep_a_summary_and_leave_after_their_ttl(arena):
+    settings = Settings(workers=1, queue_size=4, job_ttl_s=1.0, job_history=100)
+    with PlanningService(settings, make_registry=make_registry) as svc:
+        assert svc.wait_ready(timeout=300)
+        job = svc.submit(arena, "independent")
+        assert job.wait(timeout=30)
+        assert job.scenario is None and job.paths is None  # the request is let go
+        assert svc.get(job.id).view().scenario_name == arena.name
+        t0 = time.monotonic()
+        while job.id in {v.id for v in svc.jobs()} and time.monotonic() - t0 < 10:
+            time.sleep(0.1)
+        with pytest.raises(UnknownJob):
+            svc.get(job.id)
+        assert time.monotonic() - t0 >= 0.5
+
+
+def test_the_job_count_bounds_the_history_too(arena):
+    with PlanningService(Settings(workers=1, queue_size=8, job_history=3), make_registry=make_registry) as svc:
+        assert svc.wait_ready(timeout=300)
+        jobs = [svc.submit(arena, "independent") for _ in range(5)]
+        for j in jobs:
+            assert j.wait(timeout=30)
+        svc.submit(arena, "independent").wait(timeout=30)
+        assert len(svc.jobs()) <= 3

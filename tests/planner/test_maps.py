@@ -98,3 +98,14 @@ def _brute_distance(occ: np.ndarray, res: float) -> np.ndarray:
 def test_obstacle_distance_equals_brute_force_point_to_square_distance(h, w, seed, res):
     occ = np.random.default_rng(seed).random((h, w)) < 0.25
     np.testing.assert_allclose(obstacle_distance(occ, res), _brute_distance(occ, res), atol=1e-9)
+
+
+def test_inflated_at_a_few_cells_equals_the_whole_map_inflation():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        h, w = (int(v) for v in rng.integers(1, 12, 2))
+        grid = GridMap(rng.random((h, w)) < rng.random() * 0.5, float(rng.choice([0.25, 0.3, 0.5, 1.0])))
+        clearance = float(rng.choice([0.0, 0.1, 0.25, 0.35, 0.5, 0.75, 1.0, 1.3, grid.resolution]))
+        cells = np.argwhere(np.ones((h, w), dtype=bool))
+        full = grid.inflated(clearance)
+        assert np.array_equal(grid.inflated_at(cells, clearance), full[cells[:, 0], cells[:, 1]])

@@ -1,7 +1,8 @@
 """``POST /api/plan``: plan a scenario and answer with the plan JSON, synchronously.
 
 The request becomes a job on the same bounded pool and queue as ``POST /api/plans``; the handler awaits it
-(never blocking the event loop) for at most the capped time limit × 1.1 plus ``sync_wait_slack_s``.
+(never blocking the event loop) for at most the time after which its worker would be killed (the capped
+time limit plus max(10 %, ``stop_grace_s``)) plus ``sync_wait_slack_s``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from fastapi import APIRouter
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
-from ...service import OVERRUN, JobState, ServiceUnavailable
+from ...service import JobState, ServiceUnavailable
 from ..convert import plan_to_dict, scenario_from_request
 from ..deps import CatalogDep, ServiceDep, SettingsDep
 from ..jobs import wait_final
@@ -41,7 +42,7 @@ async def plan(
     scenario = await run_in_threadpool(scenario_from_request, body, service.settings, catalog.dirs)
     job = await run_in_threadpool(service.submit, scenario)
     try:
-        finished = await wait_final(job, job.time_limit_s * OVERRUN + settings.sync_wait_slack_s)
+        finished = await wait_final(job, service.kill_after_s(job) + settings.sync_wait_slack_s)
     finally:
         if not job.final:  # the wait timed out, or the client went away: nobody wants the plan any more
             asyncio.get_running_loop().run_in_executor(None, service.cancel, job.id)

@@ -59,7 +59,7 @@ def test_a_shipped_map_file_is_found():
         ("sub/../../x.map", "relative"),
         ("a\\b.map", "relative"),
         ("missing.map", "unknown map file"),
-        ("x" * 5000, "unknown map file"),
+        ("x" * 250, "unknown map file"),  # past MAX_PATH: the model refuses it (test_hardening)
     ],
 )
 def test_map_files_must_stay_in_the_map_folders(name, words):

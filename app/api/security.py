@@ -1,0 +1,96 @@
+"""Who may call the API, and the headers every answer carries (ASGI middleware, installed by ``create_app``).
+
+- :class:`TokenAuth`: with a token configured (``FLEETPLAN_TOKEN``, required by ``fleetplan serve`` on a
+  non-loopback address), every ``/api/...`` request but ``GET /api/health`` needs ``Authorization: Bearer
+  <token>``, else ``401`` with ``WWW-Authenticate: Bearer``. The docs and the OpenAPI schema stay open (they
+  hold no data). The comparison takes the same time whatever the guess.
+- :class:`SecurityHeaders`: ``nosniff``, no framing, no referrer, and a Content-Security-Policy: nothing at all
+  for the JSON API, the page's own files for the docs (Swagger UI and ReDoc are served locally).
+- CORS is off (browsers refuse cross-origin calls) unless ``cors_origins`` lists origins; then Starlette's
+  ``CORSMiddleware`` answers for those only.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from ..auth import token_matches
+
+__all__ = ["OPEN_PATHS", "SecurityHeaders", "TokenAuth", "bearer_token", "token_matches"]
+
+OPEN_PATHS = frozenset({"/api/health"})
+
+_API_CSP = b"default-src 'none'; frame-ancestors 'none'"
+_PAGE_CSP = (
+    b"default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; "
+    b"img-src 'self' data:; worker-src 'self' blob:; frame-ancestors 'none'"
+)
+_COMMON = [
+    (b"x-content-type-options", b"nosniff"),
+    (b"x-frame-options", b"DENY"),
+    (b"referrer-policy", b"no-referrer"),
+    (b"cross-origin-opener-policy", b"same-origin"),
+]
+
+
+def bearer_token(headers: Any) -> str | None:
+    """The token of an ``Authorization: Bearer <token>`` header in ASGI ``headers`` (``[(name, value)]``)."""
+    for name, value in headers:
+        if name == b"authorization":
+            scheme, _, token = value.decode("latin-1").partition(" ")
+            if scheme.lower() == "bearer" and token.strip():
+                return token.strip()
+    return None
+
+
+class TokenAuth:
+    """``401`` for an ``/api/...`` request without the right bearer token (see the module docstring)."""
+
+    def __init__(self, app: Any, token: str) -> None:
+        self.app = app
+        self.token = token
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http" or not _protected(scope["path"], scope["method"]):
+            await self.app(scope, receive, send)
+            return
+        if token_matches(bearer_token(scope.get("headers", ())), self.token):
+            await self.app(scope, receive, send)
+            return
+        body = json.dumps({"detail": "missing or wrong API token: send Authorization: Bearer <token>"}).encode()
+        headers = [
+            (b"content-type", b"application/json"),
+            (b"content-length", str(len(body)).encode()),
+            (b"www-authenticate", b'Bearer realm="fleetplan"'),
+        ]
+        await send({"type": "http.response.start", "status": 401, "headers": headers})
+        await send({"type": "http.response.body", "body": body})
+
+
+def _protected(path: str, method: str) -> bool:
+    if method == "OPTIONS":  # CORS preflights carry no credentials; CORSMiddleware (outside) answers them
+        return False
+    return (path == "/api" or path.startswith("/api/")) and path not in OPEN_PATHS
+
+
+class SecurityHeaders:
+    """Adds the standard security headers to every HTTP answer (see the module docstring)."""
+
+    def __init__(self, app: Any) -> None:
+        self.app = app
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        csp = _API_CSP if scope["path"].startswith("/api") else _PAGE_CSP
+
+        async def send_with_headers(message: dict[str, Any]) -> None:
+            if message["type"] == "http.response.start":
+                have = {name.lower() for name, _ in message.get("headers", ())}
+                extra = [(n, v) for n, v in [*_COMMON, (b"content-security-policy", csp)] if n not in have]
+                message = {**message, "headers": [*message.get("headers", ()), *extra]}
+            await send(message)
+
+        await self.app(scope, receive, send_with_headers)
