@@ -77,11 +77,13 @@ class ProcessPool:
 
     def idle_slot(self) -> int | None:
         """A ready, idle worker that is alive; an idle worker found dead (killed from outside, out of memory) is
-        replaced here, before any job is sent to it."""
+        replaced here (all of them, whichever is returned), before any job is sent to it."""
+        found = None
         for i, s in enumerate(self._slots):
             if s["ready"] and not s["busy"]:
                 if s["proc"].is_alive():
-                    return i
+                    found = i if found is None else found
+                    continue
                 log.warning(
                     "worker %d (pid %s) died while idle (exit %s); starting another",
                     i,
@@ -90,7 +92,7 @@ class ProcessPool:
                 )
                 s["proc"].join(timeout=1)
                 self._slots[i] = self._spawn()
-        return None
+        return found
 
     def ready_count(self) -> int:
         return sum(1 for s in self._slots if s["ready"] and s["proc"].is_alive())

@@ -216,6 +216,7 @@ class PlanningService:
                     self._dispatch()
                     if time.monotonic() - self._evicted_at > EVICT_EVERY_S:
                         self._evict()
+                        self._pool.idle_slot()  # notices (and replaces) workers that died while idle
                 self._notify(events)
             except Exception:  # the supervisor must survive anything a job does
                 log.exception("planning supervisor error")

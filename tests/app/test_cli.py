@@ -181,6 +181,18 @@ def test_serve_refuses_bad_settings_with_one_line(argv, words, capsys):
     assert len(err) == 1 and words in err[0]
 
 
+def test_serve_on_a_public_address_demands_a_token(capsys, monkeypatch):
+    monkeypatch.delenv("FLEETPLAN_TOKEN", raising=False)
+    for host in ("0.0.0.0", "::", "192.0.2.1"):
+        assert main(["serve", "--host", host, "--port", "0"]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "set FLEETPLAN_TOKEN" in err[0], err
+    monkeypatch.setenv("FLEETPLAN_TOKEN", "short")
+    assert main(["serve", "--host", "0.0.0.0", "--port", "0"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "token: String should have at least 16 characters" in err[0], err
+
+
 def test_serve_refuses_a_port_in_use(capsys):
     import socket
 

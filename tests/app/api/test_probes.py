@@ -34,6 +34,14 @@ def rss(pid: int) -> int:
     return psutil.Process(pid).memory_info().rss
 
 
+def record(line: str) -> None:
+    """Append a measured figure to ``$FLEETPLAN_PROBE_LOG`` (README's reliability section quotes them)."""
+    path = os.environ.get("FLEETPLAN_PROBE_LOG")
+    if path:
+        with Path(path).open("a") as f:
+            f.write(line + "\n")
+
+
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     """``fleetplan serve`` on 127.0.0.1 with a token, 2 workers, no scene; yields (base URL, process)."""
@@ -119,14 +127,21 @@ def test_an_unauthenticated_request_is_a_401(server):
     assert httpx.get(f"{url}/api/plans").status_code == 401
     assert httpx.post(f"{url}/api/plan", json=tiny()).status_code == 401
     assert httpx.get(f"{url}/api/plans", headers=AUTH).status_code == 200
+    record("unauthenticated GET /api/plans and POST /api/plan: 401, 401")
 
 
 @pytest.mark.parametrize("chunked", [False, True], ids=["content-length", "chunked"])
 def test_a_200_mb_body_is_a_413_and_the_server_does_not_grow(server, chunked):
     url, proc = server
     before = rss(proc.pid)
+    t0 = time.monotonic()
     assert _send_big_body(url, 200 * MB, chunked=chunked) == 413
-    grown = rss(proc.pid) - before
+    after = rss(proc.pid)
+    grown = after - before
+    record(
+        f"200 MB body ({'chunked' if chunked else 'content-length'}): 413 after {time.monotonic() - t0:.2f} s; "
+        f"server RSS {before / MB:.0f} -> {after / MB:.0f} MiB"
+    )
     assert grown < RSS_GROWTH_BOUND, f"the server grew by {grown / MB:.0f} MiB"
     assert httpx.get(f"{url}/api/health").status_code == 200
 
@@ -139,6 +154,19 @@ def _workers(pid: int) -> list[psutil.Process]:
     ]
 
 
+def _wait_dead(proc: psutil.Process, timeout: float = 10.0) -> None:
+    """Until ``proc`` is gone or a zombie (its parent, the server, reaps it when it next looks)."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        try:
+            if proc.status() == psutil.STATUS_ZOMBIE:
+                return
+        except psutil.NoSuchProcess:
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"worker {proc.pid} did not die")
+
+
 def test_killing_an_idle_worker_does_not_fail_the_next_plan(server):
     url, proc = server
     for _ in range(3):
@@ -146,10 +174,11 @@ def test_killing_an_idle_worker_does_not_fail_the_next_plan(server):
         assert len(workers) == 2
         victim = workers[0]
         victim.send_signal(signal.SIGKILL)
-        victim.wait(timeout=10)
+        _wait_dead(victim)
         r = httpx.post(f"{url}/api/plan", json=tiny(), headers=AUTH, timeout=60)
         assert r.status_code == 200, r.text
         assert r.json()["status"] == "solved"
+        record(f"SIGKILL of idle worker {victim.pid}, then POST /api/plan: {r.status_code} {r.json()['status']}")
         t0 = time.monotonic()  # the replacement warms up before the next round
         while httpx.get(f"{url}/api/health").json()["ready"] < 2 and time.monotonic() - t0 < 120:
             time.sleep(0.2)
@@ -183,7 +212,8 @@ def test_200_concurrent_clients_lose_no_job(server):
     tally: dict = {"codes": [], "final": {}}
 
     async def run():
-        limits = httpx.Limits(max_connections=CLIENTS, max_keepalive_connections=CLIENTS)
+        # idle connections are closed by the client before uvicorn's 5 s keep-alive timeout closes them under it
+        limits = httpx.Limits(max_connections=CLIENTS, max_keepalive_connections=CLIENTS, keepalive_expiry=2.0)
         async with httpx.AsyncClient(headers=AUTH, limits=limits, timeout=60) as http:
             await asyncio.gather(*(_client(http, url, k, tally) for k in range(CLIENTS)))
 
@@ -194,6 +224,28 @@ def test_200_concurrent_clients_lose_no_job(server):
     assert len(tally["final"]) == CLIENTS
     assert {v["status"] for v in tally["final"].values()} == {"done"}
     assert {v["plan"]["status"] for v in tally["final"].values()} == {"solved"}
-    Path(os.environ.get("FLEETPLAN_PROBE_LOG", os.devnull)).write_text(
-        f"clients {CLIENTS} requests {len(codes)} 429s {codes.count(429)} 404s {codes.count(404)}\n"
+    record(
+        f"{CLIENTS} concurrent clients: {len(tally['final'])} jobs done, {len(codes)} requests, "
+        f"{sum(c >= 500 for c in codes)} 5xx, {codes.count(404)} 404, {codes.count(429)} 429 (retried)"
     )
+
+
+def test_the_servers_memory_stays_bounded_under_the_largest_inputs(server):
+    url, proc = server
+    one_row = tiny(map={"rows": ["." * 1_000_000]})  # 1 MB: a 1 x 1e6 map, within max_cells
+    too_big = tiny(map={"rows": ["." * 1000] * 4000})  # 4 MB: over max_cells
+    nested = b"[" * 100_000 + b"]" * 100_000  # nested too deep for the JSON parser
+    peak = rss(proc.pid)
+    codes = []
+    for _ in range(3):
+        codes.append(httpx.post(f"{url}/api/plans", json=one_row, headers=AUTH, timeout=60).status_code)
+        codes.append(httpx.post(f"{url}/api/plans", json=too_big, headers=AUTH, timeout=60).status_code)
+        r = httpx.post(f"{url}/api/plan", content=nested, headers={**AUTH, "content-type": "application/json"})
+        codes.append(r.status_code)
+        peak = max(peak, rss(proc.pid))
+    assert set(codes) <= {202, 422, 429}, codes
+    record(
+        f"largest inputs (1 MB map, 4 MB body over max_cells, 200 kB nesting): {sorted(set(codes))}; "
+        f"server RSS peak {peak / MB:.0f} MiB"
+    )
+    assert peak < 1024 * MB
