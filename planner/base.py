@@ -25,8 +25,8 @@ __all__ = ["Cancelled", "IncumbentFn", "Planner", "ProgressFn", "SolveContext"]
 #: ``progress(fraction_done in [0, 1], best objective so far or None)``
 ProgressFn = Callable[[float, float | None], None]
 #: ``incumbent(plan)``: a complete plan found while the search goes on, better than those offered before it
-#: (anytime planners), or the final plan before :func:`planner.solve` validates it. Not validated yet: whoever
-#: keeps one (the service, when it must stop a worker that overran its limit) validates it before use.
+#: (anytime planners). Not validated yet: whoever keeps one (the service's workers, for the case that a job must
+#: be stopped past its limit) validates it before use.
 IncumbentFn = Callable[[PlanResult], None]
 
 

@@ -59,7 +59,6 @@ def solve(
     elapsed = time.perf_counter() - t0
     result = result.with_planning_time(elapsed)
     if result.solved:
-        ctx.offer(lambda: result)  # validation takes time too: a caller that must stop us then keeps this one
         try:
             validate_plan(scenario, result)
         except PlanViolation as exc:

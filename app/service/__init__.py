@@ -8,7 +8,7 @@ A job is queued (a bounded queue: :class:`QueueFull` beyond it), then runs in a 
 :func:`planner.solve`; it reports progress (hill climbing's callback), can be cancelled (cooperatively, then by
 killing the worker), and is stopped at its time limit: planners stop themselves at the limit (returning their
 best plan), and the service kills a worker that overruns it by max(10 %, ``stop_grace_s``) and starts a fresh
-one; the best plan that worker had reported (``SolveContext.offer``) is kept once it passes the validator. A
+one; the best plan that worker had reported (``SolveContext.offer``; validated in the worker) is kept. A
 worker found dead before a job is sent to it is replaced, and a job whose worker died before starting it goes to
 another. Finished jobs keep a summary and their :class:`~planner.result.PlanResult` (with diagnostics) for
 ``GET /api/plans/{id}``, for ``job_ttl_s`` (10 min) and at most ``job_history`` of them.

@@ -71,7 +71,7 @@ class Job:
     started: float | None = None
     finished: float | None = None
     cancel_requested: float | None = None
-    incumbent: PlanResult | None = None  # the best plan its planner reported so far (not validated)
+    incumbent: PlanResult | None = None  # the best plan its planner reported so far (validated by the worker)
     launches: int = 0  # times a worker was given it (a worker that died before starting it is retried)
     _done: threading.Event = field(default_factory=threading.Event, repr=False)
     _listeners: list[Callable[[JobView], None]] = field(default_factory=list, repr=False)

@@ -26,7 +26,7 @@ class Pool(Protocol):
     """What the service needs from a backend that runs jobs (:class:`ProcessPool`, ``app.dask_backend.DaskPool``).
 
     A slot runs one job at a time. Messages are tuples ``("started", job_id, wall_time)``, ``("progress", job_id,
-    fraction, best)``, ``("incumbent", job_id, PlanResult)`` (the best plan so far, not validated; optional),
+    fraction, best)``, ``("incumbent", job_id, PlanResult)`` (the best plan so far, validated; optional),
     ``("done", job_id, PlanResult)`` and ``("failed", job_id, message)``. The service calls
     ``release(slot)`` after a job's final message and ``kill(slot)`` (which must leave the slot idle and usable)
     for a job that overran its limit, ignored a cancel, or whose slot is no longer ``alive``.

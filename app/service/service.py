@@ -13,7 +13,7 @@ from collections import OrderedDict, deque
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from planner import InputError, PlanResult, PlanViolation, Registry, Scenario, Status, default_registry, validate_plan
+from planner import InputError, PlanResult, Registry, Scenario, Status, default_registry
 
 from ..settings import Settings
 from .errors import QueueFull, ServiceUnavailable, UnknownJob
@@ -167,8 +167,7 @@ class PlanningService:
                 events.append(self._finish(job, JobState.CANCELLED, error="cancelled before it started"))
             elif job.state is JobState.RUNNING and job.cancel_requested is None:
                 job.cancel_requested = time.monotonic()
-                if job in self._running.values():  # not while its best plan is being checked (_keep_best)
-                    self._pool.request_cancel(self._slot_of(job))
+                self._pool.request_cancel(self._slot_of(job))
             view = job.view()
         self._notify(events)
         return view
@@ -237,10 +236,9 @@ class PlanningService:
         if kind == "incumbent":
             job.incumbent = rest[0]
             return []
-        if job in self._running.values():  # else its worker was killed and its best plan is being checked
-            slot = self._slot_of(job)
-            self._running.pop(slot, None)
-            self._pool.release(slot)
+        slot = self._slot_of(job)
+        self._running.pop(slot, None)
+        self._pool.release(slot)
         if kind == "done":
             result: PlanResult = rest[0]
             if job.cancel_requested is not None:
@@ -262,7 +260,7 @@ class PlanningService:
             if cancel_late:
                 events.append(self._finish(job, JobState.CANCELLED, error="cancelled"))
             elif over and job.incumbent is not None:
-                self._keep_best(job)
+                events.append(self._keep_best(job))
             elif over:
                 events.append(self._finish(job, JobState.DONE, result=self._timeout(job)))
             elif job.id not in self._deadline and job.launches < MAX_LAUNCHES:
@@ -277,30 +275,17 @@ class PlanningService:
     def _timeout(job: Job) -> PlanResult:
         return PlanResult.failure(Status.TIMEOUT, job.method, f"stopped at the time limit of {job.time_limit_s:g} s")
 
-    def _keep_best(self, job: Job) -> None:
-        """A job whose worker was killed past its limit ends with the best plan its planner had reported, once
-        that plan passes the validator (in a thread of its own: checking a large plan takes a while)."""
-        plan, scenario = job.incumbent, job.scenario
-        started = time.monotonic() - self.kill_after_s(job)
-
-        def check() -> None:
-            result = self._timeout(job)
-            try:
-                validate_plan(scenario, plan)
-                result = dataclasses.replace(
-                    plan.with_planning_time(time.monotonic() - started).with_diagnostics(stopped_after_limit=True),
-                    note=f"the planner overran its time limit of {job.time_limit_s:g} s and was stopped; this is "
-                    "the best plan it had found",
-                )
-            except PlanViolation as exc:
-                log.error("the best plan reported by job %s is unsafe (%s); not kept", job.id, exc)
-            except Exception:
-                log.exception("checking the best plan of job %s failed", job.id)
-            with self._lock:
-                event = None if job.final else self._finish(job, JobState.DONE, result=result)
-            self._notify([event] if event else [])
-
-        threading.Thread(target=check, name=f"fleetplan-keep-best-{job.id}", daemon=True).start()
+    def _keep_best(self, job: Job) -> tuple[Job, JobView]:
+        """A job whose worker was killed past its limit ends with the best plan its planner had reported (the
+        worker validated it before sending it: ``IncumbentChecker``)."""
+        plan = job.incumbent
+        elapsed = time.time() - job.started if job.started is not None else job.time_limit_s
+        result = dataclasses.replace(
+            plan.with_planning_time(elapsed).with_diagnostics(stopped_after_limit=True),
+            note=f"the planner overran its time limit of {job.time_limit_s:g} s and was stopped; this is the best "
+            "plan it had found",
+        )
+        return self._finish(job, JobState.DONE, result=result)
 
     def _dispatch(self) -> None:
         while self._queue:

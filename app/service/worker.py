@@ -10,16 +10,64 @@ from __future__ import annotations
 import logging
 import os
 import queue
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
 
-from planner import FleetplanError, PlanResult, Registry
+from planner import FleetplanError, PlanResult, PlanViolation, Registry, Scenario, validate_plan
 from planner.warmup import warm_up
 
-__all__ = ["PROGRESS_EVERY_S", "worker_main"]
+__all__ = ["PROGRESS_EVERY_S", "IncumbentChecker", "worker_main"]
 
 PROGRESS_EVERY_S = 0.05  # workers throttle progress messages
+
+
+class IncumbentChecker:
+    """Validates the best plan a planner offered, in a thread of the worker, and sends it on once it is safe.
+
+    Only the newest offer counts (a newer one replaces one still waiting), so a burst of improvements costs
+    one validation; the service then holds a validated plan to keep if it must kill this worker, and spends
+    none of its own time checking it.
+    """
+
+    def __init__(self, results: Any) -> None:
+        self._results = results
+        self._lock = threading.Condition()
+        self._pending: tuple[str, Scenario, PlanResult] | None = None
+        self._current: str | None = None
+        threading.Thread(target=self._run, name="fleetplan-incumbent", daemon=True).start()
+
+    def offer(self, job_id: str, scenario: Scenario, plan: PlanResult) -> None:
+        with self._lock:
+            self._current = job_id
+            self._pending = (job_id, scenario, plan)
+            self._lock.notify()
+
+    def drop(self) -> None:
+        """The job is over: what is still waiting is not needed any more."""
+        with self._lock:
+            self._current = None
+            self._pending = None
+
+    def _run(self) -> None:
+        while True:
+            with self._lock:
+                while self._pending is None:
+                    self._lock.wait()
+                job_id, scenario, plan = self._pending
+                self._pending = None
+            try:
+                validate_plan(scenario, plan)
+            except PlanViolation as exc:
+                logging.getLogger(__name__).error("job %s: an offered plan is unsafe (%s); not kept", job_id, exc)
+                continue
+            except Exception:
+                logging.getLogger(__name__).exception("job %s: checking an offered plan failed", job_id)
+                continue
+            with self._lock:
+                if self._current == job_id:
+                    self._results.put(("incumbent", job_id, plan))
 
 
 def worker_main(
@@ -39,6 +87,7 @@ def worker_main(
     warm_up()  # the shipped planners (they honour time limits), not the test registries
     results.put(("ready", token))
     executor = ProcessExecutor(candidate_workers) if candidate_workers > 1 else SerialExecutor()
+    checker = IncumbentChecker(results)
     while True:
         try:
             task = tasks.get(timeout=1.0)
@@ -58,8 +107,8 @@ def worker_main(
                 last[0] = now
                 results.put(("progress", job_id, fraction, best))
 
-        def incumbent(plan: PlanResult, job_id: str = job_id) -> None:
-            results.put(("incumbent", job_id, plan))
+        def incumbent(plan: PlanResult, job_id: str = job_id, scenario: Any = scenario) -> None:
+            checker.offer(job_id, scenario, plan)
 
         ctx = SolveContext(
             progress=progress,
@@ -70,10 +119,13 @@ def worker_main(
         )
         try:
             result = solve(scenario, method=method, time_limit_s=limit, context=ctx, registry=registry)
+            checker.drop()
             results.put(("done", job_id, result))
         except FleetplanError as exc:
+            checker.drop()
             results.put(("failed", job_id, str(exc)))
         except Exception as exc:  # a planner bug must not take the worker down silently
+            checker.drop()
             logging.getLogger(__name__).exception("planning job %s crashed", job_id)
             results.put(("failed", job_id, f"internal error: {exc.__class__.__name__}: {exc}"))
     close = getattr(executor, "close", None)
