@@ -38,6 +38,7 @@ __all__ = ["MAX_ECHO", "field_loc", "install_handlers", "safe_json", "short"]
 log = logging.getLogger(__name__)
 
 MAX_ECHO = 80  # characters of an input string an error answer echoes
+MAX_TEXT = 1000  # characters of any other string (messages) in an error answer
 MAX_LOG = 4000  # characters of an exception's text (and traceback) a log record holds
 
 _PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
@@ -84,7 +85,7 @@ def _safe(value: Any, limit: int, depth: int) -> Any:
 
 def _error(content: Any, status_code: int, headers: Mapping[str, str] | None = None) -> JSONResponse:
     """Every error answer goes out through here: safe content, so rendering it cannot raise."""
-    return JSONResponse(safe_json(content, limit=max(MAX_ECHO, 1000)), status_code=status_code, headers=headers)
+    return JSONResponse(safe_json(content, limit=MAX_TEXT), status_code=status_code, headers=headers)
 
 
 def _robot_at(body: Any, loc: tuple | list) -> str | None:
@@ -109,7 +110,7 @@ def _clean(error: Mapping[str, Any], body: Any) -> dict[str, Any]:
     robot = _robot_at(body, out["loc"])
     if robot is not None:
         out["robot"] = robot
-    return safe_json(out)
+    return safe_json(out, limit=MAX_TEXT)
 
 
 async def _validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:

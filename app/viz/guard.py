@@ -35,6 +35,7 @@ import websockets.asyncio.server
 
 from app.auth import token_matches
 from app.settings import Settings, is_loopback
+from planner import InputError
 
 __all__ = ["COOKIE", "SceneGuard", "guarded_viser_server"]
 
@@ -52,10 +53,10 @@ class SceneGuard:
 
     @classmethod
     def from_settings(cls, settings: Settings) -> SceneGuard:
-        """The scene's rules; ValueError for a non-loopback address without a token (nobody may serve so)."""
+        """The scene's rules; InputError for a non-loopback address without a token (nobody may serve so)."""
         exposed = settings.exposure_error()
         if exposed is not None:
-            raise ValueError(exposed)
+            raise InputError(exposed, field="token")
         return cls(settings.token_value(), settings.loopback)
 
     def refusal(self, headers: Any, path: str) -> tuple[http.HTTPStatus, str] | None:

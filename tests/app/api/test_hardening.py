@@ -197,3 +197,19 @@ def test_the_docs_load_their_scripts_from_this_server(client, page):
     assert scripts and all(s.startswith("/") for s in scripts), scripts
     for s in scripts:
         assert client.get(s).status_code == 200, s
+
+
+def test_the_root_leads_to_the_scene_with_the_token_only_for_who_has_it(settings, service):
+    class FakeScene:
+        url = "http://127.0.0.1:9999"
+
+        def close(self) -> None:
+            pass
+
+    app = create_app(
+        settings.model_copy(update={"token": TOKEN}), service=service, scene_factory=lambda s, t: FakeScene()
+    )
+    with TestClient(app, follow_redirects=False) as c:
+        assert c.get("/").headers["location"] == FakeScene.url
+        assert c.get("/?token=wrong-token-xxxxxx").headers["location"] == FakeScene.url
+        assert c.get(f"/?token={TOKEN}").headers["location"] == f"{FakeScene.url}/?token={TOKEN}"
