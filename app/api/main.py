@@ -28,7 +28,7 @@ from ..settings import Settings
 from ..store import ScenarioStore
 from .errors import install_handlers
 from .limits import BodyLimit
-from .routers import health, maps, methods, plan, plans, scenarios
+from .routers import health, maps, methods, plan, plans, repairs, scenarios
 from .security import SecurityHeaders, TokenAuth, bearer_token, token_matches
 
 __all__ = ["Scene", "SceneFactory", "create_app"]
@@ -121,7 +121,7 @@ def create_app(
         ],
     )
     install_handlers(app)
-    for module in (health, methods, maps, plan, plans, scenarios):
+    for module in (health, methods, maps, plan, plans, repairs, scenarios):
         app.include_router(module.router, prefix="/api")
     _install_middleware(app, settings)
     token = settings.token_value()

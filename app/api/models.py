@@ -47,6 +47,28 @@ def _text(max_length: int, min_length: int = 0) -> Any:
     return Annotated[str, StringConstraints(min_length=min_length, max_length=max_length)]
 
 
+def free_form_texts(value: Any, *, max_length: int = MAX_NAME, depth: int = 0) -> Any:
+    """For a free-form JSON field (a list of dicts): every string in it must be encodable as UTF-8 and at most
+    ``max_length`` characters long, like the typed text fields; ValueError (a 422) otherwise."""
+    if isinstance(value, str):
+        if len(value) > max_length:
+            raise ValueError(f"a text of {len(value)} characters; at most {max_length}")
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:
+            raise ValueError("a text that is not valid UTF-8 (a lone surrogate)") from None
+    elif depth > 16:
+        raise ValueError("nested too deep")
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            free_form_texts(k, max_length=max_length, depth=depth + 1)
+            free_form_texts(v, max_length=max_length, depth=depth + 1)
+    elif isinstance(value, list):
+        for v in value:
+            free_form_texts(v, max_length=max_length, depth=depth + 1)
+    return value
+
+
 Name = _text(MAX_NAME)
 RobotId = _text(MAX_ID, min_length=1)
 MethodName = _text(MAX_METHOD)
@@ -230,7 +252,7 @@ class PlanOut(BaseModel):
         }
     )
 
-    status: Literal["solved", "infeasible", "timeout"]
+    status: Literal["solved", "infeasible", "timeout", "unsolved"]
     method: str = Field(description="the method that ran (for auto: the one it chose)")
     reason: str | None = None
     note: str | None = Field(None, description="a remark for the user, e.g. why auto chose the method that ran")
@@ -260,6 +282,8 @@ class JobSummaryOut(BaseModel):
 
 
 class JobOut(JobSummaryOut):
+    version: int | None = Field(None, description="the plan version shown (0: as first planned; k: k-th repair)")
+    job: str | None = Field(None, description="the job that planned this version (versions > 0)")
     best: float | None = Field(None, description="best objective so far (planners that report one)")
     plan: PlanOut | None = Field(None, description="the plan JSON once done")
     error: str | None = Field(None, description="what went wrong once failed or cancelled")

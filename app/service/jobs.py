@@ -61,6 +61,7 @@ class Job:
     method: str
     time_limit_s: float
     paths: Mapping[str, Any] | None = None
+    repair: Any = None  # a planner.replan.RepairJob: the job repairs a plan instead of planning afresh
     scenario_name: str = ""
     created: float = field(default_factory=time.time)
     state: JobState = JobState.QUEUED
@@ -84,6 +85,7 @@ class Job:
         """Forget the request once final (see the module docstring)."""
         self.scenario = None
         self.paths = None
+        self.repair = None
         self.incumbent = None
 
     def view(self) -> JobView:

@@ -101,7 +101,7 @@ class ProcessPool:
         s = self._slots[slot]
         s["busy"] = True
         s["cancel"].value = 0  # here, not in the worker: a cancel that comes before the worker reads the task holds
-        s["tasks"].put((job.id, job.scenario, job.method, job.time_limit_s, job.paths))
+        s["tasks"].put((job.id, job.scenario, job.method, job.time_limit_s, job.paths, job.repair))
 
     def release(self, slot: int) -> None:
         self._slots[slot]["busy"] = False

@@ -125,14 +125,16 @@ class PlanningService:
         time_limit_s: float | None = None,
         listener: Callable[[JobView], None] | None = None,
         paths: Mapping[str, Any] | None = None,
+        repair: Any = None,
     ) -> Job:
         """Queue a planning job. Raises InputError (bad request) or QueueFull (try later).
 
         ``listener(view)`` is called (in the supervisor thread: keep it short) on progress and at the end;
-        ``paths`` are path hints for planners that keep fixed paths (see ``SolveContext.paths``).
+        ``paths`` are path hints for planners that keep fixed paths (see ``SolveContext.paths``); ``repair`` (a
+        :class:`planner.replan.RepairJob`) makes the job repair a plan of ``scenario`` instead.
         """
         name, limit = self.check(scenario, method, time_limit_s)
-        job = Job(f"{next(self._ids):06d}-{uuid.uuid4().hex[:8]}", scenario, name, limit, paths)
+        job = Job(f"{next(self._ids):06d}-{uuid.uuid4().hex[:8]}", scenario, name, limit, paths, repair)
         if listener is not None:
             job._listeners.append(listener)
         with self._lock:

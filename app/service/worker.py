@@ -97,7 +97,7 @@ def worker_main(
             continue
         if task is None:
             break
-        job_id, scenario, method, limit, paths = task
+        job_id, scenario, method, limit, paths, repair = task
         results.put(("started", job_id, time.time()))
         last = [0.0]
 
@@ -118,7 +118,10 @@ def worker_main(
             incumbent=incumbent,
         )
         try:
-            result = solve(scenario, method=method, time_limit_s=limit, context=ctx, registry=registry)
+            if repair is not None:
+                result = repair.run(time_limit_s=limit, context=ctx)
+            else:
+                result = solve(scenario, method=method, time_limit_s=limit, context=ctx, registry=registry)
             checker.drop()
             results.put(("done", job_id, result))
         except FleetplanError as exc:

@@ -213,3 +213,26 @@ def test_the_root_leads_to_the_scene_with_the_token_only_for_who_has_it(settings
         assert c.get("/").headers["location"] == FakeScene.url
         assert c.get("/?token=wrong-token-xxxxxx").headers["location"] == FakeScene.url
         assert c.get(f"/?token={TOKEN}").headers["location"] == f"{FakeScene.url}/?token={TOKEN}"
+
+
+def test_surrogates_and_oversized_texts_in_plan_events_are_422s(client):
+    import time
+
+    job = client.post("/api/plans", json=tiny()).json()["id"]
+    t0 = time.monotonic()
+    while client.get(f"/api/plans/{job}").json()["status"] != "done" and time.monotonic() - t0 < 30:
+        time.sleep(0.05)
+    bad_events = [
+        [{"kind": SURROGATE}],
+        [{"kind": "set_goal", "robot": SURROGATE, "goal": [1.5, 0.5]}],
+        [{"kind": "add_robot", "robot": {"id": SURROGATE, "start": [1.5, 2.5], "goal": [4.5, 2.5]}}],
+        [{"kind": "add_robot", "robot": {"id": "x" * 100_000, "start": [1.5, 2.5], "goal": [4.5, 2.5]}}],
+        [{SURROGATE: 1}],
+    ]
+    for events in bad_events:
+        r = client.post(f"/api/plans/{job}/events", content=_escaped({"t": 0.0, "events": events}), headers=JSON)
+        assert r.status_code == 422, (events, r.status_code, r.text[:300])
+        assert len(r.content) < 2000
+    r = client.post(f"/api/plans/{job}/events", content=b'{"t": Infinity, "events": []}', headers=JSON)
+    assert r.status_code == 422
+    assert client.get(f"/api/plans/{job}").status_code == 200
