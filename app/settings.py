@@ -32,6 +32,9 @@ class Settings(BaseSettings):
     candidate_workers: int = Field(1, ge=1, le=64, description="processes per job for candidates (1: in the job)")
     job_history: int = Field(2000, ge=1, description="most finished jobs kept for GET /api/plans/{id}")
     job_ttl_s: float = Field(600.0, gt=0, description="a finished job is kept this long (s), within job_history")
+    job_history_cells: int = Field(
+        64 * 1024 * 1024, ge=1, description="most map cells the kept finished jobs' scenarios hold together"
+    )
     stop_grace_s: float = Field(
         1.0, ge=0, description="a job past its time limit by more than max(10 %, this) is killed (its best plan kept)"
     )

@@ -1,7 +1,8 @@
 """The job model: a planning request and its life (:class:`Job`), its states, and the snapshot readers get.
 
-A finished job keeps a summary and its result only: the request (the scenario, path hints) is let go when the
-job becomes final, so what the service remembers of a job is small whatever was asked.
+A finished job keeps its summary, its result and its scenario (plan repair starts from it); the rest of the
+request (path hints, a repair problem, the best plan so far) is let go when it becomes final. How much the
+service keeps is bounded by age, count and the total map cells of the kept scenarios (``app/service/service.py``).
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ class Job:
     """A planning request and its life. Mutated only by the service's supervisor thread (under its lock)."""
 
     id: str
-    scenario: Scenario | None  # None once the job is final
+    scenario: Scenario
     method: str
     time_limit_s: float
     paths: Mapping[str, Any] | None = None
@@ -82,8 +83,7 @@ class Job:
             self.scenario_name = self.scenario.name
 
     def release_request(self) -> None:
-        """Forget the request once final (see the module docstring)."""
-        self.scenario = None
+        """Forget what a final job no longer needs (see the module docstring)."""
         self.paths = None
         self.repair = None
         self.incumbent = None

@@ -30,6 +30,11 @@ MAX_LAUNCHES = 3  # a job whose worker died before it started is given to anothe
 EVICT_EVERY_S = 1.0  # how often the supervisor drops finished jobs past their TTL
 
 
+def _cells(job: Job) -> int:
+    h, w = job.scenario.grid.shape
+    return h * w
+
+
 def kill_after_s(time_limit_s: float, grace_s: float) -> float:
     """Seconds after its start at which a job's worker is killed: the limit plus max(10 %, ``grace_s``)."""
     return time_limit_s + max((OVERRUN - 1.0) * time_limit_s, grace_s)
@@ -322,16 +327,20 @@ class PlanningService:
         return (job, job.view())
 
     def _evict(self) -> None:
-        """Drop finished jobs older than ``job_ttl_s``, and the oldest finished ones beyond ``job_history``."""
+        """Drop finished jobs older than ``job_ttl_s``, and the oldest finished ones beyond ``job_history`` jobs
+        or ``job_history_cells`` map cells (their scenarios), so the memory kept is bounded whatever was asked."""
         self._evicted_at = time.monotonic()
-        excess = len(self._jobs) - self.settings.job_history
-        expired = time.time() - self.settings.job_ttl_s
+        s = self.settings
+        excess = len(self._jobs) - s.job_history
+        cells = sum(_cells(j) for j in self._jobs.values() if j.final)
+        expired = time.time() - s.job_ttl_s
         for jid, job in list(self._jobs.items()):
             if not job.final:
                 continue
-            if excess > 0 or (job.finished is not None and job.finished < expired):
+            if excess > 0 or cells > s.job_history_cells or (job.finished is not None and job.finished < expired):
                 del self._jobs[jid]
                 excess -= 1
+                cells -= _cells(job)
 
     @staticmethod
     def _notify(events: list[tuple[Job, JobView]]) -> None:

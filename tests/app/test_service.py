@@ -226,7 +226,7 @@ def test_finished_jobs_keep_a_summary_and_leave_after_their_ttl(arena):
         assert svc.wait_ready(timeout=300)
         job = svc.submit(arena, "independent")
         assert job.wait(timeout=30)
-        assert job.scenario is None and job.paths is None  # the request is let go
+        assert job.paths is None and job.incumbent is None  # what a finished job no longer needs is let go
         assert svc.get(job.id).view().scenario_name == arena.name
         t0 = time.monotonic()
         while job.id in {v.id for v in svc.jobs()} and time.monotonic() - t0 < 10:
@@ -244,3 +244,17 @@ def test_the_job_count_bounds_the_history_too(arena):
             assert j.wait(timeout=30)
         svc.submit(arena, "independent").wait(timeout=30)
         assert len(svc.jobs()) <= 3
+
+
+def test_the_map_cells_of_kept_jobs_are_bounded(arena):
+    h, w = arena.grid.shape
+    settings = Settings(workers=1, queue_size=8, job_history_cells=2 * h * w)
+    with PlanningService(settings, make_registry=make_registry) as svc:
+        assert svc.wait_ready(timeout=300)
+        jobs = [svc.submit(arena, "independent") for _ in range(4)]
+        for j in jobs:
+            assert j.wait(timeout=30)
+        t0 = time.monotonic()
+        while len(svc.jobs()) > 2 and time.monotonic() - t0 < 10:
+            time.sleep(0.1)
+        assert [v.id for v in svc.jobs()] == [j.id for j in jobs[-2:]]  # the oldest went first
