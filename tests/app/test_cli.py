@@ -190,7 +190,7 @@ def test_serve_on_a_public_address_demands_a_token(capsys, monkeypatch):
     monkeypatch.setenv("FLEETPLAN_TOKEN", "short")
     assert main(["serve", "--host", "0.0.0.0", "--port", "0"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "token: String should have at least 16 characters" in err[0], err
+    assert len(err) == 1 and "token:" in err[0] and "at least 16" in err[0], err
 
 
 def test_serve_refuses_a_port_in_use(capsys):
