@@ -16,11 +16,11 @@ import json
 import threading
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import JSONResponse, StreamingResponse
-from pydantic import BaseModel, Field
+from pydantic import AfterValidator, BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
 from planner import InputError, Scenario
@@ -30,7 +30,7 @@ from planner.replan import FleetState, RepairJob, scenario_after
 from ...service import FINAL, Job, JobState, JobView, PlanningService, UnknownJob
 from ..convert import job_to_dict
 from ..deps import ServiceDep
-from ..models import MessageOut
+from ..models import MessageOut, free_form_texts
 
 __all__ = ["PlanVersions", "VersionConflict", "router", "versions_of"]
 
@@ -115,11 +115,14 @@ _CREATE = threading.Lock()
 
 
 class EventsIn(BaseModel):
-    t: float = Field(ge=0, description="the time (s) from which the plan is repaired; it is kept up to t")
-    events: list[dict[str, Any]] = Field(
+    t: float = Field(
+        ge=0, allow_inf_nan=False, description="the time (s) from which the plan is repaired; it is kept up to t"
+    )
+    events: Annotated[list[dict[str, Any]], AfterValidator(free_form_texts)] = Field(
+        max_length=10_000,
         description="events, each with a `kind`: block_cells / free_cells / sensed (`cells`: [[row, col], ...]), "
         "set_goal (`robot`, `goal`: [x, y]), delay (`robot`, `duration` s), stop (`robot`), "
-        "add_robot (`robot`: {id, start, goal, radius?, speed?}), remove_robot (`robot`)"
+        "add_robot (`robot`: {id, start, goal, radius?, speed?}), remove_robot (`robot`)",
     )
 
 
