@@ -39,14 +39,6 @@ MAX_PATH = 255
 MAX_ROW = 1 << 20  # the real bound on a map is the service's max_cells
 
 
-def _text(max_length: int, min_length: int = 0) -> Any:
-    """A JSON string of at most ``max_length`` characters that is encodable as UTF-8: a lone surrogate (from a
-    ``\\ud800`` escape, which no database, log or response can hold) is a 422 ``string_unicode``. Pydantic checks
-    that for constrained strings only, so every text field of a request is one of these (a test sends a surrogate
-    to each)."""
-    return Annotated[str, StringConstraints(min_length=min_length, max_length=max_length)]
-
-
 def free_form_texts(value: Any, *, max_length: int = MAX_NAME, depth: int = 0) -> Any:
     """For a free-form JSON field (a list of dicts): every string in it must be encodable as UTF-8 and at most
     ``max_length`` characters long, like the typed text fields; ValueError (a 422) otherwise."""
@@ -69,11 +61,14 @@ def free_form_texts(value: Any, *, max_length: int = MAX_NAME, depth: int = 0) -
     return value
 
 
-Name = _text(MAX_NAME)
-RobotId = _text(MAX_ID, min_length=1)
-MethodName = _text(MAX_METHOD)
-FileName = _text(MAX_PATH)
-Row = _text(MAX_ROW)
+# Every text field of a request is a constrained string: pydantic checks that a constrained string is encodable
+# as UTF-8, so a lone surrogate (from a ``\ud800`` escape, which no database, log or response can hold) is a 422
+# ``string_unicode`` (a test sends a surrogate to each field).
+Name = Annotated[str, StringConstraints(max_length=MAX_NAME)]
+RobotId = Annotated[str, StringConstraints(min_length=1, max_length=MAX_ID)]
+MethodName = Annotated[str, StringConstraints(max_length=MAX_METHOD)]
+FileName = Annotated[str, StringConstraints(max_length=MAX_PATH)]
+Row = Annotated[str, StringConstraints(max_length=MAX_ROW)]
 Num = Annotated[float, Strict()]  # a JSON number (an integer is fine); not a string, not a boolean
 Point = Annotated[list[Num], Field(min_length=2, max_length=2, description="world [x, y] in m")]
 _STRICT = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)

@@ -174,7 +174,7 @@ class PlanningService:
                 events.append(self._finish(job, JobState.CANCELLED, error="cancelled before it started"))
             elif job.state is JobState.RUNNING and job.cancel_requested is None:
                 job.cancel_requested = time.monotonic()
-                self._pool.request_cancel(self._slot_of(job))
+                self._live_pool.request_cancel(self._slot_of(job))
             view = job.view()
         self._notify(events)
         return view
@@ -213,7 +213,7 @@ class PlanningService:
     def _supervise(self) -> None:
         while not self._stop.is_set():
             try:
-                msgs = self._pool.messages(timeout=0.05)
+                msgs = self._live_pool.messages(timeout=0.05)
                 events: list[tuple[Job, JobView]] = []
                 with self._lock:
                     for m in msgs:
@@ -222,7 +222,7 @@ class PlanningService:
                     self._dispatch()
                     if time.monotonic() - self._evicted_at > EVICT_EVERY_S:
                         self._evict()
-                        self._pool.idle_slot()  # notices (and replaces) workers that died while idle
+                        self._live_pool.idle_slot()  # notices (and replaces) workers that died while idle
                 self._notify(events)
             except Exception:  # the supervisor must survive anything a job does
                 log.exception("planning supervisor error")
@@ -245,7 +245,7 @@ class PlanningService:
             return []
         slot = self._slot_of(job)
         self._running.pop(slot, None)
-        self._pool.release(slot)
+        self._live_pool.release(slot)
         if kind == "done":
             result: PlanResult = rest[0]
             if job.cancel_requested is not None:
@@ -259,11 +259,11 @@ class PlanningService:
         for slot, job in list(self._running.items()):
             over = job.id in self._deadline and now > self._deadline[job.id]
             cancel_late = job.cancel_requested is not None and now - job.cancel_requested > CANCEL_GRACE_S
-            died = not self._pool.alive(slot)
+            died = not self._live_pool.alive(slot)
             if not (over or cancel_late or died):
                 continue
             self._running.pop(slot)
-            self._pool.kill(slot)
+            self._live_pool.kill(slot)
             if cancel_late:
                 events.append(self._finish(job, JobState.CANCELLED, error="cancelled"))
             elif over and job.incumbent is not None:
@@ -282,10 +282,20 @@ class PlanningService:
     def _timeout(job: Job) -> PlanResult:
         return PlanResult.failure(Status.TIMEOUT, job.method, f"stopped at the time limit of {job.time_limit_s:g} s")
 
+    @property
+    def _live_pool(self) -> Pool:
+        """The worker pool of a started service (its loops run only between start() and stop())."""
+        pool = self._pool
+        if pool is None:
+            raise RuntimeError("the planning service is not running")
+        return pool
+
     def _keep_best(self, job: Job) -> tuple[Job, JobView]:
         """A job whose worker was killed past its limit ends with the best plan its planner had reported (the
         worker validated it before sending it: ``IncumbentChecker``)."""
         plan = job.incumbent
+        if plan is None:
+            raise RuntimeError(f"job {job.id} has no plan to keep")
         elapsed = time.time() - job.started if job.started is not None else job.time_limit_s
         result = dataclasses.replace(
             plan.with_planning_time(elapsed).with_diagnostics(stopped_after_limit=True),
@@ -296,7 +306,7 @@ class PlanningService:
 
     def _dispatch(self) -> None:
         while self._queue:
-            slot = self._pool.idle_slot()
+            slot = self._live_pool.idle_slot()
             if slot is None:
                 return
             job = self._queue.popleft()
@@ -304,7 +314,7 @@ class PlanningService:
             job.started = time.time()
             job.launches += 1
             self._running[slot] = job
-            self._pool.launch(slot, job)
+            self._live_pool.launch(slot, job)
 
     def _slot_of(self, job: Job) -> int:
         for slot, j in self._running.items():

@@ -148,9 +148,11 @@ def _install() -> None:
                 f"app/viz/guard.py wraps viser {VISER_VERSION}'s websocket handshake; viser {viser.__version__} "
                 "is installed: check its server code and update the guard"
             )
-        ws = _viser_infra.websockets
+        ws = _viser_infra.websockets  # pyright: ignore[reportPrivateImportUsage]
         server = _Proxy(ws.asyncio.server, {"serve": _guarded_serve})
-        _viser_infra.websockets = _Proxy(ws, {"asyncio": _Proxy(ws.asyncio, {"server": server})})
+        _viser_infra.websockets = _Proxy(  # pyright: ignore[reportPrivateImportUsage]
+            ws, {"asyncio": _Proxy(ws.asyncio, {"server": server})}
+        )
         _installed = True
 
 
