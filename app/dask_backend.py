@@ -2,7 +2,7 @@
 
 Two pieces behind the interfaces the rest of fleetplan already uses:
 
-- :class:`DaskPool`, a second implementation of the service's ``Pool`` (``app/service.py``): each job is one
+- :class:`DaskPool`, a second implementation of the service's ``Pool`` (``app/service/pool.py``): each job is one
   Dask task that calls :func:`planner.solve`. Progress and "started" travel as Dask events
   (``Worker.log_event`` → ``Client.subscribe_topic``: pushed, no polling); the result comes back through the
   task's future; a cancel sets a ``distributed.Event`` the task polls; a job that overruns its limit by 10 % or
@@ -118,8 +118,9 @@ def run_job(
     paths: Mapping[str, Any] | None,
     make_registry: Callable[[], Registry],
     topic: str,
+    repair: Any = None,
 ) -> tuple:
-    """One planning job, as a Dask task: the same protocol as the local workers (``app/service.py``)."""
+    """One planning job, as a Dask task: the same protocol as the local workers (``app/service/worker.py``)."""
     from distributed import Event, get_worker
 
     from planner import SolveContext, solve
@@ -144,6 +145,8 @@ def run_job(
 
     ctx = SolveContext(progress=progress, should_stop=should_stop, executor=DaskExecutor(), paths=paths)
     try:
+        if repair is not None:
+            return ("done", job_id, repair.run(time_limit_s=time_limit_s, context=ctx))
         return (
             "done",
             job_id,
@@ -212,7 +215,9 @@ class DaskPool:
         return self.capacity
 
     def launch(self, slot: int, job: Job) -> None:
-        args = (job.id, job.scenario, job.method, job.time_limit_s, job.paths, self._make_registry, self._topic)
+        args = (
+            job.id, job.scenario, job.method, job.time_limit_s, job.paths, self._make_registry, self._topic, job.repair,
+        )  # fmt: skip
         future = self._client.submit(run_job, *args, pure=False, key=f"fleetplan-job-{job.id}")
         self._slots[slot] = {"job": job.id, "future": future}
         future.add_done_callback(lambda f, job_id=job.id: self._on_done(job_id, f))

@@ -24,7 +24,7 @@ import enum
 import logging
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -339,6 +339,12 @@ class PrioritizedPlanner:
         max_expansions: A* expansions allowed per robot.
         collision_model: a :class:`CollisionModel` (or its value); default: MAPF exactly when it is exact
             (4-connected unit moves at cell centres, r_i + r_j + margin <= res/√2), else DISC.
+        start_cells: robot index → the (row, col) cell an off-centre start drives to first (default: the
+            start's own cell). Plan repair (:mod:`planner.replan`) gives a robot stopped mid-move the cell it
+            was heading for, so that it goes on instead of turning back; the caller checks that the straight
+            move there is clear.
+        only: the robot indices that will be planned (default: all); the others' heuristics (and their
+            no-path check) are skipped, for :meth:`plan_around`, which reserves them as given trajectories.
 
     Raises:
         NoPathError: a robot has no collision-free path to its goal even alone.
@@ -352,8 +358,11 @@ class PrioritizedPlanner:
         steps_per_cell: int | None = None,
         max_expansions: int = DEFAULT_MAX_EXPANSIONS,
         collision_model: CollisionModel | str | None = None,
+        start_cells: Mapping[int, tuple[int, int]] | None = None,
+        only: Sequence[int] | None = None,
     ) -> None:
         self.scenario = scenario
+        self._start_cells = dict(start_cells or {})
         self.n_robots = scenario.n_robots
         self.max_expansions = int(max_expansions)
         self.time_step, self.steps_per_cell = choose_time_step(scenario, steps_per_cell)
@@ -368,14 +377,20 @@ class PrioritizedPlanner:
         self._kinds: dict[float, npt.NDArray[np.uint8]] = {}
         padded_height, self._wp = padded_shape(g.shape)
         self._ncp = padded_height * self._wp  # padded cells; nodes ncp and ncp + 1 are the exact start and goal
-        self._robots = [self._make_robot(r) for r in scenario.robots]
-        self._dirs = directions(scenario.connectivity)
-        self._origin = (float(g.origin[0]), float(g.origin[1]), g.resolution)
-        exact = self._mapf_exact()
         try:
             chosen = None if collision_model is None else CollisionModel(collision_model)
         except ValueError:
             raise ValueError(f"collision_model must be 'mapf' or 'disc', got {collision_model!r}") from None
+        planned = range(self.n_robots) if only is None else sorted({int(i) for i in only})
+        # with a subset and the disc model the other robots need no lattice set-up (they are reserved)
+        lazy = only is not None and chosen is CollisionModel.DISC
+        want = set(planned) if lazy else set(range(self.n_robots))
+        self._robots: list[_Robot | None] = [
+            self._make_robot(r, self._start_cells.get(i)) if i in want else None for i, r in enumerate(scenario.robots)
+        ]
+        self._dirs = directions(scenario.connectivity)
+        self._origin = (float(g.origin[0]), float(g.origin[1]), g.resolution)
+        exact = False if chosen is CollisionModel.DISC else self._mapf_exact()
         if chosen is CollisionModel.MAPF and not exact:
             raise ValueError("vertex and swap conflicts are not exact for this scenario: use the disc model")
         self.mode = chosen or (CollisionModel.MAPF if exact else CollisionModel.DISC)
@@ -392,7 +407,9 @@ class PrioritizedPlanner:
             self._n_buckets = nbx * nby
             self._bucket_grid = (nbx, nby, bs, float(x0), float(y0))
         self._h: dict[int, npt.NDArray[np.int64]] = {}
-        self.lower_bounds = np.array([self._heuristic(i)[self._robots[i].start_node] for i in range(self.n_robots)])
+        self.lower_bounds = np.zeros(self.n_robots, dtype=np.int64)
+        for i in planned:
+            self.lower_bounds[i] = self._heuristic(i)[self._lattice_robot(i).start_node]
         for i in np.flatnonzero(self.lower_bounds >= core.INF_STEPS):
             rid = scenario.robots[i].id
             raise NoPathError(f"robot {rid!r} has no collision-free path to its goal", robot=rid)
@@ -403,7 +420,7 @@ class PrioritizedPlanner:
             self._kinds[clearance] = CostGrid.of_scenario(self.scenario, clearance).kind
         return self._kinds[clearance]
 
-    def _make_robot(self, robot: Robot) -> _Robot:
+    def _make_robot(self, robot: Robot, start_cell: tuple[int, int] | None = None) -> _Robot:
         s, g = self.scenario, self.scenario.grid
         tau, res = self.time_step, g.resolution
         clear = s.clearance(robot)
@@ -411,8 +428,8 @@ class PrioritizedPlanner:
         wp, ncp = self._wp, self._ncp
         msteps = np.array([_steps(res * (math.sqrt(2.0) if d & 1 else 1.0), robot.speed, tau) for d in range(8)])
         ends = []
-        for p, virtual in ((robot.start, ncp), (robot.goal, ncp + 1)):
-            rc = g.world_to_cell(np.asarray(p, dtype=np.float64))
+        for p, virtual, given in ((robot.start, ncp, start_cell), (robot.goal, ncp + 1, None)):
+            rc = g.world_to_cell(np.asarray(p, dtype=np.float64)) if given is None else np.array(given, dtype=np.int64)
             cell = int(padded_index(rc[0], rc[1], wp))
             off = float(np.hypot(*(np.asarray(p) - g.cell_center(rc))))
             m = _steps(off, robot.speed, tau) if off > 1e-9 * res else 0
@@ -422,15 +439,25 @@ class PrioritizedPlanner:
         goal = tuple(float(v) for v in robot.goal)
         return _Robot(clear, msteps, sn, sc, start_steps, gc, gn, goal_steps, start, goal, robot.radius, robot.speed)
 
+    def _lattice_robot(self, i: int) -> _Robot:
+        """Robot ``i``'s lattice set-up (a robot only reserved in a partial plan has none)."""
+        r = self._robots[i]
+        if r is None:
+            raise ValueError(f"robot {self.scenario.robots[i].id!r} is only reserved here: it has no lattice set-up")
+        return r
+
+    def _lattice_robots(self) -> list[_Robot]:
+        return [self._lattice_robot(i) for i in range(self.n_robots)]
+
     def _mapf_exact(self) -> bool:
         """Vertex and swap conflicts are exactly the disc model's collisions (see the core's docstring)."""
-        if any(r.msteps[0] != 1 or r.start_steps or r.goal_steps for r in self._robots):
+        if any(r.msteps[0] != 1 or r.start_steps or r.goal_steps for r in self._lattice_robots()):
             return False
         return vertex_swap_exact(self.scenario, self.margin)
 
     def _heuristic(self, i: int) -> npt.NDArray[np.int64]:
         if i not in self._h:
-            r = self._robots[i]
+            r = self._lattice_robot(i)
             h = core.backward_steps(self._kind(r.clearance), self._wp, self._dirs, r.msteps, r.goal_cell, r.goal_steps)
             h_start = h[r.start_cell] + r.start_steps if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
             self._h[i] = np.concatenate([h, [h_start, 0]]).astype(np.int64)
@@ -481,6 +508,7 @@ class PrioritizedPlanner:
         if keep and (base is None or base.order[:keep] != order[:keep]):
             raise ValueError("keep > 0 needs a base result with the same first robots")
         base_status = dict(base.failures) if base is not None else {}
+        kept = base.paths if base is not None else ()
         expected = int(self.lower_bounds.sum()) * 2 + self.n_robots
         resv = _Reservations(self, expected)
         paths: list[LatticePath | None] = [None] * self.n_robots
@@ -491,7 +519,7 @@ class PrioritizedPlanner:
             max_failures = 0
         for p, i in enumerate(order):
             if p < keep:
-                path = base.paths[i]
+                path = kept[i]
                 if path is None:
                     failures.append((i, base_status.get(i, core.NO_PATH)))
             else:
@@ -516,27 +544,90 @@ class PrioritizedPlanner:
             resv.add(i, *self._expand(i, path))
         return OrderResult(order, tuple(paths), tuple(failures), expansions)
 
-    def _search(self, i: int, resv: _Reservations, max_arrival: int) -> tuple[int, LatticePath | None, int]:
-        r = self._robots[i]
+    def plan_around(
+        self,
+        order: Sequence[int],
+        reserved: Mapping[int, Trajectory],
+        *,
+        deadline: float | None = None,
+        check_cancel: Callable[[], None] | None = None,
+        waits: Mapping[int, int] | None = None,
+    ) -> OrderResult:
+        """Plan only the robots in ``order`` (highest priority first) around the ``reserved`` robots' given
+        trajectories (robot index → trajectory from t = 0, resting at its end afterwards), which stay as they
+        are. The result's paths are None for the reserved robots; it stops at the first robot that fails.
+
+        The reserved trajectories are sampled at the lattice steps and taken as linear in between: exact when
+        their samples lie on the lattice (a plan of this planner, spliced at a lattice time), a close
+        approximation otherwise, so the caller validates the whole plan (plan repair does). ``waits``: robot
+        index → lattice steps it must first wait at its start (a delayed robot).
+        """
+        order = tuple(int(i) for i in order)
+        if set(order) & set(reserved) or len(set(order)) != len(order):
+            raise ValueError("the planned and the reserved robots must be distinct")
+        tau = self.time_step
+        expected = int(self.lower_bounds[list(order)].sum()) * 2 + self.n_robots
+        for traj in reserved.values():  # each rests at its last sample (at or after its arrival)
+            expected += math.ceil(float(traj.times[-1]) / tau) + 1
+        resv = _Reservations(self, expected)
+        g = self.scenario.grid
+        for j, traj in reserved.items():
+            k = math.ceil(float(traj.times[-1]) / tau - _STEP_EPS)
+            pos = np.ascontiguousarray(traj.position_at(np.arange(k + 1) * tau))
+            rc = g.world_to_cell(pos)
+            resv.add(int(j), pos, padded_index(rc[:, 0], rc[:, 1], self._wp).astype(np.int64))
+        paths: list[LatticePath | None] = [None] * self.n_robots
+        failures: list[tuple[int, int]] = []
+        expansions = 0
+        for i in order:
+            if check_cancel is not None:
+                check_cancel()
+            if deadline is not None and time.monotonic() > deadline:
+                return OrderResult(order, tuple(paths), tuple(failures), expansions, complete=False)
+            status, path, n = self._search(i, resv, int(core.INF_STEPS), (waits or {}).get(i, 0))
+            expansions += n
+            if path is None:
+                failures.append((i, status))
+                break
+            paths[i] = path
+            resv.add(i, *self._expand(i, path))
+        return OrderResult(order, tuple(paths), tuple(failures), expansions)
+
+    def trajectory(self, i: int, path: LatticePath) -> Trajectory:
+        """Robot ``i``'s trajectory along a lattice path (a run of waits at one node is one segment)."""
+        robot = self.scenario.robots[i]
+        xy = self._node_xy(i, path.nodes)
+        same_prev = np.zeros(len(xy), dtype=bool)
+        same_prev[1:] = path.nodes[1:] == path.nodes[:-1]
+        same_next = np.zeros(len(xy), dtype=bool)
+        same_next[:-1] = same_prev[1:]
+        keep = ~(same_prev & same_next)
+        t = path.steps[keep] * self.time_step
+        return Trajectory(robot.id, robot.radius, robot.speed, np.column_stack([t, xy[keep]]))
+
+    def _search(
+        self, i: int, resv: _Reservations, max_arrival: int, wait: int = 0
+    ) -> tuple[int, LatticePath | None, int]:
+        r = self._lattice_robot(i)
         ox, oy, res = self._origin
         status, nodes, steps, n, length = core.astar(
             self._kind(r.clearance), self._wp, self._dirs, r.msteps, ox, oy, res,
             r.start_node, r.start_cell, r.start_steps, r.goal_cell, r.goal_node, r.goal_steps, *r.start, *r.goal,
             r.radius, self._heuristic(i), self.mode.kernel_mode, resv.arrays(), resv.params(), self.max_expansions,
-            max_arrival,
+            max_arrival, int(wait),
         )  # fmt: skip
         if status != core.FOUND:
             return int(status), None, int(n)
         return int(status), LatticePath(nodes, steps, float(length)), int(n)
 
     def _expand(self, i: int, path: LatticePath) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
-        r = self._robots[i]
+        r = self._lattice_robot(i)
         ox, oy, res = self._origin
         return core.expand_path(path.nodes, path.steps, self._ncp, self._wp, ox, oy, res, *r.start, *r.goal)
 
     def _node_xy(self, i: int, nodes: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
         """``(A, 2)`` world positions of path nodes of robot ``i``."""
-        r = self._robots[i]
+        r = self._lattice_robot(i)
         ox, oy, res = self._origin
         xy = np.column_stack(cell_centre(*padded_cell(nodes, self._wp), ox, oy, res))
         xy[nodes == self._ncp] = r.start
@@ -564,11 +655,11 @@ class PrioritizedPlanner:
     @property
     def goal_cells(self) -> npt.NDArray[np.int64]:
         """``(N,)`` padded cell of each robot's goal."""
-        return np.array([r.goal_cell for r in self._robots], dtype=np.int64)
+        return np.array([r.goal_cell for r in self._lattice_robots()], dtype=np.int64)
 
     def cells_visited(self, i: int, path: LatticePath) -> npt.NDArray[np.int64]:
         """``(K+1,)`` padded cell robot ``i`` is in (or leaving) at every step of its path."""
-        r = self._robots[i]
+        r = self._lattice_robot(i)
         at = self._expand(i, path)[1]
         at[at == self._ncp] = r.start_cell
         at[at == self._ncp + 1] = r.goal_cell
@@ -593,7 +684,7 @@ class PrioritizedPlanner:
         if kind is Objective.SOC:
             return float(arrivals.sum())
         speeds = np.array([r.speed for r in self.scenario.robots])
-        lengths = np.array([p.length for p in result.paths])
+        lengths = np.array([p.length for p in result.paths if p is not None])  # all of them: it is feasible
         idle = float(np.maximum(arrivals - lengths / speeds, 0.0).sum())
         return self.scenario.weights.performance_index(float(arrivals.max()), idle)
 
@@ -604,14 +695,7 @@ class PrioritizedPlanner:
         for i, (robot, path) in enumerate(zip(self.scenario.robots, result.paths, strict=True)):
             if path is None:
                 raise ValueError(f"robot {robot.id!r} has no path in this result")
-            xy = self._node_xy(i, path.nodes)
-            same_prev = np.zeros(len(xy), dtype=bool)
-            same_prev[1:] = path.nodes[1:] == path.nodes[:-1]
-            same_next = np.zeros(len(xy), dtype=bool)
-            same_next[:-1] = same_prev[1:]
-            keep = ~(same_prev & same_next)
-            t = path.steps[keep] * self.time_step
-            out.append(Trajectory(robot.id, robot.radius, robot.speed, np.column_stack([t, xy[keep]])))
+            out.append(self.trajectory(i, path))
         return out
 
     def describe_failure(self, result: OrderResult) -> str:
