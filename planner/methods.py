@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from . import auto, coordination, independent, prioritized, priority_search
+from . import auto, coordination, independent, lns, prioritized, priority_search
 from .registry import MethodInfo, Registry
 
 
@@ -28,6 +28,14 @@ def register_all(reg: Registry) -> None:
             priority_search.METHOD,
             priority_search.solve,
             "prioritized planning with a seeded hill-climbing search over priority orders (anytime, objective Γ)",
+        )
+    )
+    reg.add(
+        MethodInfo(
+            lns.METHOD,
+            lns.solve,
+            "large neighbourhood search (MAPF-LNS / LNS2): an initial plan, or a collision-tolerant repair when "
+            "there is none, refined by replanning groups of robots in space-time (anytime, objective Γ)",
         )
     )
     reg.add(

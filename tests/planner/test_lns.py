@@ -1,0 +1,192 @@
+"""Large neighbourhood search: strict refinement, collision-tolerant repair, never worse, seeded, always valid."""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+
+from planner import Status, load_movingai_scenario, solve, validate_plan
+from planner import _lns_core as lcore
+from planner import lns
+from planner.errors import NoPathError
+from planner.prioritized import OrderResult, PrioritizedPlanner, warm_up
+from planner.registry import MethodInfo, Registry, default_registry
+
+from .helpers import scenario
+from .test_prioritized import MAPF, random_scenarios
+
+SHARED = Path(__file__).resolve().parents[2] / "static_maps" / "movingai"
+
+# A corridor with one bay above its middle cell: a (left end) and b (right end) each go to the cell next to
+# the other's start. The first robot planned takes its shortest path and then rests at its goal, which the
+# other needs to pass: prioritized planning fails in both orders. A plan exists: a pulls into the bay.
+CROSS = ["@@@@@@@", "@@@.@@@", "@.....@", "@@@@@@@"]
+CROSS_ROBOTS = [("a", (1, 2), (4, 2)), ("b", (5, 2), (2, 2))]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _compiled():
+    warm_up()
+
+
+def _bad_plan(s, waits: int):
+    """Robot 0 waits ``waits`` steps at its start before its earliest path; the others plan after it."""
+    p = PrioritizedPlanner(s)
+    res = p.plan_order(range(s.n_robots))
+    path = res.paths[0]
+    delayed = p.path(0, [(0, tuple(_cell(s, s.robots[0].start)))] + [
+        (int(k) + waits, _node_cell(p, n)) for k, n in zip(path.steps, path.nodes, strict=True)
+    ])  # fmt: skip
+    bad = OrderResult(res.order, (delayed, *res.paths[1:]), (), 0)
+    return p, p.to_plan(bad, "prioritized")
+
+
+def _cell(s, xy):
+    return s.grid.world_to_cell(np.asarray(xy))
+
+
+def _node_cell(p, node):
+    return (int(node) // p._wp - 1, int(node) % p._wp - 1)
+
+
+def test_refine_strictly_improves_a_deliberately_bad_plan():
+    s = scenario(["......", "......", "......"], [("a", (0, 0), (5, 0)), ("b", (0, 2), (5, 2))], **MAPF)
+    _, bad = _bad_plan(s, waits=4)
+    validate_plan(s, bad)
+    assert {t.robot_id: t.arrival_time for t in bad.trajectories} == {"a": 9.0, "b": 5.0}
+    out = lns.refine(s, bad, time_limit_s=10.0, seed=0, objective="soc", max_iterations=20)
+    validate_plan(s, out)
+    assert {t.robot_id: t.arrival_time for t in out.trajectories} == {"a": 5.0, "b": 5.0}  # both optimal
+    assert out.diagnostics["lns"]["accepted_moves"] >= 1
+    assert out.diagnostics["lns"]["best_objective"] == 10.0 < out.diagnostics["lns"]["initial_objective"] == 14.0
+
+
+def test_refine_gamma_counts_idle_time():
+    s = scenario([".....", "....."], [("a", (0, 0), (4, 0)), ("b", (0, 1), (2, 1))], **MAPF)
+    _, bad = _bad_plan(s, waits=2)  # a: Γ = makespan 6 + idle 2
+    out = lns.refine(s, bad, time_limit_s=10.0, seed=1, max_iterations=10)
+    d = out.diagnostics["lns"]
+    assert (d["initial_objective"], d["best_objective"]) == (8.0, 4.0)
+
+
+def test_prioritized_fails_in_every_order_on_the_crossing_bay():
+    s = scenario(CROSS, CROSS_ROBOTS, **MAPF)
+    p = PrioritizedPlanner(s)
+    for order in itertools.permutations(range(s.n_robots)):
+        assert not p.plan_order(order).feasible
+    assert not solve(s, method="hill-climbing", time_limit_s=5.0).solved
+
+
+def test_repair_solves_where_every_priority_order_fails():
+    s = scenario(CROSS, CROSS_ROBOTS, **MAPF)
+    plan = solve(s, method="lns", time_limit_s=3.0, seed=0)  # solve() validates the plan
+    assert plan.solved, plan.reason
+    d = plan.diagnostics
+    assert d["start"] == "repair" and d["initial_status"] == "infeasible"
+    assert d["initial_colliding_pairs"] == 1  # the second robot planned runs into the first
+
+
+def test_repair_timeout_is_never_an_unsafe_plan():
+    s = load_movingai_scenario(SHARED / "room-32-32-4.map", SHARED / "room-32-32-4-random-1.scen", 256)
+    plan = solve(s, method="lns", time_limit_s=0.5, seed=0)
+    assert plan.status is Status.TIMEOUT and not plan.trajectories
+    assert "time limit" in plan.reason
+
+
+def test_collision_counts_follow_the_planner_rules():
+    """MAPF mode: a vertex conflict and a swap are collisions, following one cell behind is not."""
+    s = scenario(["....."], [("a", (0, 0), (2, 0)), ("b", (2, 0), (0, 0)), ("c", (4, 0), (3, 0))], **MAPF)
+    p = PrioritizedPlanner(s)
+    search = lns.LNSSearch(p, seed=0)
+    search.load([p.path(0, [(0, (0, 0)), (2, (0, 2))]), p.path(1, [(0, (0, 2)), (2, (0, 0))]), p.path(2, [(0, (0, 4)), (1, (0, 3))])])
+    assert search._graph() == {0: {1}, 1: {0}}  # both in cell 1 at step 1
+    s = scenario(["....."], [("a", (0, 0), (1, 0)), ("b", (1, 0), (0, 0))], **MAPF)
+    p = PrioritizedPlanner(s)
+    search = lns.LNSSearch(p, seed=0)
+    search.load([p.path(0, [(0, (0, 0)), (1, (0, 1))]), p.path(1, [(0, (0, 1)), (1, (0, 0))])])
+    assert search._graph() == {0: {1}, 1: {0}}  # a swap
+    s = scenario(["....."], [("a", (0, 0), (3, 0)), ("b", (1, 0), (4, 0))], **MAPF)
+    p = PrioritizedPlanner(s)
+    search = lns.LNSSearch(p, seed=0)
+    search.load([p.path(0, [(0, (0, 0)), (3, (0, 3))]), p.path(1, [(0, (0, 1)), (3, (0, 4))])])
+    assert search._graph() == {}  # following
+
+
+def test_disc_mode_counts_by_disc_geometry():
+    s = scenario(["....", "...."], [("a", (0, 0), (3, 1)), ("b", (3, 0), (0, 1))], safety_margin=0.05)
+    p = PrioritizedPlanner(s)
+    assert p.collision_model == "disc"
+    search = lns.LNSSearch(p, seed=0)
+    search.load([p.path(0, [(0, (0, 0)), (3 * p.steps_per_cell, (0, 3)), (4 * p.steps_per_cell, (1, 3))]),
+                 p.path(1, [(0, (0, 3)), (3 * p.steps_per_cell, (0, 0)), (4 * p.steps_per_cell, (1, 0))])])  # fmt: skip
+    assert search._graph() == {0: {1}, 1: {0}}
+
+
+def test_lns_never_worse_than_its_initial_plan_and_seeded():
+    s = load_movingai_scenario(SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen", 48)
+    init = solve(s, method="prioritized", time_limit_s=10.0)
+    runs = [
+        solve(s, method="lns", time_limit_s=30.0, seed=3, registry=_registry(objective="soc", max_iterations=60))
+        for _ in range(2)
+    ]
+    assert all(r.solved for r in runs)
+    assert runs[0].metrics.sum_of_costs <= init.metrics.sum_of_costs
+    assert runs[0].diagnostics["initial_objective"] == init.metrics.sum_of_costs
+    assert [t.samples.tolist() for t in runs[0].trajectories] == [t.samples.tolist() for t in runs[1].trajectories]
+
+
+def test_lattice_paths_round_trip_and_reject_off_lattice_plans():
+    s = scenario(["......", "......"], [("a", (0, 0), (5, 1)), ("b", (5, 0), (0, 1))], safety_margin=0.05)
+    p = PrioritizedPlanner(s)
+    plan = solve(s, method="prioritized")
+    paths = lns.lattice_paths(p, plan)
+    res = p.plan_order(p.longest_first())
+    assert paths is not None
+    for a, b in zip(paths, res.paths, strict=True):
+        assert a.arrival == b.arrival and abs(a.length - b.length) < 1e-9
+    coord = solve(s, method="independent")
+    if coord.solved:
+        out = lns.refine(s, coord, time_limit_s=1.0, seed=0)
+        assert out is coord or "lns" in out.diagnostics
+
+
+def test_visits_index_lists_each_robot_once_per_cell():
+    cells = np.array([3, 3, 4, 4, 3, 5], dtype=np.int64)
+    ptr, rob = lcore.visits(cells, np.array([0, 3]), np.array([2, 2]), 2, 6)
+    assert [sorted(rob[ptr[c] : ptr[c + 1]].tolist()) for c in range(6)] == [[], [], [], [0, 1], [0, 1], [1]]
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_scenarios(mapf=True))
+def test_lns_plans_pass_the_validator_mapf(s):
+    _check_valid(s)
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_scenarios(mapf=False))
+def test_lns_plans_pass_the_validator_disc(s):
+    _check_valid(s)
+
+
+def _check_valid(s):
+    try:
+        PrioritizedPlanner(s)
+    except NoPathError:  # a robot without any path: not what this property is about
+        assume(False)
+    plan = solve(s, method="lns", time_limit_s=2.0, seed=0, registry=_registry(max_iterations=15))
+    assert "validation_error" not in plan.diagnostics
+    assert plan.status in (Status.SOLVED, Status.TIMEOUT), plan.reason
+    assume(plan.solved)  # some drawn instances have no plan at all
+    validate_plan(s, plan)
+
+
+def _registry(**kw):
+    reg = Registry()
+    for info in default_registry():
+        reg.add(MethodInfo("lns", functools.partial(lns.solve, **kw), "lns, fixed parameters") if info.name == "lns" else info)
+    return reg
