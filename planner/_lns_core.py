@@ -211,9 +211,22 @@ def _better(c1, k1, m1, c2, k2, m2, penalty):
 
 @njit(cache=True, inline="always")
 def _soft_key(c, f, k, penalty):
+    """Heap key: lexicographic (collisions, f, later steps first), or (f + penalty · c, later steps first);
+    in penalty mode f already holds the least penalised cost of resting at the goal."""
     if penalty > 0:
         return _key(f + penalty * c, k)
     return (min(c, _C_MAX) << _C_SHIFT) + _key(f, k)
+
+
+@njit(cache=True, inline="always")
+def _lift(a0, g_free, best, tail, penalty):
+    """The f of a state whose earliest arrival is ``a0``: at least g_free (lexicographic), or the least
+    arrival + penalty · goal collisions over arrivals >= a0 (penalty mode)."""
+    if penalty > 0:
+        if a0 < best.size:
+            return best[a0]
+        return a0 + tail
+    return max(a0, g_free)
 
 
 @njit(cache=True)
@@ -241,6 +254,28 @@ def soft_astar(
     for k in range(t_static - 1, -1, -1):
         c, rec, _ = piece_hits(mode, gx, gy, gx, gy, k, ri, skip, A, P, rec, 0)
         fut[k] = fut[k + 1] + c
+    # From g_free on, resting at the goal meets only what rests there for good: a path with no more
+    # collisions than it has so far cannot arrive earlier, so f = max(k + h, g_free) stays a lower bound
+    # of (collisions, arrival) in the lexicographic order (as g_from in the collision-free A*). It must be
+    # tight: a bound one step short leaves a plateau of equal f that the search would exhaust.
+    g_free = t_static
+    while g_free > 0 and fut[g_free - 1] == fut[t_static]:
+        g_free -= 1
+    if mode == MODE_MAPF and g_free > 0:
+        g_free += 1  # the arriving move meets the vertex conflicts of resting there during its last step
+    # Penalty mode: arriving at a costs a + penalty · (collisions so far + at least lo[a]) with lo[a] the
+    # collisions of resting at the goal from a on (from a - 1 in MAPF mode, as above); best[a0] is the least
+    # of that over arrivals a >= a0 (a suffix minimum; beyond the table, a0 + penalty · fut[t_static]).
+    nb_ = t_static + 3
+    best = np.empty(nb_, dtype=np.int64)
+    for a in range(nb_ - 1, -1, -1):
+        lo = fut[min(a, t_static)]
+        if mode == MODE_MAPF and a >= 1:
+            lo = fut[min(a - 1, t_static)]
+        best[a] = a + penalty * lo
+        if a + 1 < nb_ and best[a + 1] < best[a]:
+            best[a] = best[a + 1]
+    tail = penalty * fut[t_static]
     cap = 1024
     nd_node = np.empty(cap, dtype=np.int64)  # -1: a terminal entry (rest at the goal from its parent on)
     nd_k = np.empty(cap, dtype=np.int64)
@@ -277,7 +312,8 @@ def soft_astar(
         nd_closed[0] = 1
         x0 = 1
     hput(skeys, svals, min(k0, t_static) * nn + start_node, x0)
-    hsize = _heap_push(hkeys, hsubs, hvals, 0, _soft_key(c0, k0 + h[start_node], k0, penalty), start_node, x0)
+    f0 = _lift(k0 + h[start_node], g_free, best, tail, penalty)
+    hsize = _heap_push(hkeys, hsubs, hvals, 0, _soft_key(c0, f0, k0, penalty), start_node, x0)
     expansions = 0
     while hsize > 0:
         x, hsize = _heap_pop(hkeys, hsubs, hvals, hsize)
@@ -390,5 +426,13 @@ def soft_astar(
             nd_moved[y] = moved
             nd_c[y] = c2
             hput(skeys, svals, key, y)
-            hsize = _heap_push(hkeys, hsubs, hvals, hsize, _soft_key(c2, k2 + h[v], k2, penalty), moved * nn + v, y)
+            if v == goal_node:  # at the goal: resting from here is exact, the rest arrives later by a move
+                fk = fut[min(k2, t_static)]
+                if penalty > 0:
+                    f = min(k2 + penalty * fk, _lift(k2 + 1, g_free, best, tail, penalty))
+                else:
+                    f = k2 if fk == fut[t_static] else max(k2, g_free)
+            else:
+                f = _lift(k2 + h[v], g_free, best, tail, penalty)
+            hsize = _heap_push(hkeys, hsubs, hvals, hsize, _soft_key(c2, f, k2, penalty), moved * nn + v, y)
     return NO_PATH, empty, empty, expansions, 0.0, 0
