@@ -22,7 +22,7 @@ import json
 import time
 from pathlib import Path
 
-from planner import load_movingai_scenario, lns, solve
+from planner import lns, load_movingai_scenario, solve
 from planner.registry import MethodInfo, Registry, default_registry
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,7 +71,10 @@ def run_one(name: str, k: int, time_limit: float, seed: int) -> dict:
         }
     else:
         row |= {"reason": plan.reason}
-    row |= {"repair_iterations": d.get("repair_iterations"), "initial_colliding_pairs": d.get("initial_colliding_pairs")}
+    row |= {
+        "repair_iterations": d.get("repair_iterations"),
+        "initial_colliding_pairs": d.get("initial_colliding_pairs"),
+    }
     return row
 
 

@@ -74,7 +74,9 @@ def build_table(
             )  # fmt: skip
             n_ent += K
         else:
-            hcount += register_mapf(j, at_all[o : o + K + 1], hkeys, hvals, rest_head, rest_robot, rest_next, n_rest, nb)
+            hcount += register_mapf(
+                j, at_all[o : o + K + 1], hkeys, hvals, rest_head, rest_robot, rest_next, n_rest, nb
+            )
         n_rest += 1
         t_static = max(t_static, K)
     return hcount, n_ent, n_rest, t_static
@@ -176,7 +178,9 @@ def piece_hits(mode, x0, y0, x1, y1, k, ri, skip, A, P, rec, n_rec):
                 j = rest_robot[e]
                 if j != skip and tK[j] <= k:
                     g = toff[j] + tK[j]
-                    if _too_close(x0, y0, x1, y1, tpos[g, 0], tpos[g, 1], tpos[g, 0], tpos[g, 1], ri + trad[j] + margin):
+                    if _too_close(
+                        x0, y0, x1, y1, tpos[g, 0], tpos[g, 1], tpos[g, 0], tpos[g, 1], ri + trad[j] + margin
+                    ):
                         c += 1
                         rec, n_rec = _record(rec, n_rec, j)
                 e = rest_next[e]

@@ -45,11 +45,12 @@ from .prioritized import DISC, MAPF, LatticePath, OrderResult, PrioritizedPlanne
 from .result import PlanResult, Status
 from .scenario import Scenario
 
-__all__ = ["HEURISTICS", "LNSSearch", "OBJECTIVES", "refine", "solve"]
+__all__ = ["HEURISTICS", "OBJECTIVES", "LNSSearch", "refine", "solve"]
 
 log = logging.getLogger(__name__)
 
 METHOD = "lns"
+PRIORITIZED = "prioritized"
 OBJECTIVES = ("gamma", "soc")
 HEURISTICS = ("random", "agent", "intersection")
 REPAIR_HEURISTICS = ("collision", "random-colliding")
@@ -136,15 +137,30 @@ class _Table:
         self.hcount, self.n_ent, self.n_rest, self.t_static = (
             int(v)
             for v in lcore.build_table(
-                self.lists, members, store.cells, store.tpos, store.toff, store.tK, self.hkeys, self.hvals,
-                self.ent_robot, self.ent_next, self.rest_head, self.rest_robot, self.rest_next, self.nb, *self.grid,
-            )  # fmt: skip
+                self.lists,
+                members,
+                store.cells,
+                store.tpos,
+                store.toff,
+                store.tK,
+                self.hkeys,
+                self.hvals,
+                self.ent_robot,
+                self.ent_next,
+                self.rest_head,
+                self.rest_robot,
+                self.rest_next,
+                self.nb,
+                *self.grid,
+            )
         )
 
     def add(self, store: _Store, j: int) -> None:
         o, K = int(store.toff[j]), int(store.tK[j])
         if 2 * (self.hcount + K + 1) > self.hkeys.size:
-            self.hkeys, self.hvals = core.hrehash(self.hkeys, self.hvals, 1 << int(4 * (self.hcount + K + 1)).bit_length())
+            self.hkeys, self.hvals = core.hrehash(
+                self.hkeys, self.hvals, 1 << int(4 * (self.hcount + K + 1)).bit_length()
+            )
         if self.n_ent + K > self.ent_robot.size:
             self.ent_robot = np.resize(self.ent_robot, 2 * (self.n_ent + K))
             self.ent_next = np.resize(self.ent_next, 2 * (self.n_ent + K))
@@ -221,7 +237,9 @@ class LNSSearch:
         self.paths: list[LatticePath | None] = [None] * n
         self.store = _Store(n)
         radii = [r.radius for r in planner.scenario.robots]
-        self.hard = _Table(planner.mode == DISC, planner._bucket_grid, planner._n_buckets, planner._reach, planner.margin, radii)
+        self.hard = _Table(
+            planner.mode == DISC, planner._bucket_grid, planner._n_buckets, planner._reach, planner.margin, radii
+        )
         if planner.mode == MAPF:
             g = planner.scenario.grid
             h, w = g.shape
@@ -301,7 +319,9 @@ class LNSSearch:
             status, nodes, steps, _, length, c = lcore.soft_astar(*args, limit, penalty, delay)
             if status == core.FOUND:
                 return LatticePath(nodes, steps, float(length)), int(c)
-        raise NoPathError(f"robot {self.p.scenario.robots[i].id!r} has no path to its goal", robot=self.p.scenario.robots[i].id)
+        raise NoPathError(
+            f"robot {self.p.scenario.robots[i].id!r} has no path to its goal", robot=self.p.scenario.robots[i].id
+        )
 
     # ------------------------------------------------------------------ neighbourhoods
     def _visit_index(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
@@ -344,7 +364,7 @@ class LNSSearch:
             self._tabu = []
             return self._fill([], [])
         a = cand[0]
-        self._tabu = (self._tabu + [a])[-min(_TABU, max(1, self.n // 2)) :]
+        self._tabu = ([*self._tabu, a])[-min(_TABU, max(1, self.n // 2)) :]
         o, K = int(self.store.toff[a]), int(self.store.tK[a])
         return self._fill([a], self._robots_at(self.store.cells[o : o + K + 1]))
 
@@ -646,7 +666,9 @@ def refine(
     initial = search.value()
     search.refine()
     return planner.to_plan(
-        search.result(), plan.method, lns={**search.diagnostics(), "initial_objective": initial, "best_objective": search.value()}
+        search.result(),
+        plan.method,
+        lns={**search.diagnostics(), "initial_objective": initial, "best_objective": search.value()},
     )
 
 
@@ -682,23 +704,30 @@ def solve(
         planner, objective=objective, seed=seed, context=ctx, neighborhood_size=neighborhood_size,
         max_iterations=max_iterations,
     )  # fmt: skip
-    sub = _sub_context(ctx, initial_share * ctx.time_left(), 0.0, 0.0)
-    first = info.planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
-    paths = lattice_paths(planner, first) if first.solved else None
-    diag: dict[str, Any] = {"initial_method": initial, "initial_status": first.status.value}
+    diag: dict[str, Any] = {"initial_method": initial}
+    paths = None
+    if initial != PRIORITIZED:
+        sub = _sub_context(ctx, initial_share * ctx.time_left(), 0.0, 0.0)
+        first = info.planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
+        paths = lattice_paths(planner, first) if first.solved else None
+        diag["initial_status"] = "solved off the lattice" if first.solved and paths is None else first.status.value
     if paths is not None:
         search.load(paths)
         diag["start"] = "initial method"
     else:
-        diag["start"] = "repair"
-        if first.solved:
-            diag["initial_status"] = "solved off the lattice"
+        # Prioritized planning is the repair's first step when nobody collides (each robot's path with the
+        # fewest collisions with those before it is then its earliest collision-free one): run it once.
         graph = search.initial_soft()
         if graph is None:
             return PlanResult.failure(
-                Status.TIMEOUT, METHOD, "time limit reached while building the repair's initial solution",
+                Status.TIMEOUT,
+                METHOD,
+                "time limit reached while building the repair's initial solution",
                 diagnostics=diag,
             )
+        diag["start"] = "repair" if graph else "initial method"
+        if initial == PRIORITIZED:
+            diag["initial_status"] = "infeasible" if graph else Status.SOLVED.value
         graph = search.repair(graph)
         if graph:
             pairs = search._pairs(graph)
@@ -706,7 +735,7 @@ def solve(
                 Status.TIMEOUT,
                 METHOD,
                 f"time limit reached while repairing: {pairs} pairs of robots still collide "
-                f"(initial method {initial}: {first.status.value})",
+                f"(initial method {initial}: {diag['initial_status']})",
                 diagnostics={**diag, **search.diagnostics()},
             )
     search.first_solution_s = time.monotonic() - ctx.started

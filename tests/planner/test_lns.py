@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
-from planner import Status, load_movingai_scenario, solve, validate_plan
+from planner import Status, lns, load_movingai_scenario, solve, validate_plan
 from planner import _lns_core as lcore
-from planner import lns
 from planner.errors import NoPathError
 from planner.prioritized import OrderResult, PrioritizedPlanner, warm_up
 from planner.registry import MethodInfo, Registry, default_registry
@@ -103,7 +102,13 @@ def test_collision_counts_follow_the_planner_rules():
     s = scenario(["....."], [("a", (0, 0), (2, 0)), ("b", (2, 0), (0, 0)), ("c", (4, 0), (3, 0))], **MAPF)
     p = PrioritizedPlanner(s)
     search = lns.LNSSearch(p, seed=0)
-    search.load([p.path(0, [(0, (0, 0)), (2, (0, 2))]), p.path(1, [(0, (0, 2)), (2, (0, 0))]), p.path(2, [(0, (0, 4)), (1, (0, 3))])])
+    search.load(
+        [
+            p.path(0, [(0, (0, 0)), (2, (0, 2))]),
+            p.path(1, [(0, (0, 2)), (2, (0, 0))]),
+            p.path(2, [(0, (0, 4)), (1, (0, 3))]),
+        ]
+    )
     assert search._graph() == {0: {1}, 1: {0}}  # both in cell 1 at step 1
     s = scenario(["....."], [("a", (0, 0), (1, 0)), ("b", (1, 0), (0, 0))], **MAPF)
     p = PrioritizedPlanner(s)
@@ -188,5 +193,9 @@ def _check_valid(s):
 def _registry(**kw):
     reg = Registry()
     for info in default_registry():
-        reg.add(MethodInfo("lns", functools.partial(lns.solve, **kw), "lns, fixed parameters") if info.name == "lns" else info)
+        reg.add(
+            MethodInfo("lns", functools.partial(lns.solve, **kw), "lns, fixed parameters")
+            if info.name == "lns"
+            else info
+        )
     return reg
