@@ -23,7 +23,8 @@ import time
 from pathlib import Path
 
 from planner import lns, load_movingai_scenario, solve
-from planner.registry import MethodInfo, Registry, default_registry
+from planner.methods import default_registry
+from planner.registry import MethodInfo, Registry
 
 ROOT = Path(__file__).resolve().parents[1]
 MAPS = ROOT / "static_maps" / "movingai"

@@ -41,17 +41,17 @@ from . import _lns_core as lcore
 from . import _spacetime_core as core
 from .base import SolveContext
 from .errors import NoPathError
-from .prioritized import DISC, MAPF, LatticePath, OrderResult, PrioritizedPlanner
+from .grid import FREE, padded_index
+from .prioritized import CollisionModel, LatticePath, Objective, OrderResult, PrioritizedPlanner
 from .result import PlanResult, Status
 from .scenario import Scenario
 
-__all__ = ["HEURISTICS", "OBJECTIVES", "LNSSearch", "refine", "solve"]
+__all__ = ["HEURISTICS", "LNSSearch", "lattice_paths", "refine", "solve"]
 
 log = logging.getLogger(__name__)
 
 METHOD = "lns"
 PRIORITIZED = "prioritized"
-OBJECTIVES = ("gamma", "soc")
 HEURISTICS = ("random", "agent", "intersection")
 REPAIR_HEURISTICS = ("collision", "random-colliding")
 DEFAULT_NEIGHBORHOOD = 8
@@ -204,7 +204,7 @@ class LNSSearch:
 
     Args:
         planner: the scenario's precomputation (lattice, heuristics, compiled A*).
-        objective: ``"gamma"`` or ``"soc"``.
+        objective: an :class:`~planner.prioritized.Objective` (or its value).
         seed: seeds the run's one ``np.random.Generator``.
         context: deadline, progress and cancel.
         neighborhood_size: robots replanned per iteration.
@@ -215,19 +215,17 @@ class LNSSearch:
         self,
         planner: PrioritizedPlanner,
         *,
-        objective: str = "gamma",
+        objective: Objective | str = Objective.GAMMA,
         seed: int = 0,
         context: SolveContext | None = None,
         neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
         max_iterations: int | None = None,
     ) -> None:
-        if objective not in OBJECTIVES:
-            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         for name, v in (("neighborhood_size", neighborhood_size), ("max_iterations", max_iterations)):
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
         self.p = planner
-        self.objective = objective
+        self.objective = Objective.parse(objective)
         self.rng = np.random.default_rng(seed)
         self.ctx = context or SolveContext()
         self.k = neighborhood_size
@@ -237,10 +235,9 @@ class LNSSearch:
         self.paths: list[LatticePath | None] = [None] * n
         self.store = _Store(n)
         radii = [r.radius for r in planner.scenario.robots]
-        self.hard = _Table(
-            planner.mode == DISC, planner._bucket_grid, planner._n_buckets, planner._reach, planner.margin, radii
-        )
-        if planner.mode == MAPF:
+        disc = planner.mode is CollisionModel.DISC
+        self.hard = _Table(disc, planner._bucket_grid, planner._n_buckets, planner._reach, planner.margin, radii)
+        if planner.mode is CollisionModel.MAPF:
             g = planner.scenario.grid
             h, w = g.shape
             ox, oy, res = planner._origin
@@ -283,7 +280,7 @@ class LNSSearch:
         """The objective of the current trajectories (s)."""
         tau = self.p.time_step
         arrivals = self.store.tK * tau
-        if self.objective == "soc":
+        if self.objective is Objective.SOC:
             return float(arrivals.sum())
         idle = float(np.maximum(arrivals - self.lengths / self.speeds, 0.0).sum())
         return self.p.scenario.weights.performance_index(float(arrivals.max()), idle)
@@ -297,13 +294,13 @@ class LNSSearch:
         p, r = self.p, self.p._robots[i]
         ox, oy, res = p._origin
         return (
-            p._kind(r.clearance), p._wp, p._dirs, r.msteps, ox, oy, res, r.start_node, r.start_cell, r.m0,
-            r.goal_cell, r.goal_node, r.mg, *r.start, *r.goal, r.radius, p._heuristic(i),
+            p._kind(r.clearance), p._wp, p._dirs, r.msteps, ox, oy, res, r.start_node, r.start_cell, r.start_steps,
+            r.goal_cell, r.goal_node, r.goal_steps, *r.start, *r.goal, r.radius, p._heuristic(i),
         )  # fmt: skip
 
     def _hard(self, i: int, max_arrival: int) -> LatticePath | None:
         """Robot ``i``'s earliest collision-free path against the hard table, arriving by ``max_arrival``."""
-        mode = core.MODE_MAPF if self.p.mode == MAPF else core.MODE_DISC
+        mode = self.p.mode.kernel_mode
         status, nodes, steps, _, length = core.astar(
             *self._search_args(i), mode, self.hard.arrays(self.store), self.hard.params(), self.p.max_expansions,
             max_arrival,
@@ -313,7 +310,7 @@ class LNSSearch:
     def _soft(self, i: int, delay: int = 0) -> tuple[LatticePath, int]:
         """Robot ``i``'s path with the fewest collisions with the soft table (then the earliest arrival),
         leaving its start after ``delay`` steps."""
-        mode = core.MODE_MAPF if self.p.mode == MAPF else core.MODE_DISC
+        mode = self.p.mode.kernel_mode
         args = (*self._search_args(i), mode, self.soft.arrays(self.store), self.soft.params(), i)
         for limit, penalty in self.soft_schedule:
             status, nodes, steps, _, length, c = lcore.soft_astar(*args, limit, penalty, delay)
@@ -371,9 +368,9 @@ class LNSSearch:
     def _intersection_cells(self) -> npt.NDArray[np.int64]:
         if self._intersections is None:
             kind = self.p._kind(self.p._robots[0].clearance)
-            free = np.flatnonzero(kind == 0)
+            free = np.flatnonzero(kind == FREE)
             wp = self.p._wp
-            deg = sum((kind[free + d] == 0).astype(int) for d in (1, -1, wp, -wp))
+            deg = sum((kind[free + d] == FREE).astype(int) for d in (1, -1, wp, -wp))
             self._intersections = free[deg >= 3] if (deg >= 3).any() else free
         return self._intersections
 
@@ -395,7 +392,7 @@ class LNSSearch:
                         have.add(here[int(t)])
                 for d in (1, -1, wp, -wp):
                     v = c + d
-                    if kind[v] == 0 and v not in seen:
+                    if kind[v] == FREE and v not in seen:
                         seen.add(v)
                         nxt.append(v)
             frontier = nxt
@@ -426,7 +423,7 @@ class LNSSearch:
         self.hard.build(self.store, self._others(nbhd))
         order = self.rng.permutation(nbhd)
         lb = self.p.lower_bounds
-        soc = self.objective == "soc"
+        soc = self.objective is Objective.SOC
         budget = int(self.store.tK[nbhd].sum()) - 1
         rest = int(lb[nbhd].sum())
         used = 0
@@ -484,7 +481,7 @@ class LNSSearch:
     # ------------------------------------------------------------------ repair
     def _conflicts(self, i: int) -> set[int]:
         """The robots robot ``i`` collides with, against the soft table of everybody."""
-        mode = core.MODE_MAPF if self.p.mode == MAPF else core.MODE_DISC
+        mode = self.p.mode.kernel_mode
         st = self.store
         o, K = int(st.toff[i]), int(st.tK[i])
         pos = st.tpos[o : o + K + 1]
@@ -572,7 +569,7 @@ class LNSSearch:
     def diagnostics(self) -> dict[str, Any]:
         s = self.stats
         return {
-            "objective": self.objective,
+            "objective": self.objective.value,
             "neighborhood_size": self.k,
             "iterations": s.iterations,
             "accepted_moves": s.accepted,
@@ -603,7 +600,7 @@ def lattice_paths(planner: PrioritizedPlanner, plan: PlanResult) -> list[Lattice
             return None
         xy = s[:, 1:]
         rc = g.world_to_cell(xy)
-        nodes = (rc[:, 0] + 1) * planner._wp + rc[:, 1] + 1
+        nodes = padded_index(rc[:, 0], rc[:, 1], planner._wp)
         off = np.hypot(*(xy - g.cell_center(rc)).T)
         r = planner._robots[i]
         for k in np.flatnonzero(off > 1e-6 * g.resolution):
@@ -629,7 +626,7 @@ def _sub_context(ctx: SolveContext, seconds: float, lo: float, hi: float) -> Sol
 
 def default_initial() -> str:
     """The initial method: ``lacam`` when it is registered, else ``prioritized``."""
-    from .registry import default_registry
+    from .methods import default_registry
 
     return "lacam" if "lacam" in default_registry() else "prioritized"
 
@@ -641,7 +638,7 @@ def refine(
     time_limit_s: float,
     seed: int,
     context: SolveContext | None = None,
-    objective: str = "gamma",
+    objective: Objective | str = Objective.GAMMA,
     neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
     max_iterations: int | None = None,
 ) -> PlanResult:
@@ -678,7 +675,7 @@ def solve(
     time_limit_s: float,
     seed: int,
     context: SolveContext | None = None,
-    objective: str = "gamma",
+    objective: Objective | str = Objective.GAMMA,
     initial: str | None = None,
     initial_share: float = DEFAULT_INITIAL_SHARE,
     neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
@@ -686,7 +683,7 @@ def solve(
 ) -> PlanResult:
     """Method ``lns``: the initial method's first plan (or LNS2's repair when it has none), refined by LNS
     until the time limit (see the module)."""
-    from .registry import default_registry
+    from .methods import default_registry
 
     ctx = context or SolveContext().start(time_limit_s)
     reg = default_registry()

@@ -13,8 +13,10 @@ from hypothesis import HealthCheck, assume, given, settings
 from planner import Status, lns, load_movingai_scenario, solve, validate_plan
 from planner import _lns_core as lcore
 from planner.errors import NoPathError
+from planner.grid import padded_cell
+from planner.methods import default_registry
 from planner.prioritized import OrderResult, PrioritizedPlanner, warm_up
-from planner.registry import MethodInfo, Registry, default_registry
+from planner.registry import MethodInfo, Registry
 
 from .helpers import scenario
 from .test_prioritized import MAPF, random_scenarios
@@ -50,7 +52,7 @@ def _cell(s, xy):
 
 
 def _node_cell(p, node):
-    return (int(node) // p._wp - 1, int(node) % p._wp - 1)
+    return tuple(int(v) for v in padded_cell(int(node), p._wp))
 
 
 def test_refine_strictly_improves_a_deliberately_bad_plan():
