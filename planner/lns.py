@@ -420,6 +420,7 @@ class LNSSearch:
     def _replan(self, nbhd: npt.NDArray[np.int64], old_value: float) -> bool:
         """Replan ``nbhd`` against the others; keep the new paths if the objective improves."""
         old = [self.paths[i] for i in nbhd]
+        visits = self._visits
         self.hard.build(self.store, self._others(nbhd))
         order = self.rng.permutation(nbhd)
         lb = self.p.lower_bounds
@@ -441,10 +442,15 @@ class LNSSearch:
             used += path.arrival
         if ok and self.value() < old_value - _EPS:
             return True
+        self._restore(nbhd, old, visits)
+        return False
+
+    def _restore(self, nbhd: npt.NDArray[np.int64], old: list[LatticePath | None], visits) -> None:
+        """Put the neighbourhood's old paths back (the visit index of before stays valid)."""
         for i, path in zip(nbhd, old, strict=True):
             if self.paths[int(i)] is not path:
                 self._set(int(i), path)
-        return False
+        self._visits = visits
 
     def refine(self) -> None:
         """Improve the current (collision-free) trajectories until the deadline or ``max_iterations``."""
@@ -539,6 +545,7 @@ class LNSSearch:
             h = self._pick(self.repair_weights)
             nbhd = self._repair_neighborhood(h, graph)
             old = [self.paths[int(i)] for i in nbhd]
+            visits = self._visits
             self.soft.build(self.store, self._others(nbhd))
             # Perturbation: sometimes one robot leaves its start late. Best responses alone can cycle when
             # two robots must give way to each other (one waits while the other dodges).
@@ -561,8 +568,7 @@ class LNSSearch:
             if new_pairs <= pairs:
                 graph, pairs = new, new_pairs
             else:
-                for i, path in zip(nbhd, old, strict=True):
-                    self._set(int(i), path)
+                self._restore(nbhd, old, visits)
             self._report(None)
         return graph
 
