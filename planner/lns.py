@@ -31,7 +31,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -39,7 +39,7 @@ import numpy.typing as npt
 
 from . import _lns_core as lcore
 from . import _spacetime_core as core
-from .base import SolveContext
+from .base import Planner, SolveContext
 from .errors import NoPathError
 from .grid import FREE, padded_index
 from .prioritized import CollisionModel, LatticePath, Objective, OrderResult, PrioritizedPlanner
@@ -682,21 +682,31 @@ def solve(
     seed: int,
     context: SolveContext | None = None,
     objective: Objective | str = Objective.GAMMA,
-    initial: str | None = None,
+    initial: str | Planner | None = None,
     initial_share: float = DEFAULT_INITIAL_SHARE,
     neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
     max_iterations: int | None = None,
 ) -> PlanResult:
     """Method ``lns``: the initial method's first plan (or LNS2's repair when it has none), refined by LNS
-    until the time limit (see the module)."""
+    until the time limit (see the module).
+
+    Args:
+        objective: what refinement minimises (Γ or the sum of costs).
+        initial: a registered method's name (default: :func:`default_initial`) or a planner callable; it
+            gets ``initial_share`` of the time limit.
+        neighborhood_size: robots replanned per iteration.
+        max_iterations: refinement iterations (default: until the time limit).
+    """
     from .methods import default_registry
 
     ctx = context or SolveContext().start(time_limit_s)
-    reg = default_registry()
-    initial = initial or default_initial()
-    if initial == METHOD:
-        raise ValueError("the initial method of lns cannot be lns")
-    info = reg.get(initial)
+    if callable(initial):
+        first_planner, initial = initial, getattr(initial, "__name__", "custom")
+    else:
+        initial = initial or default_initial()
+        if initial == METHOD:
+            raise ValueError("the initial method of lns cannot be lns")
+        first_planner = default_registry().get(initial).planner
     if not 0 < initial_share <= 1:
         raise ValueError(f"initial_share must be in (0, 1], got {initial_share!r}")
     try:
@@ -711,9 +721,12 @@ def solve(
     paths = None
     if initial != PRIORITIZED:
         sub = _sub_context(ctx, initial_share * ctx.time_left(), 0.0, 0.0)
-        first = info.planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
+        first = first_planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
         paths = lattice_paths(planner, first) if first.solved else None
-        diag["initial_status"] = "solved off the lattice" if first.solved and paths is None else first.status.value
+        diag["initial_status"] = first.status.value
+        if first.solved and paths is None:  # a valid plan LNS cannot edit: better than risking a timeout
+            out = first.with_diagnostics(**diag, lns="the initial plan is off the space-time lattice: not refined")
+            return replace(out, method=METHOD, note=f"lns returned the plan of {initial} unrefined (off the lattice)")
     if paths is not None:
         search.load(paths)
         diag["start"] = "initial method"

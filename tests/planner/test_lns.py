@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
-from planner import Status, lns, load_movingai_scenario, solve, validate_plan
+from planner import PlanResult, Status, Trajectory, lns, load_movingai_scenario, solve, validate_plan
 from planner import _lns_core as lcore
 from planner.errors import NoPathError
 from planner.grid import padded_cell
@@ -201,3 +201,17 @@ def _registry(**kw):
             else info
         )
     return reg
+
+
+def test_an_off_lattice_initial_plan_is_returned_unrefined():
+    s = scenario(["......", "......"], [("a", (0, 0), (5, 0)), ("b", (0, 1), (5, 1))], safety_margin=0.05)
+
+    def slow(scenario, *, time_limit_s, seed, context=None):  # independent's plan at 1/1.1 of the speed
+        plan = solve(scenario, method="independent")
+        trajs = [Trajectory(t.robot_id, t.radius, t.speed, t.samples * [1.1, 1.0, 1.0]) for t in plan.trajectories]
+        return PlanResult.success(scenario, "slow", trajs)
+
+    plan = solve(s, method="lns", time_limit_s=5.0, seed=0, registry=_registry(initial=slow))
+    assert plan.solved and plan.method == "lns"
+    assert "off the space-time lattice" in plan.diagnostics["lns"]
+    assert plan.metrics.makespan == pytest.approx(5.5)
