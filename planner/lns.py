@@ -458,8 +458,8 @@ class LNSSearch:
         done = 0
         while self.max_iterations is None or done < self.max_iterations:
             self.ctx.check_cancel()
-            if self.ctx.expired():
-                break
+            if self.ctx.expired() or not (self.store.tK - self.p.lower_bounds).any():
+                break  # time is up, or every robot arrives as early as it could alone: optimal
             h = self._pick(self.weights)
             nbhd = self._neighborhood(h)
             accepted = self._replan(nbhd, best)
