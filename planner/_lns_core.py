@@ -410,8 +410,10 @@ def soft_astar(
             moved = nd_moved[x] + (0 if v == u else m)
             key = min(k2, t_static) * nn + v
             old = hget(skeys, svals, key)
-            if old >= 0 and nd_closed[old]:
-                continue
+            if old >= 0 and (
+                nd_closed[old] or not _better(nd_c[x], k2, moved, nd_c[old], nd_k[old], nd_moved[old], penalty)
+            ):
+                continue  # even without a collision on the way it would not beat what the slot holds
             vx, vy = node_xy(v, ncp, wp, ox, oy, res, sx, sy, gx, gy)
             c2 = nd_c[x]
             for s in range(m):
