@@ -303,7 +303,7 @@ class LNSSearch:
         mode = self.p.mode.kernel_mode
         status, nodes, steps, _, length = core.astar(
             *self._search_args(i), mode, self.hard.arrays(self.store), self.hard.params(), self.p.max_expansions,
-            max_arrival,
+            max_arrival, 0,
         )  # fmt: skip
         return LatticePath(nodes, steps, float(length)) if status == core.FOUND else None
 
