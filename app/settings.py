@@ -24,6 +24,7 @@ class Settings(BaseSettings):
     viz: bool = Field(True, description="start the viser scene beside the API")
     default_scenario: str = Field("crossing", description="shipped scenario the scene opens with")
     db_path: Path = Field(Path("var/fleetplan.sqlite3"), description="SQLite file of saved scenarios")
+    recordings_dir: Path = Field(Path("var/recordings"), description="where the scene writes recordings and snapshots")
     map_dirs: list[Path] = Field(default_factory=list, description="extra folders to look up map files in")
 
     workers: int = Field(2, ge=1, le=64, description="planning worker processes")

@@ -17,8 +17,13 @@ Reported per frame: the calling thread's Python time (mean and 95th percentile),
 the process CPU time over all threads (the event loop's serialisation included). Target: ≥ 30 Hz with 50
 robots; ``speedup`` = naive / batched frame time.
 
-Run: ``python benchmarks/bench_viz.py [--robots 50] [--frames 300] [--json]``; with ``--json`` the last line
-is a JSON object.
+4. ``browser``: the frame rate a real browser draws the whole scene at: headless Debian chromium (SwiftShader
+   WebGL, the browser tests' settings) counts ``requestAnimationFrame`` callbacks over ``--seconds`` s while the
+   robots drive (looping), for the 3-robot ``crossing`` and the 100-robot ``warehouse-100``, one after the other
+   in this run. Target: warehouse-100 ≥ 80 % of crossing (``fps_ratio``).
+
+Run: ``python benchmarks/bench_viz.py [--robots 50] [--frames 300] [--no-browser] [--json]``; with ``--json`` the
+last line is a JSON object.
 """
 
 from __future__ import annotations
@@ -26,8 +31,10 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import tempfile
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import viser
@@ -37,7 +44,7 @@ from app.catalog import MapCatalog, catalog_dirs
 from app.service import PlanningService
 from app.settings import Settings
 from app.store import ScenarioStore
-from app.viz import ScenarioLibrary, SceneView, Session
+from app.viz import ScenarioLibrary, SceneView, Session, start_scene
 from app.viz import geometry as geo
 from app.viz.layers import RobotLayer, StateColors
 from app.viz.timeline import TrajectoryBundle
@@ -147,6 +154,9 @@ def main() -> None:
     ap.add_argument("--fps", type=float, default=60.0, help="offered frame rate (the scene runs at 30)")
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--json", action="store_true", help="end with one line of JSON")
+    ap.add_argument("--no-browser", action="store_true", help="skip the headless-chromium frame rate")
+    ap.add_argument("--seconds", type=float, default=5.0, help="requestAnimationFrame counting window")
+    ap.add_argument("--scenarios", default="crossing,warehouse-100", help="small,large shipped scenarios")
     args = ap.parse_args()
 
     scen = make_scenario(args.robots, args.width, args.seed)
@@ -198,6 +208,16 @@ def main() -> None:
     result = {"robots": args.robots, "speedup": round(speedup, 2)}
     for name, r in (("batched", b), ("naive", n), ("scene", sc)):
         result.update({f"{name}_{k}": round(v, 4) for k, v in r.items()})
+    if not args.no_browser:
+        small, large = args.scenarios.split(",")
+        fps = browser_fps([small, large], args.seconds)
+        ratio = fps[large] / fps[small]
+        print(
+            f" browser: {small} {fps[small]:.2f} frames/s, {large} {fps[large]:.2f} frames/s "
+            f"(headless chromium, SwiftShader): ratio {ratio:.2f} (target >= 0.80)"
+        )
+        result.update({f"fps_{k}": round(v, 3) for k, v in fps.items()})
+        result["fps_ratio"] = round(ratio, 3)
     if args.json:
         print(json.dumps(result))
 
@@ -215,6 +235,54 @@ def run_scene(server: viser.ViserServer, scen: Scenario, frames: int) -> dict:
             return run(lambda t: view.step(), frames, 30.0, end)
         finally:
             session.close()
+
+
+RAF_JS = """(ms) => new Promise((done) => {
+  let n = 0;
+  const t0 = performance.now();
+  const tick = () => {
+    n += 1;
+    const dt = performance.now() - t0;
+    if (dt < ms) requestAnimationFrame(tick); else done(1000 * n / dt);
+  };
+  requestAnimationFrame(tick);
+})"""
+
+
+def browser_fps(names: list[str], seconds: float, warm_s: float = 8.0) -> dict[str, float]:
+    """requestAnimationFrame callbacks per second in headless chromium, one fresh scene and page per scenario
+    (planned, robots driving in a loop), measured one after the other on the same machine."""
+    from playwright.sync_api import sync_playwright
+
+    from app.viz.headless import CHROMIUM, CHROMIUM_ARGS
+
+    out: dict[str, float] = {}
+    tmp = Path(tempfile.mkdtemp())
+    settings = Settings(viz_port=0, workers=1, db_path=tmp / "s.sqlite3")
+    with PlanningService(settings) as service, sync_playwright() as p:
+        service.wait_ready(300)
+        for name in names:
+            handle = start_scene(service, settings.model_copy(update={"default_scenario": name}))
+            try:
+                handle.session.wait_idle(120)
+                handle.session.set_loop(True)
+                handle.session.play(True)
+                ctx = p.chromium.launch_persistent_context(
+                    str(tmp / f"chromium-{name}"),
+                    executable_path=str(CHROMIUM),
+                    headless=True,
+                    args=CHROMIUM_ARGS,
+                    viewport={"width": 1280, "height": 800},
+                )
+                page = ctx.new_page()
+                page.goto(handle.url)
+                page.get_by_role("button", name="Replan").wait_for(timeout=60_000)
+                time.sleep(warm_s)  # the scene arrives and the first frames compile their shaders
+                out[name] = float(page.evaluate(RAF_JS, 1000.0 * seconds))
+                ctx.close()
+            finally:
+                handle.close()
+    return out
 
 
 if __name__ == "__main__":

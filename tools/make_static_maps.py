@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from planner import GridMap
+from planner.instances import random_instance
 from planner.mapio import write_movingai_map
 
 OUT = Path(__file__).resolve().parent.parent / "static_maps"
@@ -125,6 +127,32 @@ def warehouse() -> None:
     )
 
 
+def warehouse_100() -> None:
+    """A large warehouse (60 m x 36 m, 1 m cells) with 25 shelf blocks and 100 robots on seeded random
+    starts and goals (``planner.instances.random_instance``, seed 7): the scene's large-fleet demo."""
+    h, w = 36, 60
+    occ = np.zeros((h, w), dtype=bool)
+    for r0 in range(3, h - 3, 5):
+        for c0 in range(3, w - 3, 11):
+            occ[r0 : r0 + 2, c0 : c0 + 8] = True
+    write_movingai_map(occ, OUT / "warehouse-100.map")
+    inst = random_instance(GridMap(occ, 1.0), 100, seed=7)
+    _save(
+        "warehouse-100",
+        {
+            "name": "warehouse-100",
+            "map": {"path": "warehouse-100.map"},
+            "robots": [
+                {"id": r.id, "start": list(r.start), "goal": list(r.goal), "radius": r.radius, "speed": r.speed}
+                for r in inst.robots
+            ],
+            "method": "auto",
+            "time_limit_s": 10.0,
+            "seed": 0,
+        },
+    )
+
+
 def arena() -> None:
     """The blog's arena: starts at (1, 5) and (1, 10), nine goals grouped in the middle among four black
     boxes (cells (col, row); 1 m cells)."""
@@ -220,5 +248,5 @@ def corridor_bay() -> None:
 
 if __name__ == "__main__":
     OUT.mkdir(exist_ok=True)
-    for make in (indoor, office, warehouse, arena, hills, corridor_bay):
+    for make in (indoor, office, warehouse, warehouse_100, arena, hills, corridor_bay):
         make()

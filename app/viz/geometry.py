@@ -36,13 +36,14 @@ __all__ = [
     "unit_box",
 ]
 
-#: Distinct robot colours (RGB 0..255), the Tableau-10 set; more robots cycle through hues.
+#: Distinct robot colours (RGB 0..255): the Tableau-10 set with its red replaced by teal, because red marks the
+#: stretches of paths in collision regions; more robots get evenly spread hues outside the red band.
 PALETTE = np.array(
     [
         [31, 119, 180],
         [255, 127, 14],
         [44, 160, 44],
-        [214, 39, 40],
+        [0, 128, 128],
         [148, 103, 189],
         [140, 86, 75],
         [227, 119, 194],
@@ -58,12 +59,16 @@ _HEIGHT_RAMP = ((0.0, (70, 130, 80)), (0.45, (150, 170, 90)), (0.75, (160, 125, 
 _SLOPE_RAMP = ((0.0, (90, 160, 90)), (0.5, (235, 210, 90)), (1.0, (200, 60, 50)))
 
 
+RED_BAND = 0.07  # hues this close to red (0) are kept for collision regions
+
+
 def robot_colors(n: int) -> npt.NDArray[np.uint8]:
     """``(n, 3)`` uint8 colours: the palette, then evenly spread hues (golden-ratio steps) beyond it."""
     if n <= len(PALETTE):
         return PALETTE[:n].copy()
     extra = n - len(PALETTE)
-    hue = (np.arange(extra) * 0.618033988749895) % 1.0
+    # golden-ratio steps over hues 0.07..0.93 (red, the collision-region colour, lies at 0 = 1)
+    hue = RED_BAND + ((np.arange(extra) * 0.618033988749895) % 1.0) * (1.0 - 2 * RED_BAND)
     return np.vstack([PALETTE, _hsv_to_rgb(hue, 0.75, 0.9)])
 
 

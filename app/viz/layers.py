@@ -25,9 +25,11 @@ from planner import GridMap, Scenario
 
 from . import geometry as geo
 from .diagram import Diagram, region_prism_mesh, schedule_points_3d
+from .options import PathStyle
 from .timeline import MotionState
 
 __all__ = ["DiagramLayer", "MapLayer", "MarkerLayer", "PathLayer", "RobotLayer", "StateColors", "scene_scale"]
+
 
 OBSTACLE_RGB = (96, 102, 116)
 ADDED_RGB = (255, 115, 0)
@@ -35,6 +37,7 @@ DISCOVERED_RGB = (215, 15, 25)
 HIDDEN_RGB = (150, 60, 200)
 CONFLICT_RGB = (230, 30, 30)
 CURVE_RGB = (30, 90, 200)
+SELECTED_RGB = (255, 210, 0)
 
 #: Status-light colour per :class:`MotionState` (moving, halted, arrived).
 StateColors = np.array([[40, 200, 70], [250, 170, 20], [70, 120, 255]], dtype=np.uint8)
@@ -138,11 +141,12 @@ class MapLayer:
 
 
 class PathLayer:
-    """One line-segment node per robot path, and the stretches inside collision regions highlighted."""
+    """Every robot's path in one line-segment node (per-segment colours), the stretches inside collision regions
+    in a second and the routes already driven in a third: three draw calls whatever the fleet size (one node
+    per robot made a 100-robot scene render at half the frame rate of a 3-robot one)."""
 
     def __init__(self, scene: viser.SceneApi) -> None:
         self.scene = scene
-        self._count = 0
 
     def draw(
         self,
@@ -156,35 +160,54 @@ class PathLayer:
         *,
         faded: bool = False,
         trails: Sequence[npt.NDArray[np.float64]] | None = None,
+        shown: Sequence[bool] | None = None,
+        style: PathStyle = PathStyle.FULL,
+        selected: int | None = None,
     ) -> None:
         """``paths[i]`` ``(M, 2)`` per robot; ``conflicts[i]`` arc-length intervals along ``conflict_paths[i]``
         (the coordination planner's paths) or None. ``faded`` draws thinner lines (paths without a plan);
-        ``trails[i]`` is the route already driven before the current plan (thin, pale)."""
-        for i in range(len(paths), self._count):
-            for prefix in ("/paths", "/conflicts", "/trails"):
-                handle = self.scene.get_handle_by_name(f"{prefix}/{i}")
-                if handle is not None:
-                    handle.remove()
-        self._count = len(paths)
+        ``trails[i]`` is the route already driven before the current plan (thin, pale). Only robots with
+        ``shown[i]`` are drawn; ``style`` thin draws pale hairlines (large fleets), except the ``selected``
+        robot's path, which is always drawn full."""
+        n = len(paths)
+        shown = [True] * n if shown is None else list(shown)
         lift, thick = sizes["lift"], sizes["thickness"] * (0.5 if faded else 1.0)
+        thin = style is PathStyle.THIN
+        lines, line_cols, hot, trail, trail_cols = [], [], [], [], []
         for i, pts in enumerate(paths):
+            if not shown[i] or (style is PathStyle.NONE and i != selected):
+                continue
             seg = geo.path_segments(pts, grid, lift, corners)
-            self.scene.add_line_segments(
-                f"/paths/{i}", seg.reshape(-1, 2, 3) if len(seg) else np.zeros((1, 2, 3)), colors[i], thickness=thick
-            ).visible = len(seg) > 0
+            light = thin and i != selected
+            col = (0.5 * colors[i] + 0.5 * 255).astype(np.uint8) if light else colors[i]
+            lines.append(seg)
+            line_cols.append(np.broadcast_to(col, (len(seg), 2, 3)))
             ivs = conflicts[i] if conflicts is not None else None
             base = conflict_paths[i] if conflict_paths is not None and conflict_paths[i] is not None else pts
-            hot = geo.interval_segments(base, ivs, grid, 1.6 * lift, corners) if ivs else np.zeros((0, 2, 3))
-            node = self.scene.add_line_segments(
-                f"/conflicts/{i}", hot if len(hot) else np.zeros((1, 2, 3)), CONFLICT_RGB, thickness=1.8 * thick
-            )
-            node.visible = len(hot) > 0
-            trail = geo.path_segments(trails[i], grid, 0.5 * lift, corners) if trails is not None else np.zeros(0)
-            pale = (0.45 * colors[i] + 0.55 * 255).astype(np.uint8)
-            node = self.scene.add_line_segments(
-                f"/trails/{i}", trail if len(trail) else np.zeros((1, 2, 3)), pale, thickness=0.6 * thick
-            )
-            node.visible = len(trail) > 0
+            if ivs:
+                hot.append(geo.interval_segments(base, ivs, grid, 1.6 * lift, corners))
+            if trails is not None:
+                tr = geo.path_segments(trails[i], grid, 0.5 * lift, corners)
+                trail.append(tr)
+                pale = (0.45 * colors[i] + 0.55 * 255).astype(np.uint8)
+                trail_cols.append(np.broadcast_to(pale, (len(tr), 2, 3)))
+        scale = 0.35 if thin else 1.0
+        self._lines("/paths/lines", lines, line_cols, scale * thick)
+        red = np.array(CONFLICT_RGB, np.uint8)
+        self._lines("/paths/conflicts", hot, [np.broadcast_to(red, (len(h), 2, 3)) for h in hot], 1.8 * scale * thick)
+        self._lines("/paths/trails", trail, trail_cols, 0.6 * scale * thick)
+        if selected is not None and thin and shown[selected]:
+            seg = geo.path_segments(paths[selected], grid, 1.2 * lift, corners)
+            self._lines("/paths/selected", [seg], [np.broadcast_to(colors[selected], (len(seg), 2, 3))], 1.4 * thick)
+        else:
+            self._lines("/paths/selected", [], [], thick)
+
+    def _lines(self, name: str, segs: list, cols: list, thickness: float) -> None:
+        segs = [s for s in segs if len(s)]
+        cols = [c for c in cols if len(c)]
+        pts = np.concatenate(segs) if segs else np.zeros((1, 2, 3))
+        rgb = np.ascontiguousarray(np.concatenate(cols)) if cols else np.zeros((1, 2, 3), np.uint8)
+        self.scene.add_line_segments(name, pts, rgb, thickness=thickness).visible = bool(segs)
 
 
 class MarkerLayer:
@@ -193,6 +216,8 @@ class MarkerLayer:
     def __init__(self, scene: viser.SceneApi) -> None:
         self.scene = scene
         self.handles: dict[str, viser.TransformControlsHandle] = {}
+        self.labels: dict[str, viser.LabelHandle] = {}
+        self._index = np.zeros(0, dtype=np.int64)
         self._goals: viser.BatchedMeshHandle | None = None
         self._z: npt.NDArray[np.float64] = np.zeros(0)
 
@@ -205,14 +230,19 @@ class MarkerLayer:
         *,
         labels: bool,
         on_goal: Callable[[int, str, npt.NDArray[np.float64]], None] | None,
+        shown: Sequence[bool] | None = None,
     ) -> None:
-        """``on_goal(index, phase, xy)`` is called while a goal handle is dragged ("update") and at its end."""
+        """``on_goal(index, phase, xy)`` is called while a goal handle is dragged ("update") and at its end.
+        Goals (and their labels) are drawn for the robots with ``shown[i]``; a large fleet gets small flat goal
+        markers instead of cones."""
         grid = scenario.grid
         n = scenario.n_robots
+        shown_arr = np.ones(n, dtype=bool) if shown is None else np.asarray(shown, dtype=bool)
         radii = np.array([r.radius for r in scenario.robots])
         starts = np.array([r.start for r in scenario.robots])
         cyl_v, cyl_f = geo.cylinder_mesh(32)
         zs = geo.ground_height(grid, starts, corners)
+        small = n > 24
         self.scene.add_batched_meshes_simple(
             "/markers/starts",
             cyl_v,
@@ -223,27 +253,37 @@ class MarkerLayer:
             batched_colors=colors,
             opacity=0.55,
             lod="off",
+            visible=not small,
         )
         self._z = geo.ground_height(grid, goals, corners)
         cone = _cone()
+        k = np.flatnonzero(shown_arr)
+        height = (0.3 if small else 2.2) * radii[k]
+        width = (0.45 if small else 1.0) * radii[k]
+        self._index = np.full(n, -1)
+        self._index[k] = np.arange(len(k))
         self._goals = self.scene.add_batched_meshes_simple(
             "/markers/goals",
             cone[0],
             cone[1],
-            batched_wxyzs=_wxyz(n),
-            batched_positions=np.column_stack([goals, self._z]),
-            batched_scales=np.column_stack([radii, radii, 2.2 * radii]),
-            batched_colors=colors,
+            batched_wxyzs=_wxyz(max(len(k), 1)),
+            batched_positions=np.column_stack([goals[k], self._z[k]]) if len(k) else np.zeros((1, 3)),
+            batched_scales=np.column_stack([width, width, height]) if len(k) else np.ones((1, 3)),
+            batched_colors=colors[k] if len(k) else np.zeros((1, 3), np.uint8),
             lod="off",
+            visible=len(k) > 0,
         )
-        for k, r in enumerate(scenario.robots):
-            self.scene.add_label(
-                f"/markers/labels/{r.id}",
-                r.id,
-                position=(goals[k, 0], goals[k, 1], self._z[k] + 2.6 * r.radius),
-                anchor="bottom-center",
-                visible=labels,
-            )
+        wanted = {r.id for i, r in enumerate(scenario.robots) if labels and shown_arr[i]}
+        for rid in [rid for rid in self.labels if rid not in wanted]:  # another scenario's, or filtered out
+            self.labels.pop(rid).remove()
+        for i, r in enumerate(scenario.robots):
+            if r.id in wanted:
+                self.labels[r.id] = self.scene.add_label(
+                    f"/markers/labels/{r.id}",
+                    r.id,
+                    position=(goals[i, 0], goals[i, 1], self._z[i] + 2.6 * r.radius),
+                    anchor="bottom-center",
+                )
         self._draw_handles(scenario, goals, on_goal)
 
     def _draw_handles(
@@ -285,10 +325,10 @@ class MarkerLayer:
 
     def move_goal_marker(self, k: int, xy: npt.NDArray[np.float64]) -> None:
         """Follow a goal handle while it is dragged (one batched update)."""
-        if self._goals is None:
+        if self._goals is None or k >= len(self._index) or self._index[k] < 0:
             return
         pos = np.array(self._goals.batched_positions, dtype=np.float64)
-        pos[k, :2] = xy
+        pos[self._index[k], :2] = xy
         self._goals.batched_positions = pos
 
     def show_handles(self, visible: bool) -> None:
@@ -316,8 +356,13 @@ class RobotLayer:
         self.light: viser.BatchedMeshHandle | None = None
         self._states: npt.NDArray[np.int8] | None = None
         self.sensor: viser.BatchedMeshHandle | None = None
+        self.labels: dict[int, viser.LabelHandle] = {}
+        self.ring: viser.MeshHandle | None = None
+        self.selected: int | None = None
+        self.on_pick: Callable[[int], None] | None = None  # a click on robot i (in any client)
         self._height = np.zeros(0)
         self._light_z = np.zeros(0)
+        self._radii = np.zeros(0)
 
     def draw(
         self, radii: npt.NDArray[np.float64], colors: npt.NDArray[np.uint8], positions: npt.NDArray[np.float64]
@@ -327,6 +372,9 @@ class RobotLayer:
         if self.sensor is not None:
             self.sensor.remove()
             self.sensor = None
+        self.set_labels([], [])
+        self.select(None)
+        self._radii = np.asarray(radii, dtype=np.float64)
         self._height = np.maximum(0.12, 0.6 * radii)
         cyl_v, cyl_f = geo.cylinder_mesh(32)
         self.body = self.scene.add_batched_meshes_simple(
@@ -339,6 +387,12 @@ class RobotLayer:
             batched_colors=colors,
             lod="off",
         )
+
+        @self.body.on_click
+        def _(event: viser.SceneNodePointerEvent) -> None:
+            if event.instance_index is not None and self.on_pick is not None:
+                self.on_pick(int(event.instance_index))
+
         ball = _sphere()
         self._light_z = self._height + 0.3 * radii
         self.light = self.scene.add_batched_meshes_simple(
@@ -386,6 +440,36 @@ class RobotLayer:
         if self._states is None or not np.array_equal(states, self._states):
             self.light.batched_colors = StateColors[states]
             self._states = states.copy()
+        for i, label in self.labels.items():
+            label.position = (positions[i, 0], positions[i, 1], positions[i, 2] + 2.2 * self._light_z[i])
+        if self.ring is not None and self.selected is not None:
+            self.ring.position = tuple(positions[self.selected] + np.array([0.0, 0.0, 0.01]))
+
+    def set_labels(self, ids: Sequence[str], which: Sequence[int]) -> None:
+        """Name labels above the robots ``which`` (indices into ``ids``); they follow the robots."""
+        keep = set(which)
+        for i in [i for i in self.labels if i not in keep]:
+            self.labels.pop(i).remove()
+        for i in which:
+            if i not in self.labels:
+                self.labels[i] = self.scene.add_label(f"/robots/labels/{ids[i]}", ids[i], anchor="bottom-center")
+
+    def select(self, index: int | None) -> None:
+        """A bright ring around robot ``index`` (None: none)."""
+        self.selected = index
+        if index is None or index >= len(self._radii):
+            if self.ring is not None:
+                self.ring.remove()
+                self.ring = None
+            self.selected = None
+            return
+        import trimesh
+
+        r = float(self._radii[index])
+        ring = trimesh.creation.annulus(r_min=1.25 * r, r_max=1.6 * r, height=0.02, sections=48)
+        self.ring = self.scene.add_mesh_simple(
+            "/robots/selected", ring.vertices, ring.faces, color=SELECTED_RGB, cast_shadow=False
+        )
 
 
 def _sphere() -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:

@@ -1,7 +1,11 @@
-"""The scene's GUI panels (shared by every browser client): scenario picker and saving, method and weights,
-Replan with a progress bar and the metrics, playback, edit modes, and the coordination-diagram view.
+"""The scene's GUI panels (shared by every browser client): an always-visible hint line and legend, playback and
+demo controls (reset, step, hotkeys), the scenario picker (shipped, saved, and plans opened from the API),
+method and weights with Replan / Replan from t = 0, the robots (info, selection, filter), camera presets,
+recording, edit modes, and the coordination-diagram view.
 
-Callbacks only post to the :class:`~app.viz.session.Session` or flag the view; they never wait for planning.
+Callbacks only post to the :class:`~app.viz.session.Session` or hand the scene a new
+:class:`~app.viz.options.ViewOptions` (or a one-shot :class:`~app.viz.options.ViewAction`) through the callbacks
+it passed in; they never wait for planning.
 Values the animation thread writes back (the time slider, the method after a scenario switch) arrive with
 ``event.client is None`` and are ignored, so the server never reacts to its own updates.
 """
@@ -12,62 +16,132 @@ import logging
 import sqlite3
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import viser
 
 from planner import FleetplanError, Scenario, ScenarioError, Weights
 
+from .layers import ADDED_RGB, CONFLICT_RGB, CURVE_RGB, DISCOVERED_RGB, HIDDEN_RGB, OBSTACLE_RGB, StateColors
 from .library import Entry, ScenarioLibrary
+from .options import ColourBy, PathStyle, RecordFormat, ViewAction, ViewOptions
 from .session import Frame, SceneState, Session
 from .timeline import MotionState
 
-if TYPE_CHECKING:
-    from .scene import SceneView
-
-__all__ = ["Panels"]
+__all__ = ["HINT", "Panels", "RecordRequest", "legend_html"]
 
 log = logging.getLogger(__name__)
 
+HINT = (
+    "**Space** play/pause · **←/→** step · **R** reset to t = 0 · click a robot for its info · tick *Add "
+    "obstacle mode* and click the floor"
+)
 HELP = (
-    "**Drag** a goal's arrows to move it; the robot replans when you let go.  \n"
+    "**Drag** a goal's arrows to move it (*Goal handles*); the robot replans when you let go.  \n"
     "**Add obstacle mode**: click the floor to drop an obstacle (each robot's D\\* Lite repairs its path, the "
     "fleet re-coordinates, the animation goes on from now); click an orange obstacle to remove it.  \n"
-    "**Legend**: grey boxes are the map, orange ones yours, red ones discovered; purple ghosts are **hidden "
-    "obstacles** the robots do not know until one comes within sensor range (purple disc). Red stretches of a path "
-    "lie in a collision region; pale lines are the routes already driven. Lights on the robots: green moving, "
-    "amber halted, blue arrived."
+    "**Replan from t = 0** plans the whole run again with the chosen method and weights (compare methods); "
+    "**Replan** plans from the current time.  \n"
+    "**Open plan** shows a plan computed through the REST API (`POST /api/plans`): its job id, or the latest."
 )
 STATE_NAMES = {MotionState.MOVING: "moving", MotionState.HALTED: "halted", MotionState.ARRIVED: "arrived"}
 TABLE_ROWS = 12
+STEP_S = 0.5  # one step forward/back
 SEEK_QUIET_S = 0.6  # after a user moves the time slider, the server leaves it alone this long
 SYNC_QUIET_S = 1.0  # likewise for the playback widgets the server keeps in step with the clock
+LIBRARY_EVERY_S = 2.0  # how often the picker looks for scenarios saved through the API
+NO_ROBOT = "—"
+
+
+def _swatch(rgb: tuple[int, int, int], shape: str = "square") -> str:
+    radius = "50%" if shape == "dot" else "2px"
+    height = "3px" if shape == "line" else "10px"
+    return (
+        f'<span style="display:inline-block;width:12px;height:{height};border-radius:{radius};'
+        f'background:rgb{tuple(rgb)};margin:0 3px 1px 8px;vertical-align:middle"></span>'
+    )
+
+
+def legend_html(hidden: bool, diagram: bool) -> str:
+    """The legend under the hint line: what each colour in the scene means (ghosts and diagram when shown)."""
+    items = [
+        (_swatch(tuple(StateColors[0]), "dot"), "moving"),
+        (_swatch(tuple(StateColors[1]), "dot"), "halted"),
+        (_swatch(tuple(StateColors[2]), "dot"), "arrived"),
+        (_swatch(CONFLICT_RGB, "line"), "collision stretch"),
+        (_swatch(OBSTACLE_RGB), "map"),
+        (_swatch(ADDED_RGB), "yours"),
+        (_swatch(DISCOVERED_RGB), "discovered"),
+    ]
+    if hidden:
+        items.append((_swatch(HIDDEN_RGB), "hidden (ghost; the disc is a sensor)"))
+    if diagram:
+        items.append((_swatch(CURVE_RGB, "line"), "schedule in the diagram (regions: both robots' colours)"))
+    body = "".join(f'<span style="white-space:nowrap">{sw}{text}</span> ' for sw, text in items)
+    return (
+        '<div style="font-size:0.8em;line-height:1.6">Robot bodies: one colour per robot, status light on top;'
+        f"{body}</div>"
+    )
 
 
 def _blank(size: int = 300) -> np.ndarray:
     return np.full((size // 3, size, 3), 255, dtype=np.uint8)
 
 
-class Panels:
-    """Builds the GUI and keeps it in step with the session."""
+@dataclass(frozen=True)
+class RecordRequest:
+    """A recording asked for in the panel: ``seconds`` of animation time from the current time (to the plan's
+    end at most), ``fps`` frames per animation second, written as ``format``."""
 
-    def __init__(self, server: viser.ViserServer, session: Session, library: ScenarioLibrary, view: SceneView):
+    format: RecordFormat
+    fps: float
+    seconds: float
+
+
+class Panels:
+    """Builds the GUI and keeps it in step with the session.
+
+    ``on_options(ViewOptions)`` is called with the new options whenever a view widget changes;
+    ``on_action(ViewAction, client)`` for a one-shot button (camera presets, snapshot);
+    ``on_record(RecordRequest, client)`` for *Record*.
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        session: Session,
+        library: ScenarioLibrary,
+        *,
+        on_options: Callable[[ViewOptions], None],
+        on_action: Callable[[ViewAction, viser.ClientHandle | None], None],
+        on_record: Callable[[RecordRequest, viser.ClientHandle | None], None],
+    ):
         self.server = server
         self.session = session
         self.library = library
-        self.view = view
+        self._on_options = on_options
+        self._on_action = on_action
+        self._on_record = on_record
         self._entries: list[Entry] = library.entries()
+        self._library_at = time.monotonic()
         self._last_seek = 0.0
+        state = session.state()
+        self.options = ViewOptions.for_fleet(state.scenario.n_robots)
         gui = server.gui
         gui.configure_theme(control_width="medium", show_share_button=False, show_logo=False)
         gui.set_panel_label("fleetplan")
-        state = session.state()
+        self.hint = gui.add_markdown(HINT)
+        self.legend = gui.add_html(legend_html(bool(state.scenario.hidden_obstacles), False))
+        self._build_playback(gui)
         self._build_scenario(gui, state)
         self._build_planning(gui, state)
-        self._build_playback(gui)
+        self._build_robots(gui, state)
+        self._build_camera_and_record(gui)
         self._build_edit(gui, state)
         self._build_diagram(gui)
+        self._build_hotkeys(gui)
 
     # ------------------------------------------------------------------ building
     def _build_scenario(self, gui: viser.GuiApi, state: SceneState) -> None:
@@ -77,10 +151,13 @@ class Panels:
             self.scenario = gui.add_dropdown(
                 "Scenario", [*labels] if current else [state.scenario.name, *labels], initial_value=current
             )
+            self.job_id = gui.add_text("Plan job id", "", hint="a job id of POST /api/plans; blank: the latest")
+            self.open_plan = gui.add_button("Open plan from the API", icon=viser.Icon.DOWNLOAD)
             self.save_name = gui.add_text("Save as", f"{state.scenario.name}-edited")
             self.save = gui.add_button("Save scenario", icon=viser.Icon.DEVICE_FLOPPY)
         self.scenario.on_update(self._on_scenario)
         self.save.on_click(self._on_save)
+        self.open_plan.on_click(self._on_open_plan)
 
     def _build_planning(self, gui: viser.GuiApi, state: SceneState) -> None:
         w = state.weights
@@ -89,16 +166,19 @@ class Panels:
             self.alpha = gui.add_vector3("α (d, slope, turn)", w.alpha, min=(0, 0, 0), step=0.1)
             self.beta = gui.add_vector3("β (d, idle, yield)", w.beta, min=(0, 0, 0), step=0.1)
             self.gamma = gui.add_vector2("γ (makespan, idle)", w.gamma, min=(0, 0), step=0.1)
-            self.replan = gui.add_button("Replan", icon=viser.Icon.ROUTE, color="blue")
+            self.replan0 = gui.add_button("Replan from t = 0", icon=viser.Icon.PLAYER_SKIP_BACK, color="blue")
+            self.replan = gui.add_button("Replan", icon=viser.Icon.ROUTE)
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
             self.metrics = gui.add_markdown("")
         self.method.on_update(self._on_method)
         for h in (self.alpha, self.beta, self.gamma):
             h.on_update(self._on_weights)
         self.replan.on_click(lambda _: self.session.replan())
+        self.replan0.on_click(lambda _: self.session.replan(from_start=True))
 
     def _build_playback(self, gui: viser.GuiApi) -> None:
         with gui.add_folder("Playback"):
+            self.demo = gui.add_button_group("Demo", ("⏮ t = 0", "◀ step", "▶ step"))
             self.play = gui.add_checkbox("Play", True)
             self.loop = gui.add_checkbox("Loop", False)
             self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.05, initial_value=0.0)
@@ -109,21 +189,55 @@ class Panels:
         self.loop.on_update(lambda e: e.client is not None and self.session.set_loop(e.target.value))
         self.speed.on_update(lambda e: e.client is not None and self.session.set_speed(e.target.value))
         self.time.on_update(self._on_seek)
+        self.demo.on_click(lambda e: self._demo(str(e.target.value)))
+
+    def _build_robots(self, gui: viser.GuiApi, state: SceneState) -> None:
+        ids = [r.id for r in state.scenario.robots]
+        o = self.options
+        with gui.add_folder("Robots"):
+            self.robot = gui.add_dropdown("Robot", (NO_ROBOT, *ids), hint="or click a robot in the scene")
+            self.robot_info = gui.add_markdown("*click a robot, or pick one above*")
+            self.only_selected = gui.add_checkbox("Only this robot's path", False)
+            self.robot_filter = gui.add_text("Show robots", "", hint="ids or patterns, e.g. r1*, r42 (blank: all)")
+            self.path_style = gui.add_dropdown("Paths", [p.value for p in PathStyle], initial_value=o.path_style.value)
+            self.robot_labels = gui.add_checkbox("Name labels", o.robot_labels)
+        self.robot.on_update(lambda e: self._set(selected=None if e.target.value == NO_ROBOT else str(e.target.value)))
+        self.only_selected.on_update(lambda e: self._set(only_selected=bool(e.target.value)))
+        self.robot_filter.on_update(lambda e: self._set(robot_filter=str(e.target.value)))
+        self.path_style.on_update(lambda e: self._set(path_style=PathStyle(str(e.target.value))))
+        self.robot_labels.on_update(lambda e: self._set(robot_labels=bool(e.target.value)))
+
+    def _build_camera_and_record(self, gui: viser.GuiApi) -> None:
+        with gui.add_folder("Camera"):
+            self.camera = gui.add_button_group("View", (ViewAction.FIT.value, ViewAction.TOP_DOWN.value))
+            self.follow = gui.add_checkbox("Follow the selected robot", False)
+        with gui.add_folder("Record", expand_by_default=False):
+            self.record_format = gui.add_dropdown("Format", [f.value for f in RecordFormat])
+            self.record_seconds = gui.add_slider("Seconds", min=1.0, max=120.0, step=1.0, initial_value=10.0)
+            self.record_fps = gui.add_slider("Frames / s", min=2.0, max=30.0, step=1.0, initial_value=10.0)
+            self.record = gui.add_button("Record", icon=viser.Icon.VIDEO)
+            self.snapshot = gui.add_button("PNG snapshot", icon=viser.Icon.CAMERA)
+            self.record_note = gui.add_markdown("")
+        self.camera.on_click(lambda e: self._on_action(ViewAction(str(e.target.value)), e.client))
+        self.follow.on_update(lambda e: self._set(follow=bool(e.target.value)))
+        self.snapshot.on_click(lambda e: self._on_action(ViewAction.SNAPSHOT, e.client))
+        self.record.on_click(self._on_record_click)
 
     def _build_edit(self, gui: viser.GuiApi, state: SceneState) -> None:
+        o = self.options
         with gui.add_folder("Edit"):
             self.obstacle_mode = gui.add_checkbox(
                 "Add obstacle mode", False, hint="click the floor to add an obstacle, an orange one to remove it"
             )
-            self.handles = gui.add_checkbox("Goal handles", state.scenario.n_robots <= 12)
+            self.handles = gui.add_checkbox("Goal handles", o.handles)
             self.hidden = gui.add_checkbox("Show hidden obstacles", True)
             self.colouring = gui.add_dropdown(
-                "Terrain colours", ("height", "slope"), visible=state.scenario.grid.heightmap is not None
+                "Terrain colours", [c.value for c in ColourBy], visible=state.scenario.grid.heightmap is not None
             )
-        self.obstacle_mode.on_update(lambda e: self.view.set_obstacle_mode(bool(e.target.value)))
-        self.handles.on_update(lambda e: self.view.set_option("handles", bool(e.target.value)))
-        self.hidden.on_update(lambda e: self.view.set_option("hidden", bool(e.target.value)))
-        self.colouring.on_update(lambda e: self.view.set_option("colour_by", str(e.target.value)))
+        self.obstacle_mode.on_update(lambda e: self._set(obstacle_mode=bool(e.target.value)))
+        self.handles.on_update(lambda e: self._set(handles=bool(e.target.value)))
+        self.hidden.on_update(lambda e: self._set(hidden=bool(e.target.value)))
+        self.colouring.on_update(lambda e: self._set(colour_by=ColourBy(str(e.target.value))))
 
     def _build_diagram(self, gui: viser.GuiApi) -> None:
         with gui.add_folder("Coordination diagram"):
@@ -133,10 +247,52 @@ class Panels:
             self.diagram_3d = gui.add_checkbox("3D diagram in the scene", True, visible=False)
         with gui.add_folder("Help", expand_by_default=False):
             gui.add_markdown(HELP)
-        self.pair.on_update(lambda e: self.view.set_option("pair", str(e.target.value)))
-        self.diagram_3d.on_update(lambda e: self.view.set_option("diagram_3d", bool(e.target.value)))
+        self.pair.on_update(lambda e: self._set(pair=str(e.target.value)))
+        self.diagram_3d.on_update(lambda e: self._set(diagram_3d=bool(e.target.value)))
+
+    def _build_hotkeys(self, gui: viser.GuiApi) -> None:
+        """viser 1.1.1 sends no key events to Python, but its command palette binds hotkeys to commands."""
+        keys = (
+            ("Play / pause", "space", lambda: self.session.play(not self.session.state().playback.playing)),
+            ("Step back", "arrowleft", lambda: self._demo("◀ step")),
+            ("Step forward", "arrowright", lambda: self._demo("▶ step")),
+            ("Reset to t = 0", "R", lambda: self._demo("⏮ t = 0")),
+        )
+        self.commands = []
+        for label, key, fn in keys:
+            cmd = gui.add_command(label, hotkey=key)  # type: ignore[arg-type]
+            cmd.on_trigger(lambda _e, fn=fn: fn())
+            self.commands.append(cmd)
 
     # ------------------------------------------------------------------ callbacks
+    def _set(self, **changes: Any) -> None:
+        """A view widget changed: hand the scene the new options."""
+        new = self.options.replace(**changes)
+        if new != self.options:
+            self.options = new
+            self._on_options(new)
+
+    def select(self, robot_id: str | None) -> None:
+        """A robot was clicked in the scene (or None)."""
+        self.robot.value = NO_ROBOT if robot_id is None else robot_id
+        self._set(selected=robot_id)
+
+    def _demo(self, which: str) -> None:
+        if which.startswith("⏮"):
+            self.session.play(False)
+            self.session.seek(0.0)
+        else:
+            t = self.session.state().playback.t
+            self.session.play(False)
+            self.session.seek(t + (STEP_S if which.startswith("▶") else -STEP_S))
+        self._last_seek = 0.0  # the slider follows the clock at once
+
+    def _on_record_click(self, event: viser.GuiEvent) -> None:
+        req = RecordRequest(
+            RecordFormat(str(self.record_format.value)), float(self.record_fps.value), float(self.record_seconds.value)
+        )
+        self._on_record(req, event.client)
+
     def _on_scenario(self, event: viser.GuiEvent) -> None:
         if event.client is None:
             return
@@ -152,6 +308,16 @@ class Panels:
         self.session.load(scenario)  # its own method if registered, else the first
         self.save_name.value = f"{scenario.name}-edited"
 
+    def _on_open_plan(self, event: viser.GuiEvent) -> None:
+        job_id = str(self.job_id.value).strip() or None
+        try:
+            view, scenario = self.session.find_plan(job_id)
+        except FleetplanError as exc:
+            self.tell(event.client, "No plan to open", str(exc), "red")
+            return
+        self.session.show_plan(scenario, view.result, view.method)
+        self.tell(event.client, "Plan opened", f"job {view.id}: {scenario.name}, {view.method}", "green")
+
     def _on_save(self, event: viser.GuiEvent) -> None:
         name = str(self.save_name.value).strip()
         try:
@@ -159,10 +325,27 @@ class Panels:
         except (FleetplanError, OSError, sqlite3.Error) as exc:
             self.tell(event.client, "Not saved", str(exc), "red")
             return
-        self._entries = self.library.entries()
-        self.scenario.options = [e.label for e in self._entries]
+        self.refresh_library(force=True)
         body = f"saved as {sid!r}: in the picker, and under /api/scenarios"
         self.tell(event.client, "Scenario saved", body, "green")
+
+    def refresh_library(self, *, force: bool = False) -> None:
+        """Offer the scenarios saved since the last look (through the API too) in the picker."""
+        now = time.monotonic()
+        if not force and now - self._library_at < LIBRARY_EVERY_S:
+            return
+        self._library_at = now
+        try:
+            entries = self.library.entries()
+        except sqlite3.Error:
+            log.warning("the scenario store could not be read", exc_info=True)
+            return
+        if entries != self._entries:
+            self._entries = entries
+            labels = [e.label for e in entries]
+            current = str(self.scenario.value)
+            self.scenario.options = labels if current in labels else [current, *labels]
+            self.scenario.value = current
 
     def _on_method(self, event: viser.GuiEvent) -> None:
         if event.client is not None:
@@ -194,8 +377,10 @@ class Panels:
                 log.debug("notification to a departed client dropped", exc_info=True)
 
     # ------------------------------------------------------------------ showing state
-    def show_scenario(self, scenario: Scenario, state: SceneState) -> None:
-        """A scenario was (re)loaded: reflect its method, weights and terrain options."""
+    def show_scenario(self, scenario: Scenario, state: SceneState) -> ViewOptions:
+        """A scenario was (re)loaded: reflect its method, weights and terrain options, and start from the view
+        defaults for its fleet (nothing of the previous scenario's selection, filter or gizmos carries over).
+        Returns the new options."""
         labels = [e.label for e in self._entries]
         if scenario.name in labels:
             self.scenario.value = scenario.name
@@ -204,12 +389,38 @@ class Panels:
         self.beta.value = state.weights.beta
         self.gamma.value = state.weights.gamma
         self.colouring.visible = scenario.grid.heightmap is not None
+        o = ViewOptions.for_fleet(
+            scenario.n_robots,
+            hidden=self.options.hidden,
+            colour_by=self.options.colour_by,
+            obstacle_mode=self.options.obstacle_mode,
+            diagram_3d=self.options.diagram_3d,
+        )
+        self.options = o
+        self.robot.options = [NO_ROBOT, *(r.id for r in scenario.robots)]
+        self.robot.value = NO_ROBOT
+        self.robot_info.content = "*click a robot, or pick one above*"
+        self.only_selected.value = False
+        self.robot_filter.value = ""
+        self.path_style.value = o.path_style.value
+        self.robot_labels.value = o.robot_labels
+        self.handles.value = o.handles
+        self.follow.value = False
+        self.legend.content = legend_html(bool(scenario.hidden_obstacles), False)
+        return o
 
     def show_plan(self, state: SceneState, frame: Frame) -> None:
         seg = frame.segment
         r = seg.result
         if r is None:
-            text = "*planning…*"
+            load = self.session.service.load
+            if load["ready"] < load["workers"]:
+                text = (
+                    f"*loading the compiled planners: {load['ready']} of {load['workers']} worker(s) ready "
+                    "(compiling them takes a minute on the first start only)…*"
+                )
+            else:
+                text = f"*planning with {state.method}…*"
         elif r.solved and r.metrics is not None:
             m = r.metrics
             text = (
@@ -217,7 +428,10 @@ class Panels:
                 f"idle {m.total_idle_time:.2f} s · planning {m.planning_time_s * 1e3:.0f} ms"
             )
             if seg.t0 > 0:
-                text += f"  \nspliced in at t = {seg.t0:.2f} s"
+                text += (
+                    f"  \nspliced in at t = {seg.t0:.2f} s (these figures are from there on; all arrived at "
+                    f"t = {seg.t0 + m.makespan:.2f} s); *Replan from t = 0* for the whole run"
+                )
             auto = r.diagnostics.get("auto") if r.diagnostics else None
             if isinstance(auto, dict) and auto.get("why"):
                 text += f"  \n*auto chose {auto.get('ran', r.method)}: {_escape(str(auto['why']))}*"
@@ -225,6 +439,35 @@ class Panels:
             text = f"**{r.method}**: {r.status.value}  \n{_escape(r.reason or '')}"
         self.metrics.content = text
         self.time.max = max(round(frame.end + 0.05, 2), 0.1)
+        self.legend.content = legend_html(bool(state.scenario.hidden_obstacles), seg.diagnostics is not None)
+
+    def show_robot(self, state: SceneState, frame: Frame) -> None:
+        """The selected robot's info: state, arrival, idle, the method of the plan it follows."""
+        rid = self.options.selected
+        ids = [r.id for r in state.scenario.robots]
+        if rid is None or rid not in ids:
+            return
+        k = ids.index(rid)
+        seg = frame.segment
+        robot = state.scenario.robots[k]
+        lines = [
+            f"**{rid}**: {STATE_NAMES[MotionState(int(frame.states[k]))]} at ({frame.positions[k, 0]:.1f}, "
+            f"{frame.positions[k, 1]:.1f}) · radius {robot.radius:g} m · speed {robot.speed:g} m/s"
+        ]
+        traj = None
+        if seg.result is not None and seg.result.solved:
+            traj = next((tr for tr in seg.result.trajectories if tr.robot_id == rid), None)
+        if traj is not None:
+            xy = traj.xy
+            length = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
+            idle = max(0.0, traj.arrival_time - length / robot.speed)
+            lines.append(
+                f"arrives at t = {seg.t0 + traj.arrival_time:.2f} s · path {length:.1f} m · idle {idle:.2f} s · "
+                f"plan by **{seg.result.method}**"
+            )
+        elif seg.result is not None:
+            lines.append(f"no plan ({seg.result.status.value})")
+        self.robot_info.content = "  \n".join(lines)
 
     def show_progress(self, state: SceneState) -> None:
         """The job's progress, and playback widgets in step with the clock (another client may have moved it)."""

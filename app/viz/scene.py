@@ -13,9 +13,12 @@ import io
 import logging
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+import imageio.v3 as iio
 import numpy as np
 import numpy.typing as npt
 import viser
@@ -30,10 +33,11 @@ from . import geometry as geo
 from .diagram import Diagram, DiagramFormatError, PairImage, pair_image
 from .layers import DiagramLayer, MapLayer, MarkerLayer, PathLayer, RobotLayer, scene_scale
 from .library import ScenarioLibrary
-from .panels import Panels
+from .options import LABELS_MAX_ROBOTS, ColourBy, RecordFormat, ViewAction, ViewOptions
+from .panels import Panels, RecordRequest
 from .session import Frame, SceneState, Session
 
-__all__ = ["SceneHandle", "SceneView", "start_scene"]
+__all__ = ["SceneHandle", "SceneView", "camera_pose", "render_frame", "start_scene"]
 
 log = logging.getLogger(__name__)
 
@@ -49,14 +53,25 @@ class _Pick:
 
 
 class SceneView:
-    """Everything the browser shows, for one :class:`Session`; ``fps=0`` draws only on :meth:`step` (tests)."""
+    """Everything the browser shows, for one :class:`Session`; ``fps=0`` draws only on :meth:`step` (tests).
+
+    ``recordings`` is the folder *Record* and *PNG snapshot* write to (each file is also sent to the browser
+    that asked, as a download).
+    """
 
     def __init__(
-        self, server: viser.ViserServer, session: Session, library: ScenarioLibrary, *, fps: float = 30.0
+        self,
+        server: viser.ViserServer,
+        session: Session,
+        library: ScenarioLibrary,
+        *,
+        fps: float = 30.0,
+        recordings: Path | None = None,
     ) -> None:
         self.server = server
         self.session = session
         self.fps = fps
+        self.recordings = Path(recordings) if recordings is not None else Path("var/recordings")
         server.scene.set_up_direction("+z")
         # the default environment map washes colours out; keep it for soft fill light only
         server.scene.configure_environment_map("warehouse", environment_intensity=0.35)
@@ -65,14 +80,15 @@ class SceneView:
         self.paths = PathLayer(scene)
         self.markers = MarkerLayer(scene)
         self.robots = RobotLayer(scene)
+        self.robots.on_pick = self._on_pick
         self.diagram3d = DiagramLayer(scene)
         self._lock = threading.Lock()
-        self._opts: dict[str, Any] = {"handles": True, "hidden": True, "colour_by": "height", "pair": None}
-        self._opts["diagram_3d"] = True
         self._opts_version = 0
         self._drag: dict[int, npt.NDArray[np.float64]] = {}
-        self.panels = Panels(server, session, library, self)
-        self._opts["handles"] = bool(self.panels.handles.value)
+        self.panels = Panels(
+            server, session, library, on_options=self._on_options, on_action=self.act, on_record=self._on_record
+        )
+        self._opts = self.panels.options
         self._scenario: Scenario | None = None
         self._drawn = (-1, -1)
         self._segment: Any = None
@@ -84,7 +100,10 @@ class SceneView:
         self._pair: PairImage | None = None
         self._panel_at = 0.0
         self._marked_t: float | None = None
-        self._colour_by: str | None = None
+        self._colour_by: ColourBy | None = None
+        self._obstacle_mode = False
+        self._recording = threading.Lock()
+        self.last_recording: Path | None = None
         self.frames = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -118,13 +137,27 @@ class SceneView:
             else:
                 self._stop.wait(delay)
 
-    # ------------------------------------------------------------------ options (GUI callbacks)
-    def set_option(self, key: str, value: Any) -> None:
+    # ------------------------------------------------------------------ options and actions (GUI callbacks)
+    @property
+    def options(self) -> ViewOptions:
         with self._lock:
-            self._opts[key] = value
+            return self._opts
+
+    def _on_options(self, options: ViewOptions) -> None:
+        with self._lock:
+            self._opts = options
             self._opts_version += 1
+        self.set_obstacle_mode(options.obstacle_mode)
+
+    def set_options(self, **changes: Any) -> None:
+        """Change view options as the panel would (scripts and tests)."""
+        self.panels.options = self.panels.options.replace(**changes)
+        self._on_options(self.panels.options)
 
     def set_obstacle_mode(self, on: bool) -> None:
+        if on == self._obstacle_mode:
+            return
+        self._obstacle_mode = on
         scene = self.server.scene
         scene.remove_click_callback(self._on_click)
         if on:
@@ -139,6 +172,12 @@ class SceneView:
         if hit is not None:
             self.session.toggle_obstacle(hit.cell)
 
+    def _on_pick(self, index: int) -> None:
+        """A robot was clicked: select it (its info in the panel, a ring around it)."""
+        s = self._scenario
+        if s is not None and index < s.n_robots:
+            self.panels.run(lambda: self.panels.select(s.robots[index].id))
+
     def _on_goal(self, k: int, phase: str, xy: npt.NDArray[np.float64]) -> None:
         if phase == "update":
             with self._lock:
@@ -149,6 +188,91 @@ class SceneView:
             scenario = self._scenario
         if scenario is not None and k < scenario.n_robots:
             self.session.move_goal(scenario.robots[k].id, (float(xy[0]), float(xy[1])))
+
+    def act(self, action: ViewAction, client: viser.ClientHandle | None) -> None:
+        """A one-shot panel action for ``client`` (None: every client)."""
+        clients = [client] if client is not None else list(self.server.get_clients().values())
+        s = self._scenario
+        if action in (ViewAction.FIT, ViewAction.TOP_DOWN) and s is not None:
+            position, look_at = camera_pose(s.grid, s.n_robots, top_down=action is ViewAction.TOP_DOWN)
+            for c in clients:
+                c.camera.position, c.camera.look_at = position, look_at
+        elif action is ViewAction.SNAPSHOT:
+            for c in clients:
+                threading.Thread(target=self._snapshot, args=(c,), name="fleetplan-snapshot", daemon=True).start()
+
+    def _on_record(self, request: RecordRequest, client: viser.ClientHandle | None) -> None:
+        if client is None:
+            return
+        threading.Thread(target=self.record, args=(client, request), name="fleetplan-record", daemon=True).start()
+
+    def _snapshot(self, client: viser.ClientHandle) -> Path | None:
+        try:
+            img = render_frame(client)
+        except (TimeoutError, RuntimeError) as exc:
+            self.panels.tell(client, "No snapshot", f"the browser sent no image: {exc}", "red")
+            return None
+        out = _next_name(self.recordings, "snapshot", "png")
+        iio.imwrite(out, img)
+        self._deliver(client, out)
+        return out
+
+    def record(self, client: viser.ClientHandle, request: RecordRequest) -> Path | None:
+        """Render the animation frame by frame in ``client`` (its camera) and write an MP4 or GIF with imageio.
+
+        The clock is paused and moved to each frame's time in turn; after the scene has drawn that instant the
+        browser renders it (``client.get_render``). Returns the file, or None when a recording is running or
+        the browser sends no image."""
+        if not self._recording.acquire(blocking=False):
+            self.panels.tell(client, "Recording", "a recording is already running", "yellow")
+            return None
+        try:
+            return self._record(client, request)
+        finally:
+            self._recording.release()
+
+    def _record(self, client: viser.ClientHandle, request: RecordRequest) -> Path | None:
+        state = self.session.state()
+        t0 = state.playback.t
+        end = min(state.timeline.end, t0 + request.seconds)
+        n = max(2, round((end - t0) * request.fps) + 1)
+        was_playing = state.playback.playing
+        self.session.play(False)
+        frames = []
+        note = self.panels.record_note
+        try:
+            for k in range(n):
+                t = t0 + (end - t0) * k / (n - 1)
+                self.session.seek(t)
+                drawn = self.frames
+                if self.fps > 0:
+                    _wait_for(lambda drawn=drawn: self.frames >= drawn + 2, 2.0)
+                else:
+                    self.step()
+                frames.append(render_frame(client))
+                note.content = f"recording: frame {k + 1} of {n} (t = {t:.2f} s)"
+        except (TimeoutError, RuntimeError) as exc:
+            note.content = ""
+            self.panels.tell(client, "Recording stopped", f"the browser sent no image: {exc}", "red")
+            return None
+        finally:
+            self.session.play(was_playing)
+        out = _next_name(self.recordings, "recording", request.format.value)
+        if request.format is RecordFormat.GIF:
+            iio.imwrite(out, frames, duration=1000.0 / request.fps, loop=0)
+        else:
+            iio.imwrite(out, frames, fps=request.fps, codec="libx264", macro_block_size=8)
+        note.content = f"{len(frames)} frames ({t0:.1f}–{end:.1f} s) → `{out}`"
+        self.last_recording = out
+        self._deliver(client, out)
+        return out
+
+    def _deliver(self, client: viser.ClientHandle, path: Path) -> None:
+        try:
+            client.send_file_download(path.name, path.read_bytes())
+        except Exception:  # a client that just left keeps the file on disk only
+            log.debug("download to a departed client dropped", exc_info=True)
+        self.panels.tell(client, "Saved", f"{path} (and sent to your browser)", "green")
 
     # ------------------------------------------------------------------ frames
     def step(self) -> Frame:
@@ -179,45 +303,73 @@ class SceneView:
         now = time.monotonic()
         if now - self._panel_at >= PANEL_EVERY_S:
             self._panel_at = now
-            self._show_panels(frame)
+            self._show_panels(frame, xyz)
         for n in self.session.notices():
             color = {"error": "red", "warning": "yellow"}.get(n.level, "blue")
             self.panels.tell(None, n.title, n.body, color)
         self.frames += 1
         return frame
 
-    def _show_panels(self, frame: Frame) -> None:
+    def _show_panels(self, frame: Frame, xyz: npt.NDArray[np.float64]) -> None:
         state = self.session.state()
         ids = [r.id for r in state.scenario.robots]
         self.panels.run(lambda: self.panels.show_clock(frame, ids))
         self.panels.run(lambda: self.panels.show_progress(state))
+        self.panels.run(lambda: self.panels.show_robot(state, frame))
+        self.panels.run(self.panels.refresh_library)
+        if frame.segment.result is None:
+            self.panels.run(lambda: self.panels.show_plan(state, frame))  # the cold-start progress
+        opts = self.options
+        if opts.follow and opts.selected in ids:
+            self._follow(xyz[ids.index(opts.selected)])
         if self._pair is not None and self._diagram is not None and frame.t != self._marked_t:
             self._marked_t = frame.t
             p = self._diagram.point_at(frame.t - frame.segment.t0)
             img = self._pair.with_marker((p[self._pair.i], p[self._pair.j]))
             self.panels.run(lambda: setattr(self.panels.diagram_image, "image", img))
 
+    def _follow(self, at: npt.NDArray[np.float64]) -> None:
+        """Keep every camera's view direction and distance, its target on the robot."""
+        for client in self.server.get_clients().values():
+            cam = client.camera
+            offset = np.asarray(cam.position) - np.asarray(cam.look_at)
+            cam.look_at = at
+            cam.position = at + offset
+
     def _redraw(self, state: SceneState, frame: Frame, opts_version: int) -> None:
-        with self._lock:
-            opts = dict(self._opts)
         s = state.scenario
-        if s is not self._scenario or opts["colour_by"] != self._colour_by:
-            self._colour_by = opts["colour_by"]
+        if s is not self._scenario:
+            opts = self.panels.show_scenario(s, state)  # the new fleet's view defaults
+            with self._lock:
+                self._opts = opts
+        opts = self.options
+        if s is not self._scenario or opts.colour_by != self._colour_by:
+            self._colour_by = opts.colour_by
             self._draw_scenario(s, state, frame, new=s is not self._scenario)
+        ids = [r.id for r in s.robots]
+        shown = opts.shown(ids)
         self.markers.draw(
             s,
             state.goals,
             self._colors,
             self._corners,
-            labels=s.n_robots <= 24,
-            on_goal=self._on_goal if opts["handles"] else None,
+            labels=opts.robot_labels,
+            on_goal=self._on_goal if opts.handles else None,
+            shown=shown,
         )
+        index = ids.index(opts.selected) if opts.selected in ids else None
+        labelled = [i for i in range(len(ids)) if shown[i]][:LABELS_MAX_ROBOTS] if opts.robot_labels else []
+        if index is not None and index not in labelled:
+            labelled.append(index)
+        self.robots.set_labels(ids, labelled)
+        if index != self.robots.selected:
+            self.robots.select(index)
         self._draw_changes(state, frame)
         self._draw_segment(state, frame)
         self._drawn = (frame.version, opts_version)
 
     def _draw_scenario(self, s: Scenario, state: SceneState, frame: Frame, *, new: bool) -> None:
-        self.map.draw_map(s.grid, self._colour_by)
+        self.map.draw_map(s.grid, self._colour_by or ColourBy.HEIGHT)
         self._corners = self.map.corners if self.map.corners is not None else np.zeros((1, 1))
         if not new:
             return
@@ -230,28 +382,19 @@ class SceneView:
         if s.hidden_obstacles:
             self.robots.draw_sensors(s.sensor_range, xyz)
         self._set_camera(s.grid, s.n_robots)
-        self.panels.run(lambda: self.panels.show_scenario(s, state))
         self._segment = None
 
     def _set_camera(self, grid: GridMap, n_robots: int) -> None:
-        (x0, y0), (x1, y1) = grid.extent
-        span = max(x1 - x0, y1 - y0)
-        if n_robots == 3:  # frame the 3D coordination diagram behind the map too
-            y1 += 0.8 * span
-            span = max(x1 - x0, y1 - y0)
-        # look a little right of the map's centre: the panel covers the right of the window
-        centre = np.array([(x0 + x1) / 2 + 0.12 * span, (y0 + y1) / 2, 0.0])
-        position = centre + np.array([0.0, -0.62 * span, 0.72 * span])
+        position, look_at = camera_pose(grid, n_robots)
         cam = self.server.initial_camera
         cam.position = tuple(position)
-        cam.look_at = tuple(centre)
+        cam.look_at = tuple(look_at)
         for client in self.server.get_clients().values():
             client.camera.position = position
-            client.camera.look_at = centre
+            client.camera.look_at = look_at
 
     def _draw_changes(self, state: SceneState, frame: Frame) -> None:
-        with self._lock:
-            show_hidden = bool(self._opts["hidden"])
+        show_hidden = self.options.hidden
         s = state.scenario
         known = sorted(frame.discovered)
         hidden = [c for c in s.hidden_obstacles if c not in frame.discovered and c not in state.added]
@@ -267,6 +410,7 @@ class SceneView:
         s = state.scenario
         seg = frame.segment
         ids = [r.id for r in s.robots]
+        opts = self.options
         paths = [np.asarray(seg.paths.get(i, np.zeros((0, 2)))) for i in ids]
         diagram, note = _read_diagram(seg)
         conflicts = [diagram.conflict_intervals.get(i, ()) for i in ids] if diagram else None
@@ -274,7 +418,18 @@ class SceneView:
         faded = seg.result is None or not seg.result.solved
         trails = state.timeline.trails(seg)
         self.paths.draw(
-            s.grid, self._corners, paths, self._colors, self.map.sizes, conflicts, cpaths, faded=faded, trails=trails
+            s.grid,
+            self._corners,
+            paths,
+            self._colors,
+            self.map.sizes,
+            conflicts,
+            cpaths,
+            faded=faded,
+            trails=trails,
+            shown=opts.shown(ids),
+            style=opts.path_style,
+            selected=ids.index(opts.selected) if opts.selected in ids else None,
         )
         self._draw_diagram(diagram, note, s)
         self.panels.run(lambda: self.panels.show_plan(state, frame))
@@ -288,9 +443,8 @@ class SceneView:
             return
         pairs = diagram.pairs()
         labels = [f"{diagram.robot_ids[i]} × {diagram.robot_ids[j]}" for i, j in pairs]
-        with self._lock:
-            chosen = self._opts.get("pair")
-            show_3d = bool(self._opts["diagram_3d"])
+        opts = self.options
+        chosen, show_3d = opts.pair, opts.diagram_3d
         i, j = pairs[labels.index(chosen)] if chosen in labels else pairs[0]
         self._pair = pair_image(diagram, i, j)
         index = {r.id: k for k, r in enumerate(s.robots)}
@@ -312,6 +466,55 @@ class SceneView:
             self.panels.diagram_image.image = image
 
         self.panels.run(show)
+
+
+def camera_pose(
+    grid: GridMap, n_robots: int, *, top_down: bool = False, fov: float = 1.3, aspect: float = 1.1
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """A camera ``(position, look_at)`` that frames the whole map (and the 3D coordination diagram behind it
+    for 3 robots), from 55° above the horizon in front, or straight from above (``top_down``).
+
+    ``fov`` is the vertical field of view (rad) and ``aspect`` the visible width / height (the panel covers the
+    right of the window). Steep enough that walls do not hide the lanes between them (corridor-bay)."""
+    (x0, y0), (x1, y1) = grid.extent
+    if n_robots == 3 and not top_down:  # frame the 3D coordination diagram behind the map too
+        y1 += 0.8 * max(x1 - x0, y1 - y0)
+    w, h = x1 - x0, y1 - y0
+    half = np.tan(0.5 * fov)
+    elevation = np.deg2rad(89.0 if top_down else 55.0)
+    # the depth the camera sees shrinks with the elevation: sin(el) of the map's depth faces the camera
+    visible_h = h * np.sin(elevation) + 0.3 * np.cos(elevation) * max(w, h) * 0.2
+    dist = 1.12 * max(0.5 * visible_h / half, 0.5 * w / (half * aspect), 2.0)
+    centre = np.array([(x0 + x1) / 2 + 0.06 * w, (y0 + y1) / 2, 0.0])
+    direction = np.array([0.0, -np.cos(elevation), np.sin(elevation)])
+    return centre + dist * direction, centre
+
+
+def render_frame(client: viser.ClientHandle, timeout: float = 30.0) -> npt.NDArray[np.uint8]:
+    """The client's view as an ``(H, W, 3)`` uint8 image, rendered by its browser at its canvas size (even
+    sides, as video codecs want)."""
+    cam = client.camera
+    h, w = int(cam.image_height), int(cam.image_width)
+    h, w = max(2, h - h % 2), max(2, w - w % 2)
+    img = client.get_render(h, w, transport_format="jpeg", timeout=timeout)
+    return np.ascontiguousarray(img[..., :3])
+
+
+def _wait_for(cond: Callable[[], bool], timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < end:
+        time.sleep(0.01)
+
+
+def _next_name(folder: Path, stem: str, ext: str) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out = folder / f"{stem}-{stamp}.{ext}"
+    k = 1
+    while out.exists():
+        k += 1
+        out = folder / f"{stem}-{stamp}-{k}.{ext}"
+    return out
 
 
 def _read_diagram(seg: Any) -> tuple[Diagram | None, str]:
@@ -376,7 +579,7 @@ def start_scene(
         raise
     try:
         session = Session(service, scen).start()
-        view = SceneView(server, session, library, fps=fps).start()
+        view = SceneView(server, session, library, fps=fps, recordings=settings.recordings_dir).start()
     except BaseException:
         server.stop()
         if own is not None:

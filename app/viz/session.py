@@ -143,6 +143,7 @@ class Session:
         self._installed = 0
         self._dstar: dict[str, DStarLite] = {}
         self._last_tick: float | None = None
+        self._own_jobs: set[str] = set()  # the ids of jobs this scene submitted (find_plan skips them)
         self._w = self._fresh_world(scenario, method)
         self._thread: threading.Thread | None = None
 
@@ -190,9 +191,32 @@ class Session:
         """Move a robot's goal to the centre of the cell holding ``xy``; then replan from now."""
         self._post(self._do_move_goal, robot_id, (float(xy[0]), float(xy[1])))
 
-    def replan(self) -> None:
-        """Re-plan from the current time with the current method and weights."""
-        self._post(self._do_replan, "replan")
+    def replan(self, *, from_start: bool = False) -> None:
+        """Re-plan from the current time (or, ``from_start``, the whole run from t = 0) with the current method
+        and weights."""
+        self._post(self._do_replan, "replan0" if from_start else "replan")
+
+    def find_plan(self, job_id: str | None = None) -> tuple[JobView, Scenario]:
+        """A finished, solved job of the planning service (the REST API's jobs) and its scenario: ``job_id``, or
+        the latest one not submitted by this scene. Raises UnknownJob or InputError."""
+        if job_id is None:
+            done = [
+                v
+                for v in self.service.jobs()
+                if v.id not in self._own_jobs and v.result is not None and v.result.solved
+            ]
+            if not done:
+                raise InputError("no solved plan from the API yet (POST /api/plans)", field="job_id")
+            job_id = max(done, key=lambda v: v.finished or 0.0).id
+        job = self.service.get(job_id)
+        view = job.view()
+        if view.result is None or not view.result.solved:
+            raise InputError(f"job {job_id!r} has no solved plan ({view.state.value})", field="job_id")
+        return view, job.scenario
+
+    def show_plan(self, scenario: Scenario, result: PlanResult, method: str | None = None) -> None:
+        """Show a finished plan (e.g. one computed through the API) from t = 0, without planning again."""
+        self._post(self._do_show_plan, scenario, result, method)
 
     def set_method(self, name: str) -> None:
         with self._lock:
@@ -363,6 +387,21 @@ class Session:
             self._cancel(old.job_id)
         self._do_replan("load")
 
+    def _do_show_plan(self, scenario: Scenario, result: PlanResult, method: str | None) -> None:
+        with self._lock:
+            old = self._w.pending
+            self._gen += 1
+            clock = self._w.clock
+            self._w = self._fresh_world(scenario, method or result.method)
+            self._w.clock.playing, self._w.clock.speed, self._w.clock.loop = clock.playing, clock.speed, clock.loop
+            self._dstar.clear()
+            self._version += 1
+            gen = self._gen
+            self._w.pending = _Pending(gen, None, 0.0, scenario, {})
+        if old is not None and old.job_id is not None:
+            self._cancel(old.job_id)
+        self._install(gen, result, None)
+
     def _do_toggle(self, cell: tuple[int, int]) -> None:
         with self._lock:
             w = self._w
@@ -407,6 +446,11 @@ class Session:
             gen = self._gen
             old = w.pending
             t = w.clock.hold if w.clock.hold is not None else w.clock.t
+            if why == "replan0" or (why in ("edit", "goal") and t >= w.timeline.end > 0 and w.pending is None):
+                # from the start (on request, or an edit after the run ended: show the whole new run)
+                t = w.clock.t = 0.0
+                if why == "replan0":
+                    why = "replan"
             w.clock.hold = t
             for cell in [c for c, (td, _) in w.discovered.items() if td > t]:
                 del w.discovered[cell]  # the timeline after t is replaced, and with it these discoveries
@@ -450,6 +494,7 @@ class Session:
         with self._lock:
             if self._w.pending is not None and self._w.pending.gen == gen:
                 self._w.pending.job_id = job.id
+                self._own_jobs.add(job.id)
                 self._w.status = f"planning with {method}…"
         if gen != self._gen:  # superseded while submitting
             self._cancel(job.id)

@@ -65,12 +65,15 @@ def test_the_scene_of_a_known_plan(server, view_of, lanes):
     body = node(server, "/robots/body")
     np.testing.assert_allclose(body.batched_positions, [[0.5, 1.5, 0.0], [0.5, 4.5, 0.0]], atol=1e-6)
     np.testing.assert_allclose(body.batched_scales[:, :2], [[0.35, 0.35], [0.35, 0.35]], rtol=1e-6)
-    path_a = node(server, "/paths/0").points
-    plan_a = frame.segment.paths["a"]
+    lines = node(server, "/paths/lines")  # every robot's path in one node, robot by robot
+    plan_a, plan_b = frame.segment.paths["a"], frame.segment.paths["b"]
+    assert len(lines.points) == len(plan_a) - 1 + len(plan_b) - 1
+    path_a = lines.points[: len(plan_a) - 1]
     np.testing.assert_allclose(path_a[:, 0, :2], plan_a[:-1], rtol=1e-6)
     np.testing.assert_allclose(path_a[:, 1, :2], plan_a[1:], rtol=1e-6)
-    assert server.scene.get_handle_by_name("/paths/2") is None
-    assert not node(server, "/conflicts/0").visible  # independent ran: no collision regions to show
+    np.testing.assert_array_equal(lines.colors[0, 0], view._colors[0])
+    np.testing.assert_array_equal(lines.colors[-1, 0], view._colors[1])
+    assert not node(server, "/paths/conflicts").visible  # independent ran: no collision regions to show
     np.testing.assert_allclose(node(server, "/markers/goals").batched_positions[:, :2], [[9.5, 1.5], [9.5, 4.5]])
     assert node(server, "/markers/labels/b").text == "b"
     np.testing.assert_allclose(node(server, "/goal_handles/a").position[:2], [9.5, 1.5])
@@ -98,12 +101,15 @@ def test_collision_regions_and_the_2d_diagram_come_from_the_diagnostics(server, 
     frame = view.step()
     diag = frame.segment.diagnostics
     assert diag is not None and diag["regions"]
-    hot = node(server, "/conflicts/0")
+    hot = node(server, "/paths/conflicts")
     assert hot.visible
     ((s0, s1),) = diag["conflict_intervals"]["a"]
     # robot a drives along y = 2.5 from x = 0.5: the highlighted stretch is exactly [0.5 + s0, 0.5 + s1]
-    np.testing.assert_allclose(hot.points[[0, -1], [0, 1], 0], [0.5 + s0, 0.5 + s1], rtol=1e-6)
-    np.testing.assert_allclose(hot.points[..., 1], 2.5, rtol=1e-6)
+    pts = hot.points
+    mine = np.all(np.abs(pts[..., 1] - 2.5) < 1e-6, axis=1) & (np.abs(pts[:, 0, 0] - pts[:, 1, 0]) > 1e-9)
+    a_hot = pts[mine]  # robot a's stretches come first and run along x; robot b's along y
+    np.testing.assert_allclose(a_hot[[0, -1], [0, 1], 0], [0.5 + s0, 0.5 + s1], rtol=1e-6)
+    assert mine[: len(a_hot)].all()
     assert view.panels.diagram_image.visible and view.panels.diagram_image.image.shape[2] == 3
     assert "1 collision region(s) over 2 robots" in view.panels.diagram_note.content
     assert server.scene.get_handle_by_name("/diagram") is None  # 2 robots: the diagram is the 2D panel
@@ -132,7 +138,8 @@ def test_a_click_in_obstacle_mode_adds_an_obstacle_and_the_paths_avoid_it(server
     np.testing.assert_array_equal(edits.batched_colors, [ADDED_RGB])
     cells = lanes.grid.world_to_cell(frame.segment.paths["a"])
     assert not np.any(np.all(cells == [1, 6], axis=1))
-    np.testing.assert_allclose(node(server, "/paths/0").points[-1, 1, :2], [9.5, 1.5], rtol=1e-6)
+    n_a = len(frame.segment.paths["a"]) - 1
+    np.testing.assert_allclose(node(server, "/paths/lines").points[n_a - 1, 1, :2], [9.5, 1.5], rtol=1e-6)
     # clicking the orange box's top removes it again
     view._on_click(SimpleNamespace(ray_origin=(6.5, 1.5, 20.0), ray_direction=(0.0, 0.0, -1.0)))
     assert session.wait_idle(30)
@@ -195,11 +202,9 @@ def test_the_coordination_planners_own_diagnostics_are_drawn(server, view_of, cr
     assert seg.result.solved and seg.result.method == "coordination"
     diag = seg.diagnostics
     assert diag is not None and diag["regions"]
-    for k, rid in enumerate(["a", "b"]):
-        hot = node(server, f"/conflicts/{k}")
-        assert hot.visible == bool(diag["conflict_intervals"][rid])
+    assert diag["conflict_intervals"]["a"]
     (s0, _), *_ = diag["conflict_intervals"]["a"]
-    hot = node(server, "/conflicts/0").points
+    hot = node(server, "/paths/conflicts").points
     np.testing.assert_allclose(hot[0, 0, :2], [0.5 + s0, 2.5], atol=1e-6)  # robot a drives along y = 2.5 from x = 0.5
     assert "collision region(s) over 2 robots" in view.panels.diagram_note.content
     assert view.panels.diagram_image.visible
