@@ -276,7 +276,7 @@ def browser_fps(names: list[str], seconds: float, warm_s: float = 8.0) -> dict[s
                 )
                 page = ctx.new_page()
                 page.goto(handle.url)
-                page.get_by_role("button", name="Replan").wait_for(timeout=60_000)
+                page.get_by_role("button", name="Replan", exact=True).wait_for(timeout=60_000)
                 time.sleep(warm_s)  # the scene arrives and the first frames compile their shaders
                 out[name] = float(page.evaluate(RAF_JS, 1000.0 * seconds))
                 ctx.close()

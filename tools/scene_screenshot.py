@@ -67,7 +67,7 @@ def main() -> int:
                 )
                 page = ctx.new_page()
                 page.goto(handle.url)
-                page.get_by_role("button", name="Replan").wait_for(timeout=30_000)
+                page.get_by_role("button", name="Replan", exact=True).wait_for(timeout=30_000)
                 time.sleep(2)
                 for button in page.locator(".mantine-Notification-root button").all():
                     button.click()  # the "software WebGL rendering" notice

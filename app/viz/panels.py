@@ -55,21 +55,22 @@ LIBRARY_EVERY_S = 2.0  # how often the picker looks for scenarios saved through 
 NO_ROBOT = "—"
 
 
-def _swatch(rgb: tuple[int, int, int], shape: str = "square") -> str:
+def _swatch(rgb: Any, shape: str = "square") -> str:
+    r, g, b = (int(v) for v in rgb)
     radius = "50%" if shape == "dot" else "2px"
     height = "3px" if shape == "line" else "10px"
     return (
         f'<span style="display:inline-block;width:12px;height:{height};border-radius:{radius};'
-        f'background:rgb{tuple(rgb)};margin:0 3px 1px 8px;vertical-align:middle"></span>'
+        f'background:rgb({r},{g},{b});margin:0 3px 1px 8px;vertical-align:middle"></span>'
     )
 
 
 def legend_html(hidden: bool, diagram: bool) -> str:
     """The legend under the hint line: what each colour in the scene means (ghosts and diagram when shown)."""
     items = [
-        (_swatch(tuple(StateColors[0]), "dot"), "moving"),
-        (_swatch(tuple(StateColors[1]), "dot"), "halted"),
-        (_swatch(tuple(StateColors[2]), "dot"), "arrived"),
+        (_swatch(StateColors[0], "dot"), "moving"),
+        (_swatch(StateColors[1], "dot"), "halted"),
+        (_swatch(StateColors[2], "dot"), "arrived"),
         (_swatch(CONFLICT_RGB, "line"), "collision stretch"),
         (_swatch(OBSTACLE_RGB), "map"),
         (_swatch(ADDED_RGB), "yours"),
@@ -178,7 +179,7 @@ class Panels:
 
     def _build_playback(self, gui: viser.GuiApi) -> None:
         with gui.add_folder("Playback"):
-            self.demo = gui.add_button_group("Demo", ("⏮ t = 0", "◀ step", "▶ step"))
+            self.demo = gui.add_button_group("Demo", ("Reset t = 0", "◀ step", "▶ step"))
             self.play = gui.add_checkbox("Play", True)
             self.loop = gui.add_checkbox("Loop", False)
             self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.05, initial_value=0.0)
@@ -256,7 +257,7 @@ class Panels:
             ("Play / pause", "space", lambda: self.session.play(not self.session.state().playback.playing)),
             ("Step back", "arrowleft", lambda: self._demo("◀ step")),
             ("Step forward", "arrowright", lambda: self._demo("▶ step")),
-            ("Reset to t = 0", "R", lambda: self._demo("⏮ t = 0")),
+            ("Reset to t = 0", "R", lambda: self._demo("Reset t = 0")),
         )
         self.commands = []
         for label, key, fn in keys:
@@ -278,7 +279,7 @@ class Panels:
         self._set(selected=robot_id)
 
     def _demo(self, which: str) -> None:
-        if which.startswith("⏮"):
+        if which.startswith("Reset"):
             self.session.play(False)
             self.session.seek(0.0)
         else:

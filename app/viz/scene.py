@@ -41,6 +41,7 @@ __all__ = ["SceneHandle", "SceneView", "camera_pose", "render_frame", "start_sce
 
 log = logging.getLogger(__name__)
 
+PANEL_SHARE = 0.26  # the GUI panel covers about this share of the window's width, on the right
 PANEL_EVERY_S = 0.2  # clock, robot table, progress and diagram marker: 5 Hz is plenty for text
 
 
@@ -194,9 +195,13 @@ class SceneView:
         clients = [client] if client is not None else list(self.server.get_clients().values())
         s = self._scenario
         if action in (ViewAction.FIT, ViewAction.TOP_DOWN) and s is not None:
-            position, look_at = camera_pose(s.grid, s.n_robots, top_down=action is ViewAction.TOP_DOWN)
             for c in clients:
-                c.camera.position, c.camera.look_at = position, look_at
+                cam = c.camera
+                aspect = cam.image_width / cam.image_height if cam.image_height else 1.6
+                position, look_at = camera_pose(
+                    s.grid, s.n_robots, top_down=action is ViewAction.TOP_DOWN, fov=cam.fov, aspect=aspect
+                )
+                cam.position, cam.look_at = position, look_at
         elif action is ViewAction.SNAPSHOT:
             for c in clients:
                 threading.Thread(target=self._snapshot, args=(c,), name="fleetplan-snapshot", daemon=True).start()
@@ -389,9 +394,7 @@ class SceneView:
         cam = self.server.initial_camera
         cam.position = tuple(position)
         cam.look_at = tuple(look_at)
-        for client in self.server.get_clients().values():
-            client.camera.position = position
-            client.camera.look_at = look_at
+        self.act(ViewAction.FIT, None)  # every connected client, for its own window size
 
     def _draw_changes(self, state: SceneState, frame: Frame) -> None:
         show_hidden = self.options.hidden
@@ -469,25 +472,43 @@ class SceneView:
 
 
 def camera_pose(
-    grid: GridMap, n_robots: int, *, top_down: bool = False, fov: float = 1.3, aspect: float = 1.1
+    grid: GridMap, n_robots: int, *, top_down: bool = False, fov: float = np.deg2rad(75.0), aspect: float = 1.6
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """A camera ``(position, look_at)`` that frames the whole map (and the 3D coordination diagram behind it
-    for 3 robots), from 55° above the horizon in front, or straight from above (``top_down``).
+    for 3 robots) in the part of the window left of the panel, or looks straight down (``top_down``).
 
-    ``fov`` is the vertical field of view (rad) and ``aspect`` the visible width / height (the panel covers the
-    right of the window). Steep enough that walls do not hide the lanes between them (corridor-bay)."""
+    ``fov`` is the vertical field of view (rad, viser's default) and ``aspect`` the window's width / height;
+    the panel covers the right ~26 % of it. Grid maps are seen from 72° above the horizon, steep enough that
+    1 m walls do not hide the 1 m lanes between them (corridor-bay); terrain from 50°, to show its relief."""
     (x0, y0), (x1, y1) = grid.extent
-    if n_robots == 3 and not top_down:  # frame the 3D coordination diagram behind the map too
+    diagram = n_robots == 3 and not top_down
+    if diagram:  # frame the 3D coordination diagram behind the map too
         y1 += 0.8 * max(x1 - x0, y1 - y0)
-    w, h = x1 - x0, y1 - y0
-    half = np.tan(0.5 * fov)
-    elevation = np.deg2rad(89.0 if top_down else 55.0)
-    # the depth the camera sees shrinks with the elevation: sin(el) of the map's depth faces the camera
-    visible_h = h * np.sin(elevation) + 0.3 * np.cos(elevation) * max(w, h) * 0.2
-    dist = 1.12 * max(0.5 * visible_h / half, 0.5 * w / (half * aspect), 2.0)
-    centre = np.array([(x0 + x1) / 2 + 0.06 * w, (y0 + y1) / 2, 0.0])
-    direction = np.array([0.0, -np.cos(elevation), np.sin(elevation)])
-    return centre + dist * direction, centre
+    tan_half = np.tan(0.5 * fov)
+    el = 89.5 if top_down else 55.0 if diagram else 50.0 if grid.heightmap is not None else 72.0
+    elevation = np.deg2rad(el)
+    top = scene_scale(grid)["obstacle_height"] if grid.heightmap is None else float(np.max(grid.heightmap))
+    box = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (0.0, top)])
+    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
+    back = np.array([0.0, -np.cos(elevation), np.sin(elevation)])  # from the target towards the camera
+    right = np.array([1.0, 0.0, 0.0])
+    up = np.cross(right, -back)
+    dist = 0.5 * max(x1 - x0, y1 - y0) / tan_half
+    for _ in range(200):  # back off until the map's box is inside the free part of the window, with a margin
+        aim = centre + np.array([PANEL_SHARE * dist * tan_half * aspect, 0.0, 0.0])
+        rel = box - (aim + dist * back)
+        depth = -(rel @ back)
+        u = (rel @ right) / depth / (tan_half * aspect)
+        v = (rel @ up) / depth / tan_half
+        if (
+            np.all(depth > 0)
+            and np.all(np.abs(v) <= 0.92)
+            and np.all(u >= -0.95)
+            and np.all(u <= 0.95 - 2 * PANEL_SHARE)
+        ):
+            break
+        dist *= 1.04
+    return aim + dist * back, aim
 
 
 def render_frame(client: viser.ClientHandle, timeout: float = 30.0) -> npt.NDArray[np.uint8]:

@@ -74,7 +74,7 @@ def page(scene):
         )
         pg = ctx.new_page()
         pg.goto(scene.url)
-        pg.get_by_role("button", name="Replan").wait_for(timeout=30_000)
+        pg.get_by_role("button", name="Replan", exact=True).wait_for(timeout=30_000)
         yield pg
         ctx.close()
 
@@ -155,7 +155,7 @@ def test_the_page_loads_and_renders_map_paths_robots_and_panels(scene, page, sho
 
 def test_clicking_replan_produces_a_new_plan(scene, page):
     before = scene.session.plans_installed
-    page.get_by_role("button", name="Replan").click()
+    page.get_by_role("button", name="Replan", exact=True).click()
     _wait(lambda: scene.session.plans_installed > before, what="a new plan")
     assert scene.session.state().timeline.current.result.solved
 
@@ -208,13 +208,14 @@ def test_a_click_in_add_obstacle_mode_adds_an_obstacle_the_new_paths_avoid(scene
 def test_a_second_client_sees_the_same_scene(scene, page, shots):
     audience = page.context.new_page()
     audience.goto(scene.url)
-    audience.get_by_role("button", name="Replan").wait_for(timeout=30_000)
+    audience.get_by_role("button", name="Replan", exact=True).wait_for(timeout=30_000)
     _wait(lambda: len(scene.server.get_clients()) == 2, what="the second client")
     m = scene.session.state().timeline.current.result.metrics
     audience.get_by_text(f"makespan {m.makespan:.2f} s").wait_for(timeout=10_000)  # the same plan
     assert audience.get_by_label("Add obstacle mode").is_checked()  # the same panels
     scene.session.seek(2.0)
     want = f"t = {2.0:.2f} s"
+    audience.screenshot(path=str(shots / "audience-before.png"))
     audience.get_by_text(want).first.wait_for(timeout=10_000)  # one clock for everyone
     page.get_by_text(want).first.wait_for(timeout=10_000)
     time.sleep(4)

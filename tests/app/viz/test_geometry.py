@@ -154,3 +154,17 @@ def test_any_downward_ray_on_a_flat_free_map_picks_the_cell_it_reaches_the_floor
     assert hit is not None
     assert hit.cell == tuple(int(v) for v in g.world_to_cell([x, y]))
     np.testing.assert_allclose(hit.point, [x, y, 0.0], atol=1e-6)
+
+
+def test_robot_colours_stay_clear_of_the_collision_region_red():
+    from app.viz.layers import CONFLICT_RGB
+
+    cols = geo.robot_colors(120).astype(float) / 255.0
+    mx, mn = cols.max(1), cols.min(1)
+    r, g, b = cols.T
+    d = np.where(mx > mn, mx - mn, 1.0)
+    hue = np.where(mx == r, (g - b) / d % 6, np.where(mx == g, (b - r) / d + 2, (r - g) / d + 4)) / 6.0
+    red_like = (np.minimum(hue, 1 - hue) < 0.05) & ((mx - mn) / np.maximum(mx, 1e-9) > 0.5)
+    assert not red_like.any()
+    dist = np.linalg.norm(geo.robot_colors(120).astype(float) - np.array(CONFLICT_RGB), axis=1)
+    assert dist.min() > 80

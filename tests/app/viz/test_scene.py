@@ -208,3 +208,115 @@ def test_the_coordination_planners_own_diagnostics_are_drawn(server, view_of, cr
     np.testing.assert_allclose(hot[0, 0, :2], [0.5 + s0, 2.5], atol=1e-6)  # robot a drives along y = 2.5 from x = 0.5
     assert "collision region(s) over 2 robots" in view.panels.diagram_note.content
     assert view.panels.diagram_image.visible
+
+
+def _labels(server):
+    return sorted(
+        name for name, h in server.scene._handle_from_node_name.items() if isinstance(h, viser.LabelHandle)
+    )
+
+
+def test_switching_scenarios_leaves_nothing_of_the_old_one(server, view_of, three, lanes):
+    view, session = view_of(three)
+    view.step()
+    before = _labels(server)
+    assert "/markers/labels/c" in before and "/robots/labels/c" in before
+    assert any(n.startswith("/diagram/labels/") for n in before)
+    view.set_options(selected="c", robot_filter="c")
+    session.load(lanes)
+    assert session.wait_idle(30)
+    view.step()
+    assert _labels(server) == ["/markers/labels/a", "/markers/labels/b", "/robots/labels/a", "/robots/labels/b"]
+    assert server.scene.get_handle_by_name("/diagram") is None
+    assert view.options.selected is None and view.options.robot_filter == ""  # no selection carried over
+    assert view.robots.ring is None
+    assert sorted(view.markers.handles) == ["a", "b"]
+
+
+def test_large_fleets_get_no_gizmos_and_thin_paths_and_handles_do_not_carry_over(server, view_of, lanes):
+    rows = ["." * 20] * 16
+    robots = tuple(Robot(f"r{i}", (0.5, i + 0.5), (19.5, i + 0.5), 0.35) for i in range(0, 16, 2))
+    fleet = Scenario("fleet", grid_from_rows(rows), robots, method="independent")
+    view, session = view_of(lanes)
+    assert view.options.handles and view.panels.handles.value
+    session.load(fleet)
+    assert session.wait_idle(30)
+    view.step()
+    assert not view.options.handles and not view.panels.handles.value
+    assert view.markers.handles == {}
+    view.set_options(handles=True)
+    view.step()
+    assert len(view.markers.handles) == 8
+    session.load(lanes)  # a small fleet again: its own default (on), whatever was ticked before
+    assert session.wait_idle(30)
+    view.step()
+    assert view.options.handles and sorted(view.markers.handles) == ["a", "b"]
+    session.load(fleet)
+    assert session.wait_idle(30)
+    view.step()
+    assert view.markers.handles == {}
+
+
+def test_a_filter_or_the_selection_limits_the_drawn_paths(server, view_of, three):
+    view, _ = view_of(three)
+    frame = view.step()
+    n_seg = {rid: len(frame.segment.paths[rid]) - 1 for rid in "abc"}
+    assert len(node(server, "/paths/lines").points) == sum(n_seg.values())
+    view.set_options(robot_filter="b, c")
+    view.step()
+    assert len(node(server, "/paths/lines").points) == n_seg["b"] + n_seg["c"]
+    assert len(node(server, "/markers/goals").batched_positions) == 2
+    assert _labels(server).count("/markers/labels/a") == 0
+    view.set_options(robot_filter="", selected="a", only_selected=True)
+    view.step()
+    assert len(node(server, "/paths/lines").points) == n_seg["a"]
+
+
+def test_clicking_a_robot_selects_it_and_the_panel_tells_its_arrival_and_method(server, view_of, lanes):
+    view, session = view_of(lanes)
+    frame = view.step()
+    view.robots.on_pick(1)
+    view.step()
+    view._show_panels(frame, np.zeros((2, 3)))
+    assert view.options.selected == "b" and view.panels.robot.value == "b"
+    assert view.robots.ring is not None and view.robots.selected == 1
+    traj = frame.segment.result.trajectories[1]
+    info = view.panels.robot_info.content
+    assert f"arrives at t = {traj.arrival_time:.2f} s" in info and "**independent**" in info
+    assert "idle 0.00 s" in info  # a free lane: no waiting
+
+
+def test_the_camera_frames_every_shipped_map(server):
+    from app.viz.scene import camera_pose
+
+    catalog = MapCatalog(catalog_dirs())
+    for name in catalog.scenario_names():
+        scen = ScenarioLibrary(catalog, ScenarioStore(":memory:")).resolve(name)
+        pos, look = camera_pose(scen.grid, scen.n_robots)
+        fwd = (look - pos) / np.linalg.norm(look - pos)
+        right = np.cross(fwd, [0, 0, 1.0])
+        right /= np.linalg.norm(right)
+        up = np.cross(right, fwd)
+        (x0, y0), (x1, y1) = scen.grid.extent
+        corners = np.array([[x, y, 0.0] for x in (x0, x1) for y in (y0, y1)])
+        rel = corners - pos
+        depth = rel @ fwd
+        u = (rel @ right) / depth / np.tan(np.deg2rad(37.5)) / 1.6  # -1..1 across the window
+        v = (rel @ up) / depth / np.tan(np.deg2rad(37.5))
+        assert np.all(depth > 0), name
+        assert np.all(np.abs(v) <= 1.0) and np.all(u >= -1.0) and np.all(u <= 1.0 - 2 * 0.26 + 1e-6), name
+        if scen.grid.heightmap is None and scen.n_robots != 3:
+            assert np.degrees(np.arcsin(-fwd[2])) >= 70.0, name  # 1 m walls do not hide 1 m lanes
+    top, look = camera_pose(scen.grid, 2, top_down=True)
+    assert np.degrees(np.arcsin((top - look)[2] / np.linalg.norm(top - look))) > 89.0
+
+
+def test_the_panels_do_not_import_the_scene():
+    import ast
+    from pathlib import Path
+
+    import app.viz.panels as panels
+
+    tree = ast.parse(Path(panels.__file__).read_text())
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    assert "scene" not in imported and "app.viz.scene" not in imported

@@ -7,7 +7,7 @@ import pytest
 
 from app.viz.session import Session
 from app.viz.timeline import MotionState
-from planner import Robot, Scenario, load_scenario, scenario_from_dict, scenario_to_dict, validate_plan
+from planner import FleetplanError, Robot, Scenario, load_scenario, scenario_from_dict, scenario_to_dict, validate_plan
 from tests.planner.helpers import ascii_grid, cell_xy
 
 
@@ -261,3 +261,52 @@ def test_a_robot_cut_off_by_a_discovery_waits_and_the_others_go_on(session_of):
     f = s.tick(now + 0.1)
     assert list(f.states) == [MotionState.HALTED, MotionState.ARRIVED]  # a has not arrived
     assert any(n.title == "No way to the goal" and "a" in n.body for n in s.notices())
+
+
+def test_replan_from_t0_plans_the_whole_run_again(session_of, lanes):
+    s = session_of(lanes)
+    s.play(False)
+    s.seek(3.0)
+    s.toggle_obstacle((1, 6))  # spliced in at t = 3
+    assert s.wait_idle(30)
+    assert _plan(s).t0 == pytest.approx(3.0)
+    s.set_method("fake-coordination")
+    s.replan(from_start=True)
+    assert s.wait_idle(30)
+    st = s.state()
+    seg = _plan(s)
+    assert len(st.timeline.segments) == 1 and seg.t0 == 0.0 and st.playback.t == 0.0
+    assert seg.result.method == "fake-coordination"
+    edited = lanes.replace(grid=lanes.grid.with_cells([(1, 6)], True))
+    validate_plan(edited, seg.result)  # from the original starts, around the obstacle
+
+
+def test_an_edit_after_the_run_ended_replans_from_t0(session_of, lanes):
+    """Removing the last obstacle once every robot has arrived used to show a plan of nothing (Γ 0, makespan 0)."""
+    s = session_of(lanes)
+    s.play(False)
+    s.toggle_obstacle((1, 6))
+    assert s.wait_idle(30)
+    s.seek(1e9)  # the end of the run
+    s.toggle_obstacle((1, 6))  # removed again
+    assert s.wait_idle(30)
+    seg = _plan(s)
+    assert seg.t0 == 0.0 and seg.result.metrics.makespan > 5.0
+    validate_plan(lanes, seg.result)
+
+
+def test_a_plan_from_the_api_opens_by_job_id_or_as_the_latest(session_of, service, lanes, crossing):
+    s = session_of(lanes)
+    with pytest.raises(FleetplanError):
+        s.find_plan("no-such-job")
+    job = service.solve(crossing, "independent")
+    view, scen = s.find_plan()  # the latest job that is not the scene's own
+    assert view.id == job.id and scen.name == crossing.name
+    assert s.find_plan(job.id)[0].id == job.id
+    s.show_plan(scen, view.result, view.method)
+    assert s.wait_idle(30)
+    st = s.state()
+    assert st.scenario is scen and st.method == "independent"
+    seg = _plan(s)
+    assert seg.result is view.result and seg.t0 == 0.0
+    np.testing.assert_allclose(seg.paths["a"], view.result.trajectories[0].xy)
