@@ -212,7 +212,7 @@ class Panels:
         with gui.add_folder("Camera"):
             self.camera = gui.add_button_group("View", (ViewAction.FIT.value, ViewAction.TOP_DOWN.value))
             self.follow = gui.add_checkbox("Follow the selected robot", False)
-        with gui.add_folder("Record", expand_by_default=False):
+        with gui.add_folder("Record"):
             self.record_format = gui.add_dropdown("Format", [f.value for f in RecordFormat])
             self.record_seconds = gui.add_slider("Seconds", min=1.0, max=120.0, step=1.0, initial_value=10.0)
             self.record_fps = gui.add_slider("Frames / s", min=2.0, max=30.0, step=1.0, initial_value=10.0)
