@@ -19,8 +19,8 @@ robots; ``speedup`` = naive / batched frame time.
 
 4. ``browser``: the frame rate a real browser draws the whole scene at: headless Debian chromium (SwiftShader
    WebGL, the browser tests' settings) counts ``requestAnimationFrame`` callbacks over ``--seconds`` s while the
-   robots drive (looping), for the 3-robot ``crossing`` and the 100-robot ``warehouse-100``, one after the other
-   in this run. Target: warehouse-100 ≥ 80 % of crossing (``fps_ratio``).
+   robots drive (looping), for the 3-robot ``crossing`` and the 100-robot ``warehouse-100``, in alternating
+   rounds in this run (median of 3 each). Target: warehouse-100 ≥ 80 % of crossing (``fps_ratio``).
 
 Run: ``python benchmarks/bench_viz.py [--robots 50] [--frames 300] [--no-browser] [--json]``; with ``--json`` the
 last line is a JSON object.
@@ -249,40 +249,45 @@ RAF_JS = """(ms) => new Promise((done) => {
 })"""
 
 
-def browser_fps(names: list[str], seconds: float, warm_s: float = 8.0) -> dict[str, float]:
-    """requestAnimationFrame callbacks per second in headless chromium, one fresh scene and page per scenario
-    (planned, robots driving in a loop), measured one after the other on the same machine."""
+def browser_fps(names: list[str], seconds: float, rounds: int = 3, warm_s: float = 8.0) -> dict[str, float]:
+    """requestAnimationFrame callbacks per second in headless chromium: one scene per scenario (planned, robots
+    driving in a loop), measured in alternating rounds (a fresh page each time, one page open at a time) so that
+    a change in the machine's load hits both alike; the median round per scenario."""
     from playwright.sync_api import sync_playwright
 
     from app.viz.headless import CHROMIUM, CHROMIUM_ARGS
 
-    out: dict[str, float] = {}
+    samples: dict[str, list[float]] = {name: [] for name in names}
     tmp = Path(tempfile.mkdtemp())
-    settings = Settings(viz_port=0, workers=1, db_path=tmp / "s.sqlite3")
+    settings = Settings(viz_port=0, workers=1, db_path=tmp / "s.sqlite3", recordings_dir=tmp / "rec")
     with PlanningService(settings) as service, sync_playwright() as p:
         service.wait_ready(300)
-        for name in names:
-            handle = start_scene(service, settings.model_copy(update={"default_scenario": name}))
-            try:
-                handle.session.wait_idle(120)
-                handle.session.set_loop(True)
-                handle.session.play(True)
-                ctx = p.chromium.launch_persistent_context(
-                    str(tmp / f"chromium-{name}"),
-                    executable_path=str(CHROMIUM),
-                    headless=True,
-                    args=CHROMIUM_ARGS,
-                    viewport={"width": 1280, "height": 800},
-                )
-                page = ctx.new_page()
-                page.goto(handle.url)
-                page.get_by_role("button", name="Replan", exact=True).wait_for(timeout=60_000)
-                time.sleep(warm_s)  # the scene arrives and the first frames compile their shaders
-                out[name] = float(page.evaluate(RAF_JS, 1000.0 * seconds))
-                ctx.close()
-            finally:
-                handle.close()
-    return out
+        handles = {name: start_scene(service, settings.model_copy(update={"default_scenario": name})) for name in names}
+        try:
+            for h in handles.values():
+                h.session.wait_idle(120)
+                h.session.set_loop(True)
+                h.session.play(True)
+            ctx = p.chromium.launch_persistent_context(
+                str(tmp / "chromium"),
+                executable_path=str(CHROMIUM),
+                headless=True,
+                args=CHROMIUM_ARGS,
+                viewport={"width": 1280, "height": 800},
+            )
+            for _ in range(rounds):
+                for name, h in handles.items():
+                    page = ctx.new_page()
+                    page.goto(h.url)
+                    page.get_by_role("button", name="Replan", exact=True).wait_for(timeout=60_000)
+                    time.sleep(warm_s)  # the scene arrives and the first frames compile their shaders
+                    samples[name].append(float(page.evaluate(RAF_JS, 1000.0 * seconds)))
+                    page.close()
+            ctx.close()
+        finally:
+            for h in handles.values():
+                h.close()
+    return {name: statistics.median(v) for name, v in samples.items()}
 
 
 if __name__ == "__main__":

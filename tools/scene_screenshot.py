@@ -6,11 +6,13 @@ the "software WebGL" notice and saves the page::
 
     python tools/scene_screenshot.py --scenario crossing --time 6 --out docs/screenshot.png
     python tools/scene_screenshot.py --scenario arena --obstacle 9,5 --edit-at 2 --time 5.5
+    python tools/scene_screenshot.py --all docs/scenarios --time-share 0.4   # every shipped scenario, small PNGs
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import tempfile
 import time
@@ -35,7 +37,12 @@ def main() -> int:
     ap.add_argument("--width", type=int, default=1400)
     ap.add_argument("--height", type=int, default=860)
     ap.add_argument("--wait", type=float, default=10.0, help="seconds to let the software renderer draw")
+    ap.add_argument("--all", metavar="DIR", help="one small PNG per shipped scenario into DIR (one scene, reloaded)")
+    ap.add_argument("--time-share", type=float, default=0.4, help="with --all: pause at this share of the run")
+    ap.add_argument("--thumb-width", type=int, default=900, help="with --all: width of the PNGs")
     args = ap.parse_args()
+    if args.all:
+        return shoot_all(args)
 
     tmp = Path(tempfile.mkdtemp())
     settings = Settings(viz_port=0, workers=1, default_scenario=args.scenario, db_path=tmp / "s.sqlite3")
@@ -78,6 +85,55 @@ def main() -> int:
             state = handle.session.state()
             result = state.timeline.current.result
             print(f"{args.out}: scenario {state.scenario.name}, {result.method if result else '-'}: {state.status}")
+        finally:
+            handle.close()
+    return 0
+
+
+def shoot_all(args: argparse.Namespace) -> int:
+    """Every shipped scenario in turn in one scene and one page: planned, paused at ``--time-share`` of its
+    run, screenshotted and scaled down to ``--thumb-width``."""
+    from PIL import Image
+
+    from app.catalog import MapCatalog, catalog_dirs
+
+    out = Path(args.all)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp())
+    names = MapCatalog(catalog_dirs()).scenario_names()
+    settings = Settings(viz_port=0, workers=1, default_scenario=names[0], db_path=tmp / "s.sqlite3")
+    with PlanningService(settings) as service, sync_playwright() as p:
+        handle = start_scene(service, settings)
+        try:
+            ctx = p.chromium.launch_persistent_context(
+                str(tmp / "chromium"),
+                executable_path=str(CHROMIUM),
+                headless=True,
+                args=CHROMIUM_ARGS,
+                viewport={"width": args.width, "height": args.height},
+            )
+            page = ctx.new_page()
+            page.goto(handle.url)
+            page.get_by_role("button", name="Replan", exact=True).wait_for(timeout=60_000)
+            for name in names:
+                handle.session.load(handle.view.panels.library.resolve(name))
+                handle.session.wait_idle(120)
+                state = handle.session.state()
+                handle.session.play(False)
+                handle.session.seek(args.time_share * state.timeline.end)
+                time.sleep(2)
+                for button in page.locator(".mantine-Notification-root button").all():
+                    with contextlib.suppress(Exception):
+                        button.click(timeout=2_000)
+                time.sleep(args.wait)
+                shot = tmp / f"{name}.png"
+                page.screenshot(path=str(shot))
+                img = Image.open(shot).convert("RGB")
+                h = round(img.height * args.thumb_width / img.width)
+                img.resize((args.thumb_width, h), Image.LANCZOS).save(out / f"{name}.png", optimize=True)
+                result = handle.session.state().timeline.current.result
+                print(f"{out / name}.png: {result.method if result else '-'}: {handle.session.state().status}")
+            ctx.close()
         finally:
             handle.close()
     return 0

@@ -38,6 +38,7 @@ HIDDEN_RGB = (150, 60, 200)
 CONFLICT_RGB = (230, 30, 30)
 CURVE_RGB = (30, 90, 200)
 SELECTED_RGB = (255, 210, 0)
+LARGE_FLEET = 24  # above this many robots: thin paths, small goal markers, low-poly robots
 
 #: Status-light colour per :class:`MotionState` (moving, halted, arrived).
 StateColors = np.array([[40, 200, 70], [250, 170, 20], [70, 120, 255]], dtype=np.uint8)
@@ -242,7 +243,7 @@ class MarkerLayer:
         starts = np.array([r.start for r in scenario.robots])
         cyl_v, cyl_f = geo.cylinder_mesh(32)
         zs = geo.ground_height(grid, starts, corners)
-        small = n > 24
+        small = n > LARGE_FLEET
         self.scene.add_batched_meshes_simple(
             "/markers/starts",
             cyl_v,
@@ -256,7 +257,7 @@ class MarkerLayer:
             visible=not small,
         )
         self._z = geo.ground_height(grid, goals, corners)
-        cone = _cone()
+        cone = _cone(8 if small else 24)
         k = np.flatnonzero(shown_arr)
         height = (0.3 if small else 2.2) * radii[k]
         width = (0.45 if small else 1.0) * radii[k]
@@ -336,10 +337,10 @@ class MarkerLayer:
             h.visible = visible
 
 
-def _cone() -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+def _cone(sections: int = 24) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     import trimesh
 
-    m = trimesh.creation.cone(radius=1.0, height=1.0, sections=24)
+    m = trimesh.creation.cone(radius=1.0, height=1.0, sections=sections)
     return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
 
 
@@ -375,8 +376,10 @@ class RobotLayer:
         self.set_labels([], [])
         self.select(None)
         self._radii = np.asarray(radii, dtype=np.float64)
+        # a large fleet: fewer triangles and no shadow pass for the robots (software renderers are fill-bound)
+        large = n > LARGE_FLEET
         self._height = np.maximum(0.12, 0.6 * radii)
-        cyl_v, cyl_f = geo.cylinder_mesh(32)
+        cyl_v, cyl_f = geo.cylinder_mesh(12 if large else 32)
         self.body = self.scene.add_batched_meshes_simple(
             "/robots/body",
             cyl_v,
@@ -386,6 +389,7 @@ class RobotLayer:
             batched_scales=np.column_stack([radii, radii, self._height]),
             batched_colors=colors,
             lod="off",
+            cast_shadow=not large,
         )
 
         @self.body.on_click
@@ -393,7 +397,7 @@ class RobotLayer:
             if event.instance_index is not None and self.on_pick is not None:
                 self.on_pick(int(event.instance_index))
 
-        ball = _sphere()
+        ball = _sphere(0 if large else 2)
         self._light_z = self._height + 0.3 * radii
         self.light = self.scene.add_batched_meshes_simple(
             "/robots/light",
@@ -472,10 +476,10 @@ class RobotLayer:
         )
 
 
-def _sphere() -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+def _sphere(subdivisions: int = 2) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     import trimesh
 
-    m = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+    m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
     return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
 
 

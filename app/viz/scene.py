@@ -255,8 +255,10 @@ class SceneView:
                 else:
                     self.step()
                 frames.append(render_frame(client))
+                log.debug("recorded frame %d at t = %.2f (clock %.2f)", k, t, self.session.state().playback.t)
                 note.content = f"recording: frame {k + 1} of {n} (t = {t:.2f} s)"
         except (TimeoutError, RuntimeError) as exc:
+            log.warning("recording stopped: %s", exc)
             note.content = ""
             self.panels.tell(client, "Recording stopped", f"the browser sent no image: {exc}", "red")
             return None
@@ -511,7 +513,7 @@ def camera_pose(
     return aim + dist * back, aim
 
 
-def render_frame(client: viser.ClientHandle, timeout: float = 30.0) -> npt.NDArray[np.uint8]:
+def render_frame(client: viser.ClientHandle, timeout: float = 120.0) -> npt.NDArray[np.uint8]:
     """The client's view as an ``(H, W, 3)`` uint8 image, rendered by its browser at its canvas size (even
     sides, as video codecs want)."""
     cam = client.camera
