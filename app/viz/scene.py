@@ -218,12 +218,15 @@ class SceneView:
             self.panels.tell(client, "No snapshot", f"the browser sent no image: {exc}", "red")
             return None
         out = _next_name(self.recordings, "snapshot", "png")
-        iio.imwrite(out, img)
+        part = out.with_name(out.name + ".part")
+        iio.imwrite(part, img, extension=".png")
+        part.replace(out)  # whole or not at all, for whoever watches the folder
         self._deliver(client, out)
         return out
 
     def record(self, client: viser.ClientHandle, request: RecordRequest) -> Path | None:
-        """Render the animation frame by frame in ``client`` (its camera) and write an MP4 or GIF with imageio.
+        """Render the animation frame by frame in ``client`` (its camera) and write an MP4 or GIF with imageio:
+        ``request.seconds`` from the current time (from t = 0 when the run is over).
 
         The clock is paused and moved to each frame's time in turn; after the scene has drawn that instant the
         browser renders it (``client.get_render``). Returns the file, or None when a recording is running or
@@ -239,6 +242,8 @@ class SceneView:
     def _record(self, client: viser.ClientHandle, request: RecordRequest) -> Path | None:
         state = self.session.state()
         t0 = state.playback.t
+        if state.timeline.end - t0 < 1.0 / request.fps:  # at the end of the run: record it from the start
+            t0 = 0.0
         end = min(state.timeline.end, t0 + request.seconds)
         n = max(2, round((end - t0) * request.fps) + 1)
         was_playing = state.playback.playing
@@ -255,7 +260,6 @@ class SceneView:
                 else:
                     self.step()
                 frames.append(render_frame(client))
-                log.debug("recorded frame %d at t = %.2f (clock %.2f)", k, t, self.session.state().playback.t)
                 note.content = f"recording: frame {k + 1} of {n} (t = {t:.2f} s)"
         except (TimeoutError, RuntimeError) as exc:
             log.warning("recording stopped: %s", exc)

@@ -200,7 +200,6 @@ def _camera(client):
 
 
 def test_camera_presets_change_the_view(app, browser, shots):
-    _, scene = app
     page, _, client = browser
     t_set = time.time()
     _click(page.get_by_role("button", name="top-down 2D"))
@@ -246,7 +245,7 @@ def test_record_writes_a_playable_file_of_several_frames(app, browser, fmt):
     panels.record_format.value = fmt
     panels.record_seconds.value = 1.0
     panels.record_fps.value = 3.0
-    scene.session.seek(0.0)
+    scene.session.seek(1e9)  # at the end of the run, Record starts from t = 0
     before = scene.view.last_recording
     _click(page.get_by_role("button", name="Record", exact=True))
     out = _wait(
@@ -256,7 +255,7 @@ def test_record_writes_a_playable_file_of_several_frames(app, browser, fmt):
     )
     assert out.suffix == f".{fmt}" and out.exists()
     frames = iio.imread(out, index=None)
-    assert frames.ndim == 4 and len(frames) == 4  # 1 s at 3 frames/s: t = 0, 1/3, 2/3, 1
+    assert frames.ndim == 4 and len(frames) == 4  # 1 s at 3 frames/s: t = 0, 1/3, 2/3, 1 (robots start at once)
     assert frames.shape[1] > 100 and frames.shape[2] > 100
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 0.1  # the robots moved
 

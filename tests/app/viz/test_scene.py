@@ -211,9 +211,7 @@ def test_the_coordination_planners_own_diagnostics_are_drawn(server, view_of, cr
 
 
 def _labels(server):
-    return sorted(
-        name for name, h in server.scene._handle_from_node_name.items() if isinstance(h, viser.LabelHandle)
-    )
+    return sorted(name for name, h in server.scene._handle_from_node_name.items() if isinstance(h, viser.LabelHandle))
 
 
 def test_switching_scenarios_leaves_nothing_of_the_old_one(server, view_of, three, lanes):
@@ -273,7 +271,7 @@ def test_a_filter_or_the_selection_limits_the_drawn_paths(server, view_of, three
 
 
 def test_clicking_a_robot_selects_it_and_the_panel_tells_its_arrival_and_method(server, view_of, lanes):
-    view, session = view_of(lanes)
+    view, _ = view_of(lanes)
     frame = view.step()
     view.robots.on_pick(1)
     view.step()
