@@ -3,12 +3,13 @@
 Private: use :mod:`planner.prioritized`. Everything lives in arrays owned by the caller (no jitclass, so
 that ``cache=True`` works).
 
-Graph. Nodes are the padded cells of a robot's inflated :class:`~planner.costgrid.CostGrid`
-(``i = (row + 1)·Wp + (col + 1)``, ``kind[i]`` 0 free, 1 blocked, 2 outside) plus two virtual nodes: ``ncp``
+Graph. Nodes are the padded cells of a robot's inflated :class:`~planner.costgrid.CostGrid` (the conventions
+of :mod:`planner.grid`: padded index, cell codes, no corner cutting; ``wp`` the padded width, ``ncp`` the
+number of padded cells) plus two virtual nodes: ``ncp``
 (the exact start point, when it is not a cell centre) and ``ncp + 1`` (the exact goal point, likewise). Time
 is a lattice of step τ; an action takes a whole number of steps: a wait takes 1, a move in direction ``d``
 takes ``msteps[d]`` (straight or diagonal, never faster than the robot's speed), start→centre and
-centre→goal take ``m0`` and ``mg``. A state is (node, k); its cost is k, the time, so A* minimises the
+centre→goal take ``start_steps`` and ``goal_steps``. A state is (node, k); its cost is k, the time, so A* minimises the
 arrival step (Hart, Nilsson & Raphael 1968; the time-expanded formulation of Silver 2005, "Cooperative
 pathfinding", with private obstacles as in Erdmann & Lozano-Pérez 1987).
 
@@ -36,7 +37,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._dstar_core import DC, DR
+from .grid import FREE, cuts_corner, jit_cell_centre, jit_padded_cell, neighbour
 
 INF_STEPS = np.int64(1) << np.int64(40)
 EMPTY = np.int64(-1)
@@ -106,9 +107,8 @@ def node_xy(n, ncp, wp, ox, oy, res, sx, sy, gx, gy):
         return sx, sy
     if n == ncp + 1:
         return gx, gy
-    r = n // wp - 1
-    c = n - (r + 1) * wp - 1
-    return ox + (c + 0.5) * res, oy + (r + 0.5) * res
+    r, c = jit_padded_cell(n, wp)
+    return jit_cell_centre(r, c, ox, oy, res)
 
 
 @njit(cache=True, inline="always")
@@ -365,27 +365,26 @@ def _grow(a, n):
 
 @njit(cache=True, inline="always")
 def _move_allowed(kind, wp, u, d):
-    """A grid move from padded cell u in direction d stays on free cells and cuts no blocked corner."""
-    v = u + DR[d] * wp + DC[d]
-    if kind[v] != 0:
-        return -1
-    if (d & 1) == 1 and (kind[u + DC[d]] != 0 or kind[u + DR[d] * wp] != 0):
+    """The padded cell a grid move from free cell u in direction d reaches, if it stays on free cells and cuts
+    no blocked corner; -1 otherwise."""
+    v = neighbour(u, d, wp)
+    if kind[v] != FREE or cuts_corner(kind, wp, u, d):
         return -1
     return v
 
 
 # ---------------------------------------------------------------------------------------------- heuristic
 @njit(cache=True)
-def backward_steps(kind, wp, dirs, msteps, goal_cell, mg):
+def backward_steps(kind, wp, dirs, msteps, goal_cell, goal_steps):
     """``(ncp,)`` int64 exact number of steps from every padded cell to the goal (INF_STEPS: unreachable),
-    with moves of ``msteps[d]`` steps and ``mg`` steps from the goal cell's centre to the exact goal."""
+    with moves of ``msteps[d]`` steps and ``goal_steps`` steps from the goal cell's centre to the exact goal."""
     n = kind.size
     dist = np.full(n, INF_STEPS, dtype=np.int64)
     keys = np.empty(n * 8 + 1, dtype=np.int64)
     subs = np.empty(n * 8 + 1, dtype=np.int64)
     vals = np.empty(n * 8 + 1, dtype=np.int64)
-    dist[goal_cell] = mg
-    size = _heap_push(keys, subs, vals, 0, mg, goal_cell, goal_cell)
+    dist[goal_cell] = goal_steps
+    size = _heap_push(keys, subs, vals, 0, goal_steps, goal_cell, goal_cell)
     while size > 0:
         du = keys[0]
         u, size = _heap_pop(keys, subs, vals, size)
@@ -406,11 +405,12 @@ def backward_steps(kind, wp, dirs, msteps, goal_cell, mg):
 @njit(cache=True)
 def astar(
     kind, wp, dirs, msteps, ox, oy, res,
-    start_node, start_cell, m0, goal_cell, goal_node, mg, sx, sy, gx, gy, ri, h,
-    mode, res_arrays, res_params, max_expansions, max_arrival,
+    start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
+    mode, res_arrays, res_params, max_expansions, max_arrival, k0,
 ):  # fmt: skip
     """Earliest-arrival path of one robot against the reservations, arriving by step ``max_arrival``
-    (states whose admissible f exceeds it are not generated: a bound, exact).
+    (states whose admissible f exceeds it are not generated: a bound, exact). The robot waits at its start
+    for the first ``k0`` steps (a delayed robot, in plan repair); the path then begins with that wait.
 
     Returns ``(status, nodes, steps, expansions, length)``: status FOUND / NO_PATH / GOAL_NEVER_FREE / LIMIT;
     on FOUND, ``nodes`` and ``steps`` (int64) are the action end points from (start, 0) to (goal, arrival)
@@ -423,6 +423,11 @@ def astar(
     g_from = goal_free_from(mode, goal_node, gx, gy, ri, res_arrays, res_params)
     if g_from >= INF_STEPS:
         return GOAL_NEVER_FREE, empty, empty, 0, 0.0
+    if k0 > 0:
+        x0, y0 = node_xy(start_node, ncp, wp, ox, oy, res, sx, sy, gx, gy)
+        for s in range(k0):  # one step at a time: the MAPF test checks one step
+            if not _action_free(mode, start_node, start_node, x0, y0, x0, y0, s, 1, ri, res_arrays, res_params):
+                return NO_PATH, empty, empty, 0, 0.0
     cap = 1024
     nd_node = np.empty(cap, dtype=np.int64)
     nd_k = np.empty(cap, dtype=np.int64)
@@ -438,11 +443,11 @@ def astar(
     succ_m = np.empty(10, dtype=np.int64)
     n_nodes = 1
     nd_node[0] = start_node
-    nd_k[0] = 0
+    nd_k[0] = k0
     nd_par[0] = -1
     nd_moved[0] = 0
-    hput(skeys, svals, start_node, 0)
-    hsize = _heap_push(hkeys, hsubs, hvals, 0, _key(max(h[start_node], g_from), 0), start_node, 0)
+    hput(skeys, svals, min(k0, t_static) * nn + start_node, 0)
+    hsize = _heap_push(hkeys, hsubs, hvals, 0, _key(k0 + max(h[start_node], g_from - k0), k0), start_node, 0)
     expansions = 0
     while hsize > 0:
         x, hsize = _heap_pop(hkeys, hsubs, hvals, hsize)
@@ -454,7 +459,7 @@ def astar(
             continue
         nd_closed[x] = 1
         if u == goal_node and k >= g_from:
-            n = 0
+            n = 1 if k0 > 0 else 0
             y = x
             while y >= 0:
                 n += 1
@@ -463,6 +468,10 @@ def astar(
             steps = np.empty(n, dtype=np.int64)
             y = x
             for i in range(n - 1, -1, -1):
+                if y < 0:  # the initial wait of a delayed robot
+                    nodes[i] = start_node
+                    steps[i] = 0
+                    break
                 nodes[i] = nd_node[y]
                 steps[i] = nd_k[y]
                 y = nd_par[y]
@@ -484,7 +493,7 @@ def astar(
             ns += 1
         if u == ncp:
             succ[ns] = start_cell
-            succ_m[ns] = m0
+            succ_m[ns] = start_steps
             ns += 1
         elif u < ncp:
             for d in dirs:
@@ -493,9 +502,9 @@ def astar(
                     succ[ns] = v
                     succ_m[ns] = msteps[d]
                     ns += 1
-            if u == goal_cell and goal_node == ncp + 1 and k + mg >= g_from:
+            if u == goal_cell and goal_node == ncp + 1 and k + goal_steps >= g_from:
                 succ[ns] = ncp + 1
-                succ_m[ns] = mg
+                succ_m[ns] = goal_steps
                 ns += 1
         ux, uy = node_xy(u, ncp, wp, ox, oy, res, sx, sy, gx, gy)
         for a in range(ns):

@@ -20,10 +20,11 @@ The fixed order of method ``prioritized`` is longest shortest-path (in time) fir
 
 from __future__ import annotations
 
+import enum
 import logging
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,16 +36,17 @@ from . import _spacetime_core as core
 from .base import SolveContext
 from .costgrid import CostGrid
 from .errors import NoPathError
+from .geometry import polyline_length
+from .grid import cell_centre, directions, padded_cell, padded_index, padded_shape
 from .maps import GridMap
 from .result import PlanResult, Status, Trajectory
 from .scenario import Robot, Scenario
 
-__all__ = ["LatticePath", "OrderResult", "PrioritizedPlanner", "solve", "warm_up"]
+__all__ = ["CollisionModel", "LatticePath", "Objective", "OrderResult", "PrioritizedPlanner", "solve", "warm_up"]
 
 log = logging.getLogger(__name__)
 
 METHOD = "prioritized"
-MAPF, DISC = "mapf", "disc"
 DEFAULT_MAX_EXPANSIONS = 2_000_000  # per robot: about a second of search
 MAX_STEPS_PER_CELL = 10
 SPEED_LOSS = 0.02  # accepted slow-down of a move from rounding its duration up to whole steps
@@ -54,6 +56,31 @@ _FAILURE_TEXT = {
     core.GOAL_NEVER_FREE: "its goal is never free: a higher-priority robot rests too close to it for good",
     core.LIMIT: "the search hit its limit of {limit} expansions",
 }
+
+
+class CollisionModel(enum.StrEnum):
+    """How a robot avoids the higher-priority ones (both exact; see :mod:`planner._spacetime_core`)."""
+
+    MAPF = "mapf"  # vertex and swap conflicts: 4-connected unit moves at cell centres, discs small enough
+    DISC = "disc"  # the continuous distance of discs moving on straight segments
+
+    @property
+    def kernel_mode(self) -> int:
+        return core.MODE_MAPF if self is CollisionModel.MAPF else core.MODE_DISC
+
+
+class Objective(enum.StrEnum):
+    """What a priority order is judged by: Γ = γ1·max T_i + γ2·Σ I_i, or the sum of costs Σ T_i."""
+
+    GAMMA = "gamma"
+    SOC = "soc"
+
+    @classmethod
+    def parse(cls, value: str) -> Objective:
+        try:
+            return cls(value)
+        except ValueError:
+            raise ValueError(f"objective must be one of {[o.value for o in cls]}, got {value!r}") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,16 +134,17 @@ class OrderResult:
 
 @dataclass(frozen=True)
 class _Robot:
-    """A robot on the lattice: its grid, the steps of each move, and its start and goal nodes."""
+    """A robot on the lattice: its grid, the steps of each move, and its start and goal nodes (a virtual node
+    when the exact point is off its cell's centre: ``start_steps`` / ``goal_steps`` > 0 steps away)."""
 
     clearance: float
     msteps: npt.NDArray[np.int64]  # (8,) steps of a move in direction d
     start_node: int
     start_cell: int
-    m0: int
+    start_steps: int  # from the exact start to its cell's centre
     goal_cell: int
     goal_node: int
-    mg: int
+    goal_steps: int  # from the goal cell's centre to the exact goal
     start: tuple[float, float]
     goal: tuple[float, float]
     radius: float
@@ -207,7 +235,7 @@ class _Reservations:
         self.tK[j] = k
         self.n_pos += k + 1
         p = self._p
-        if p.mode == MAPF:
+        if p.mode is CollisionModel.MAPF:
             self.hcount += core.register_mapf(
                 j, at, self.hkeys, self.hvals, self.rest_head, self.rest_robot, self.rest_next, self.n_rest,
                 p._n_buckets,
@@ -236,10 +264,8 @@ class _Bounder:
     """A running lower bound of Γ or the sum of costs while robots are planned one by one (no robot can
     arrive before its shortest time alone, and idle time only grows)."""
 
-    def __init__(self, planner: PrioritizedPlanner, bound: tuple[str, float]) -> None:
-        self.kind, self.value = bound
-        if self.kind not in ("gamma", "soc"):
-            raise ValueError(f"objective must be 'gamma' or 'soc', got {self.kind!r}")
+    def __init__(self, planner: PrioritizedPlanner, bound: tuple[Objective | str, float]) -> None:
+        self.kind, self.value = Objective.parse(bound[0]), bound[1]
         self._p = planner
         tau = planner.time_step
         self.rest = float(planner.lower_bounds.sum()) * tau
@@ -251,7 +277,7 @@ class _Bounder:
         """The latest arrival step of robot ``i`` that could still beat the bound."""
         p = self._p
         tau = p.time_step
-        if self.kind == "soc":
+        if self.kind is Objective.SOC:
             slack = self.value - (self.soc + self.rest - float(p.lower_bounds[i]) * tau)
         else:
             g1, g2 = p.scenario.weights.gamma
@@ -269,7 +295,7 @@ class _Bounder:
         self.soc += t
         self.makespan = max(self.makespan, t)
         self.idle += max(t - path.length / p.scenario.robots[i].speed, 0.0)
-        if self.kind == "soc":
+        if self.kind is Objective.SOC:
             return self.soc + self.rest >= self.value - 1e-9
         return p.scenario.weights.performance_index(self.makespan, self.idle) >= self.value - 1e-9
 
@@ -285,8 +311,14 @@ class PrioritizedPlanner:
         steps_per_cell: lattice steps per cell at the top speed (default: chosen, see
             :func:`choose_time_step`).
         max_expansions: A* expansions allowed per robot.
-        collision_model: ``"mapf"`` or ``"disc"``; default: ``"mapf"`` exactly when it is exact (MAPF mode:
-            4-connected unit moves at cell centres, r_i + r_j + margin <= res/√2), else ``"disc"``.
+        collision_model: a :class:`CollisionModel` (or its value); default: MAPF exactly when it is exact
+            (4-connected unit moves at cell centres, r_i + r_j + margin <= res/√2), else DISC.
+        start_cells: robot index → the (row, col) cell an off-centre start drives to first (default: the
+            start's own cell). Plan repair (:mod:`planner.replan`) gives a robot stopped mid-move the cell it
+            was heading for, so that it goes on instead of turning back; the caller checks that the straight
+            move there is clear.
+        only: the robot indices that will be planned (default: all); the others' heuristics (and their
+            no-path check) are skipped, for :meth:`plan_around`, which reserves them as given trajectories.
 
     Raises:
         NoPathError: a robot has no collision-free path to its goal even alone.
@@ -299,9 +331,12 @@ class PrioritizedPlanner:
         *,
         steps_per_cell: int | None = None,
         max_expansions: int = DEFAULT_MAX_EXPANSIONS,
-        collision_model: str | None = None,
+        collision_model: CollisionModel | str | None = None,
+        start_cells: Mapping[int, tuple[int, int]] | None = None,
+        only: Sequence[int] | None = None,
     ) -> None:
         self.scenario = scenario
+        self._start_cells = dict(start_cells or {})
         self.n_robots = scenario.n_robots
         self.max_expansions = int(max_expansions)
         self.time_step, self.steps_per_cell = choose_time_step(scenario, steps_per_cell)
@@ -314,20 +349,29 @@ class PrioritizedPlanner:
             )
         g = scenario.grid
         self._kinds: dict[float, npt.NDArray[np.uint8]] = {}
-        self._robots = [self._make_robot(r) for r in scenario.robots]
-        self._wp, self._ncp = g.shape[1] + 2, (g.shape[0] + 2) * (g.shape[1] + 2)
-        self._dirs = np.arange(0, 8, 8 // scenario.connectivity, dtype=np.int64)
+        padded_height, self._wp = padded_shape(g.shape)
+        self._ncp = padded_height * self._wp  # padded cells; nodes ncp and ncp + 1 are the exact start and goal
+        try:
+            chosen = None if collision_model is None else CollisionModel(collision_model)
+        except ValueError:
+            raise ValueError(f"collision_model must be 'mapf' or 'disc', got {collision_model!r}") from None
+        planned = range(self.n_robots) if only is None else sorted({int(i) for i in only})
+        # with a subset and the disc model the other robots need no lattice set-up (they are reserved)
+        lazy = only is not None and chosen is CollisionModel.DISC
+        want = set(planned) if lazy else set(range(self.n_robots))
+        self._robots: list[_Robot | None] = [
+            self._make_robot(r, self._start_cells.get(i)) if i in want else None for i, r in enumerate(scenario.robots)
+        ]
+        self._dirs = directions(scenario.connectivity)
         self._origin = (float(g.origin[0]), float(g.origin[1]), g.resolution)
-        exact = self._mapf_exact()
-        if collision_model not in (None, MAPF, DISC):
-            raise ValueError(f"collision_model must be {MAPF!r} or {DISC!r}, got {collision_model!r}")
-        if collision_model == MAPF and not exact:
+        exact = False if chosen is CollisionModel.DISC else self._mapf_exact()
+        if chosen is CollisionModel.MAPF and not exact:
             raise ValueError("vertex and swap conflicts are not exact for this scenario: use the disc model")
-        self.mode = collision_model or (MAPF if exact else DISC)
+        self.mode = chosen or (CollisionModel.MAPF if exact else CollisionModel.DISC)
         r_max = max(r.radius for r in scenario.robots)
         v_max = max(r.speed for r in scenario.robots)
         self._reach = 2 * r_max + self.margin + v_max * self.time_step
-        if self.mode == MAPF:
+        if self.mode is CollisionModel.MAPF:
             self._n_buckets = self._ncp
             self._bucket_grid = (1, 1, 1.0, 0.0, 0.0)
         else:
@@ -337,44 +381,42 @@ class PrioritizedPlanner:
             self._n_buckets = nbx * nby
             self._bucket_grid = (nbx, nby, bs, float(x0), float(y0))
         self._h: dict[int, npt.NDArray[np.int64]] = {}
-        self.lower_bounds = np.array([self._heuristic(i)[self._robots[i].start_node] for i in range(self.n_robots)])
+        self.lower_bounds = np.zeros(self.n_robots, dtype=np.int64)
+        for i in planned:
+            self.lower_bounds[i] = self._heuristic(i)[self._robots[i].start_node]
         for i in np.flatnonzero(self.lower_bounds >= core.INF_STEPS):
             rid = scenario.robots[i].id
             raise NoPathError(f"robot {rid!r} has no collision-free path to its goal", robot=rid)
 
     # ------------------------------------------------------------------ set-up
-    def _grid(self, clearance: float) -> CostGrid:
-        s = self.scenario
-        return CostGrid(s.grid, clearance, s.weights, connectivity=s.connectivity)
-
     def _kind(self, clearance: float) -> npt.NDArray[np.uint8]:
         if clearance not in self._kinds:
-            self._kinds[clearance] = self._grid(clearance).kind
+            self._kinds[clearance] = CostGrid.of_scenario(self.scenario, clearance).kind
         return self._kinds[clearance]
 
-    def _make_robot(self, robot: Robot) -> _Robot:
+    def _make_robot(self, robot: Robot, start_cell: tuple[int, int] | None = None) -> _Robot:
         s, g = self.scenario, self.scenario.grid
         tau, res = self.time_step, g.resolution
         clear = s.clearance(robot)
         self._kind(clear)
-        wp, ncp = g.shape[1] + 2, (g.shape[0] + 2) * (g.shape[1] + 2)
+        wp, ncp = self._wp, self._ncp
         msteps = np.array([_steps(res * (math.sqrt(2.0) if d & 1 else 1.0), robot.speed, tau) for d in range(8)])
         ends = []
-        for p, virtual in ((robot.start, ncp), (robot.goal, ncp + 1)):
-            rc = g.world_to_cell(np.asarray(p, dtype=np.float64))
-            cell = int((rc[0] + 1) * wp + rc[1] + 1)
+        for p, virtual, given in ((robot.start, ncp, start_cell), (robot.goal, ncp + 1, None)):
+            rc = g.world_to_cell(np.asarray(p, dtype=np.float64)) if given is None else np.array(given, dtype=np.int64)
+            cell = int(padded_index(rc[0], rc[1], wp))
             off = float(np.hypot(*(np.asarray(p) - g.cell_center(rc))))
             m = _steps(off, robot.speed, tau) if off > 1e-9 * res else 0
             ends.append((cell, virtual if m else cell, m))
-        (sc, sn, m0), (gc, gn, mg) = ends
+        (sc, sn, start_steps), (gc, gn, goal_steps) = ends
         start = tuple(float(v) for v in robot.start)
         goal = tuple(float(v) for v in robot.goal)
-        return _Robot(clear, msteps, sn, sc, m0, gc, gn, mg, start, goal, robot.radius, robot.speed)
+        return _Robot(clear, msteps, sn, sc, start_steps, gc, gn, goal_steps, start, goal, robot.radius, robot.speed)
 
     def _mapf_exact(self) -> bool:
         """Vertex and swap conflicts are exactly the disc model's collisions (see the core's docstring)."""
         s = self.scenario
-        if s.connectivity != 4 or any(r.msteps[0] != 1 or r.m0 or r.mg for r in self._robots):
+        if s.connectivity != 4 or any(r.msteps[0] != 1 or r.start_steps or r.goal_steps for r in self._robots):
             return False
         radii = sorted(r.radius for r in s.robots)
         widest = radii[-1] + (radii[-2] if len(radii) > 1 else radii[-1]) + self.margin
@@ -383,8 +425,8 @@ class PrioritizedPlanner:
     def _heuristic(self, i: int) -> npt.NDArray[np.int64]:
         if i not in self._h:
             r = self._robots[i]
-            h = core.backward_steps(self._kind(r.clearance), self._wp, self._dirs, r.msteps, r.goal_cell, r.mg)
-            h_start = h[r.start_cell] + r.m0 if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
+            h = core.backward_steps(self._kind(r.clearance), self._wp, self._dirs, r.msteps, r.goal_cell, r.goal_steps)
+            h_start = h[r.start_cell] + r.start_steps if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
             self._h[i] = np.concatenate([h, [h_start, 0]]).astype(np.int64)
         return self._h[i]
 
@@ -395,8 +437,8 @@ class PrioritizedPlanner:
 
     # ------------------------------------------------------------------ queries
     @property
-    def collision_model(self) -> str:
-        """``"mapf"`` (vertex and swap conflicts, exact for these robots) or ``"disc"`` (continuous)."""
+    def collision_model(self) -> CollisionModel:
+        """MAPF (vertex and swap conflicts, exact for these robots) or DISC (continuous)."""
         return self.mode
 
     def longest_first(self) -> tuple[int, ...]:
@@ -412,7 +454,7 @@ class PrioritizedPlanner:
         deadline: float | None = None,
         stop_at_failure: bool = False,
         max_failures: int | None = None,
-        bound: tuple[str, float] | None = None,
+        bound: tuple[Objective | str, float] | None = None,
         check_cancel: Callable[[], None] | None = None,
     ) -> OrderResult:
         """Plan the robots in ``order`` (highest priority first).
@@ -468,14 +510,77 @@ class PrioritizedPlanner:
             resv.add(i, *self._expand(i, path))
         return OrderResult(order, tuple(paths), tuple(failures), expansions)
 
-    def _search(self, i: int, resv: _Reservations, max_arrival: int) -> tuple[int, LatticePath | None, int]:
+    def plan_around(
+        self,
+        order: Sequence[int],
+        reserved: Mapping[int, Trajectory],
+        *,
+        deadline: float | None = None,
+        check_cancel: Callable[[], None] | None = None,
+        waits: Mapping[int, int] | None = None,
+    ) -> OrderResult:
+        """Plan only the robots in ``order`` (highest priority first) around the ``reserved`` robots' given
+        trajectories (robot index → trajectory from t = 0, resting at its end afterwards), which stay as they
+        are. The result's paths are None for the reserved robots; it stops at the first robot that fails.
+
+        The reserved trajectories are sampled at the lattice steps and taken as linear in between: exact when
+        their samples lie on the lattice (a plan of this planner, spliced at a lattice time), a close
+        approximation otherwise, so the caller validates the whole plan (plan repair does). ``waits``: robot
+        index → lattice steps it must first wait at its start (a delayed robot).
+        """
+        order = tuple(int(i) for i in order)
+        if set(order) & set(reserved) or len(set(order)) != len(order):
+            raise ValueError("the planned and the reserved robots must be distinct")
+        tau = self.time_step
+        expected = int(self.lower_bounds[list(order)].sum()) * 2 + self.n_robots
+        for traj in reserved.values():  # each rests at its last sample (at or after its arrival)
+            expected += math.ceil(float(traj.times[-1]) / tau) + 1
+        resv = _Reservations(self, expected)
+        g = self.scenario.grid
+        for j, traj in reserved.items():
+            k = math.ceil(float(traj.times[-1]) / tau - _STEP_EPS)
+            pos = np.ascontiguousarray(traj.position_at(np.arange(k + 1) * tau))
+            rc = g.world_to_cell(pos)
+            resv.add(int(j), pos, padded_index(rc[:, 0], rc[:, 1], self._wp).astype(np.int64))
+        paths: list[LatticePath | None] = [None] * self.n_robots
+        failures: list[tuple[int, int]] = []
+        expansions = 0
+        for i in order:
+            if check_cancel is not None:
+                check_cancel()
+            if deadline is not None and time.monotonic() > deadline:
+                return OrderResult(order, tuple(paths), tuple(failures), expansions, complete=False)
+            status, path, n = self._search(i, resv, int(core.INF_STEPS), (waits or {}).get(i, 0))
+            expansions += n
+            if path is None:
+                failures.append((i, status))
+                break
+            paths[i] = path
+            resv.add(i, *self._expand(i, path))
+        return OrderResult(order, tuple(paths), tuple(failures), expansions)
+
+    def trajectory(self, i: int, path: LatticePath) -> Trajectory:
+        """Robot ``i``'s trajectory along a lattice path (a run of waits at one node is one segment)."""
+        robot = self.scenario.robots[i]
+        xy = self._node_xy(i, path.nodes)
+        same_prev = np.zeros(len(xy), dtype=bool)
+        same_prev[1:] = path.nodes[1:] == path.nodes[:-1]
+        same_next = np.zeros(len(xy), dtype=bool)
+        same_next[:-1] = same_prev[1:]
+        keep = ~(same_prev & same_next)
+        t = path.steps[keep] * self.time_step
+        return Trajectory(robot.id, robot.radius, robot.speed, np.column_stack([t, xy[keep]]))
+
+    def _search(
+        self, i: int, resv: _Reservations, max_arrival: int, wait: int = 0
+    ) -> tuple[int, LatticePath | None, int]:
         r = self._robots[i]
         ox, oy, res = self._origin
         status, nodes, steps, n, length = core.astar(
             self._kind(r.clearance), self._wp, self._dirs, r.msteps, ox, oy, res,
-            r.start_node, r.start_cell, r.m0, r.goal_cell, r.goal_node, r.mg, *r.start, *r.goal, r.radius,
-            self._heuristic(i), 0 if self.mode == MAPF else 1, resv.arrays(), resv.params(), self.max_expansions,
-            max_arrival,
+            r.start_node, r.start_cell, r.start_steps, r.goal_cell, r.goal_node, r.goal_steps, *r.start, *r.goal,
+            r.radius, self._heuristic(i), self.mode.kernel_mode, resv.arrays(), resv.params(), self.max_expansions,
+            max_arrival, int(wait),
         )  # fmt: skip
         if status != core.FOUND:
             return int(status), None, int(n)
@@ -490,8 +595,7 @@ class PrioritizedPlanner:
         """``(A, 2)`` world positions of path nodes of robot ``i``."""
         r = self._robots[i]
         ox, oy, res = self._origin
-        row, col = nodes // self._wp - 1, nodes % self._wp - 1
-        xy = np.column_stack([ox + (col + 0.5) * res, oy + (row + 0.5) * res])
+        xy = np.column_stack(cell_centre(*padded_cell(nodes, self._wp), ox, oy, res))
         xy[nodes == self._ncp] = r.start
         xy[nodes == self._ncp + 1] = r.goal
         return xy
@@ -499,7 +603,7 @@ class PrioritizedPlanner:
     # ------------------------------------------------------------------ results
     def node(self, cell: tuple[int, int]) -> int:
         """The graph node of grid cell (row, col)."""
-        return (int(cell[0]) + 1) * self._wp + int(cell[1]) + 1
+        return int(padded_index(int(cell[0]), int(cell[1]), self._wp))
 
     def path(self, i: int, timed_cells: Sequence[tuple[int, tuple[int, int]]]) -> LatticePath:
         """Robot ``i``'s path through ``(step, (row, col))`` action end points (for tests and tools; the
@@ -507,7 +611,7 @@ class PrioritizedPlanner:
         nodes = np.array([self.node(c) for _, c in timed_cells], dtype=np.int64)
         steps = np.array([k for k, _ in timed_cells], dtype=np.int64)
         xy = self._node_xy(i, nodes)
-        return LatticePath(nodes, steps, float(np.hypot(*np.diff(xy, axis=0).T).sum()))
+        return LatticePath(nodes, steps, polyline_length(xy))
 
     @property
     def n_nodes(self) -> int:
@@ -536,16 +640,15 @@ class PrioritizedPlanner:
         """``(N,)`` arrival times (s); NaN for robots without a path."""
         return np.array([p.arrival * self.time_step if p is not None else np.nan for p in result.paths])
 
-    def objective(self, result: OrderResult, kind: str = "gamma") -> float:
-        """Γ = γ1·max T_i + γ2·Σ I_i (``"gamma"``) or the sum of costs Σ T_i (``"soc"``), in seconds, of a
-        feasible result; inf otherwise."""
+    def objective(self, result: OrderResult, kind: Objective | str = Objective.GAMMA) -> float:
+        """Γ = γ1·max T_i + γ2·Σ I_i or the sum of costs Σ T_i (``kind``), in seconds, of a feasible result;
+        inf otherwise."""
+        kind = Objective.parse(kind)
         if not result.feasible:
             return math.inf
         arrivals = self.arrival_times(result)
-        if kind == "soc":
+        if kind is Objective.SOC:
             return float(arrivals.sum())
-        if kind != "gamma":
-            raise ValueError(f"objective must be 'gamma' or 'soc', got {kind!r}")
         speeds = np.array([r.speed for r in self.scenario.robots])
         lengths = np.array([p.length for p in result.paths])
         idle = float(np.maximum(arrivals - lengths / speeds, 0.0).sum())
@@ -558,14 +661,7 @@ class PrioritizedPlanner:
         for i, (robot, path) in enumerate(zip(self.scenario.robots, result.paths, strict=True)):
             if path is None:
                 raise ValueError(f"robot {robot.id!r} has no path in this result")
-            xy = self._node_xy(i, path.nodes)
-            same_prev = np.zeros(len(xy), dtype=bool)
-            same_prev[1:] = path.nodes[1:] == path.nodes[:-1]
-            same_next = np.zeros(len(xy), dtype=bool)
-            same_next[:-1] = same_prev[1:]
-            keep = ~(same_prev & same_next)
-            t = path.steps[keep] * self.time_step
-            out.append(Trajectory(robot.id, robot.radius, robot.speed, np.column_stack([t, xy[keep]])))
+            out.append(self.trajectory(i, path))
         return out
 
     def describe_failure(self, result: OrderResult) -> str:
@@ -611,17 +707,14 @@ def warm_up() -> None:
     for connectivity, margin in ((4, 0.0), (8, 0.05)):
         s = Scenario("warm-up", grid, robots, safety_margin=margin, connectivity=connectivity)
         planner = PrioritizedPlanner(s)
-        result = planner.plan_order(planner.longest_first(), bound=("soc", math.inf))
+        result = planner.plan_order(planner.longest_first(), bound=(Objective.SOC, math.inf))
         planner.trajectories(result)
 
 
 def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveContext | None = None) -> PlanResult:
     """Method ``prioritized``: the fixed longest-first order, planned once."""
     ctx = context or SolveContext().start(time_limit_s)
-    try:
-        planner = PrioritizedPlanner(scenario)
-    except NoPathError as exc:
-        return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
+    planner = PrioritizedPlanner(scenario)  # NoPathError: planner.solve() makes it a result
     order = planner.longest_first()
     result = planner.plan_order(order, deadline=ctx.deadline, stop_at_failure=True, check_cancel=ctx.check_cancel)
     if not result.complete:
