@@ -147,7 +147,7 @@ def warehouse_100() -> None:
                 for r in inst.robots
             ],
             "method": "auto",
-            "time_limit_s": 10.0,
+            "time_limit_s": 40.0,
             "seed": 0,
         },
     )

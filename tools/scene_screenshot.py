@@ -38,6 +38,7 @@ def main() -> int:
     ap.add_argument("--height", type=int, default=860)
     ap.add_argument("--wait", type=float, default=10.0, help="seconds to let the software renderer draw")
     ap.add_argument("--all", metavar="DIR", help="one small PNG per shipped scenario into DIR (one scene, reloaded)")
+    ap.add_argument("--names", help="with --all: only these shipped scenarios (comma-separated)")
     ap.add_argument("--time-share", type=float, default=0.4, help="with --all: pause at this share of the run")
     ap.add_argument("--thumb-width", type=int, default=900, help="with --all: width of the PNGs")
     args = ap.parse_args()
@@ -101,6 +102,8 @@ def shoot_all(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp())
     names = MapCatalog(catalog_dirs()).scenario_names()
+    if args.names:
+        names = [n for n in names if n in args.names.split(",")]
     settings = Settings(viz_port=0, workers=1, default_scenario=names[0], db_path=tmp / "s.sqlite3")
     with PlanningService(settings) as service, sync_playwright() as p:
         handle = start_scene(service, settings)
@@ -118,6 +121,9 @@ def shoot_all(args: argparse.Namespace) -> int:
             for name in names:
                 handle.session.load(handle.view.panels.library.resolve(name))
                 handle.session.wait_idle(120)
+                deadline = time.monotonic() + 120
+                while handle.session.state().timeline.current.result is None and time.monotonic() < deadline:
+                    time.sleep(0.2)  # the load command may not have started when wait_idle looked
                 state = handle.session.state()
                 handle.session.play(False)
                 handle.session.seek(args.time_share * state.timeline.end)

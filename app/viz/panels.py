@@ -390,6 +390,7 @@ class Panels:
         self.beta.value = state.weights.beta
         self.gamma.value = state.weights.gamma
         self.colouring.visible = scenario.grid.heightmap is not None
+        self.save_name.value = f"{scenario.name}-edited"
         o = ViewOptions.for_fleet(
             scenario.n_robots,
             hidden=self.options.hidden,

@@ -324,6 +324,8 @@ class SceneView:
     def _show_panels(self, frame: Frame, xyz: npt.NDArray[np.float64]) -> None:
         state = self.session.state()
         ids = [r.id for r in state.scenario.robots]
+        if len(ids) != len(frame.positions):
+            return  # a scenario was loaded after this frame was taken: the next frame shows it
         self.panels.run(lambda: self.panels.show_clock(frame, ids))
         self.panels.run(lambda: self.panels.show_progress(state))
         self.panels.run(lambda: self.panels.show_robot(state, frame))
