@@ -133,7 +133,7 @@ def shoot_all(args: argparse.Namespace) -> int:
                         button.click(timeout=2_000)
                 time.sleep(args.wait)
                 shot = tmp / f"{name}.png"
-                page.screenshot(path=str(shot))
+                page.screenshot(path=str(shot), timeout=120_000)
                 img = Image.open(shot).convert("RGB")
                 h = round(img.height * args.thumb_width / img.width)
                 img.resize((args.thumb_width, h), Image.LANCZOS).save(out / f"{name}.png", optimize=True)
