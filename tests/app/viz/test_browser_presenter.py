@@ -153,7 +153,10 @@ def test_switching_scenario_leaves_no_stale_label(app, browser, shots):
     _wait(lambda: scene.session.state().scenario.name == "corridor-bay", what="the switch")
     assert scene.session.wait_idle(60)
     want = {"/markers/labels/west", "/markers/labels/east", "/robots/labels/west", "/robots/labels/east"}
-    _wait(lambda: wire.labels() == want, what="only corridor-bay's labels in the browser")
+    try:
+        _wait(lambda: wire.labels() == want, what="only corridor-bay's labels in the browser")
+    except AssertionError:
+        raise AssertionError(f"the browser holds the labels {sorted(wire.labels())}") from None
     time.sleep(4)
     page.screenshot(path=str(shots / "switched.png"))
 
