@@ -39,6 +39,7 @@ import numpy.typing as npt
 
 from . import _lns_core as lcore
 from . import _spacetime_core as core
+from . import lacam, prioritized, priority_search
 from .base import Planner, SolveContext
 from .errors import NoPathError
 from .grid import FREE, padded_index
@@ -630,11 +631,18 @@ def _sub_context(ctx: SolveContext, seconds: float, lo: float, hi: float) -> Sol
     return sub.start(max(seconds, 0.0))
 
 
-def default_initial() -> str:
-    """The initial method: ``lacam`` when it is registered, else ``prioritized``."""
-    from .methods import default_registry
+#: The methods whose first plan ``lns`` refines, by name (imported directly, as ``auto`` does: the registry
+#: lists ``lns`` itself, so asking it would make an import circle).
+INITIAL_METHODS: dict[str, Planner] = {
+    lacam.METHOD: lacam.solve,
+    PRIORITIZED: prioritized.solve,
+    priority_search.METHOD: priority_search.solve,
+}
 
-    return "lacam" if "lacam" in default_registry() else "prioritized"
+
+def default_initial() -> str:
+    """The initial method: ``lacam`` (complete, and fast to a first plan at fleet scale)."""
+    return lacam.METHOD
 
 
 def refine(
@@ -697,8 +705,6 @@ def solve(
         neighborhood_size: robots replanned per iteration.
         max_iterations: refinement iterations (default: until the time limit).
     """
-    from .methods import default_registry
-
     ctx = context or SolveContext().start(time_limit_s)
     if callable(initial):
         first_planner, initial = initial, getattr(initial, "__name__", "custom")
@@ -706,7 +712,11 @@ def solve(
         initial = initial or default_initial()
         if initial == METHOD:
             raise ValueError("the initial method of lns cannot be lns")
-        first_planner = default_registry().get(initial).planner
+        if initial not in INITIAL_METHODS:
+            raise ValueError(
+                f"lns starts from one of {', '.join(INITIAL_METHODS)} or a planner callable, not {initial!r}"
+            )
+        first_planner = INITIAL_METHODS[initial]
     if not 0 < initial_share <= 1:
         raise ValueError(f"initial_share must be in (0, 1], got {initial_share!r}")
     try:

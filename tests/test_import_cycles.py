@@ -11,7 +11,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 #: The one circle left, which issue 15 removes (panels set the scene's options through a typed callback):
 #: delete the entry when it lands. Any other circle fails the test.
-KNOWN = [["app.viz.panels", "app.viz.scene"]]
+KNOWN: list[list[str]] = []  # import circles still to untangle (none)
 
 
 def module_names(package: str) -> dict[str, Path]:

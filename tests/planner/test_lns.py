@@ -85,8 +85,9 @@ def test_prioritized_fails_in_every_order_on_the_crossing_bay():
 
 def test_repair_solves_where_every_priority_order_fails():
     s = scenario(CROSS, CROSS_ROBOTS, **MAPF)
-    plan = solve(s, method="lns", time_limit_s=3.0, seed=0)  # solve() validates the plan
+    plan = lns.solve(s, time_limit_s=3.0, seed=0, initial="prioritized")  # lacam would solve it at once
     assert plan.solved, plan.reason
+    validate_plan(s, plan)
     d = plan.diagnostics
     assert d["start"] == "repair" and d["initial_status"] == "infeasible"
     assert d["initial_colliding_pairs"] == 1  # the second robot planned runs into the first
@@ -94,7 +95,7 @@ def test_repair_solves_where_every_priority_order_fails():
 
 def test_repair_timeout_is_never_an_unsafe_plan():
     s = load_movingai_scenario(SHARED / "room-32-32-4.map", SHARED / "room-32-32-4-random-1.scen", 256)
-    plan = solve(s, method="lns", time_limit_s=0.5, seed=0)
+    plan = lns.solve(s, time_limit_s=0.5, seed=0, initial="prioritized")  # prioritized fails: repair
     assert plan.status is Status.TIMEOUT and not plan.trajectories
     assert "time limit" in plan.reason
 
@@ -138,7 +139,13 @@ def test_lns_never_worse_than_its_initial_plan_and_seeded():
     s = load_movingai_scenario(SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen", 48)
     init = solve(s, method="prioritized", time_limit_s=10.0)
     runs = [
-        solve(s, method="lns", time_limit_s=30.0, seed=3, registry=_registry(objective="soc", max_iterations=60))
+        solve(
+            s,
+            method="lns",
+            time_limit_s=30.0,
+            seed=3,
+            registry=_registry(objective="soc", max_iterations=60, initial="prioritized"),
+        )
         for _ in range(2)
     ]
     assert all(r.solved for r in runs)
