@@ -295,15 +295,23 @@ class SceneView:
             drags = dict(self._drag)
             self._drag.clear()
         state: SceneState | None = None
+        stale = False
         if (frame.version, opts_version) != self._drawn:
             state = self.session.state()
-            self._redraw(state, frame, opts_version)
+            # the session worker may change the scene (a switch, a plan) between the two reads: then this frame
+            # belongs to the old scene (its robots, its segment), so the redraw waits for the next frame
+            stale = state.version != frame.version
+            if not stale:
+                self._redraw(state, frame, opts_version)
         elif frame.segment is not self._segment:
             state = self.session.state()
-            self._draw_segment(state, frame)
-        if frame.discovered != self._discovered:
+            stale = state.version != frame.version
+            if not stale:
+                self._draw_segment(state, frame)
+        if frame.discovered != self._discovered and not stale:
             state = state or self.session.state()
-            self._draw_changes(state, frame)
+            if state.version == frame.version:
+                self._draw_changes(state, frame)
         for k, xy in drags.items():
             self.markers.move_goal_marker(k, xy)
         grid = self._scenario.grid if self._scenario is not None else None

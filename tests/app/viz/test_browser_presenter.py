@@ -44,6 +44,19 @@ def _wait(cond, timeout=30.0, every=0.1, what="condition"):
     raise AssertionError(f"timed out waiting for {what}")
 
 
+def _wait_wire(page, cond, timeout=60.0, what="condition"):
+    """Wait for ``cond`` on what the page's websocket delivered. Playwright's sync API dispatches events (the
+    frames :class:`WireLog` reads) only while this thread is inside a Playwright call, so the wait idles in
+    ``page.wait_for_timeout``, never in ``time.sleep`` (that would freeze the log at its last value)."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        value = cond()
+        if value:
+            return value
+        page.wait_for_timeout(100)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
 class WireLog:
     """The scene nodes the browser has been sent and not told to remove, by message type."""
 
@@ -147,14 +160,14 @@ def _pick(page, handle, option):
 def test_switching_scenario_leaves_no_stale_label(app, browser, shots):
     _, scene = app
     page, wire, _ = browser
-    _wait(lambda: {"/markers/labels/r1", "/robots/labels/r1"} <= wire.labels(), what="crossing's labels")
+    _wait_wire(page, lambda: {"/markers/labels/r1", "/robots/labels/r1"} <= wire.labels(), what="crossing's labels")
     assert any(n.startswith("/diagram/labels/") for n in wire.labels())  # crossing has 3 robots: a 3D diagram
     _pick(page, scene.view.panels.scenario, "corridor-bay")
     _wait(lambda: scene.session.state().scenario.name == "corridor-bay", what="the switch")
     assert scene.session.wait_idle(60)
     want = {"/markers/labels/west", "/markers/labels/east", "/robots/labels/west", "/robots/labels/east"}
     try:
-        _wait(lambda: wire.labels() == want, what="only corridor-bay's labels in the browser")
+        _wait_wire(page, lambda: wire.labels() == want, what="only corridor-bay's labels in the browser")
     except AssertionError:
         raise AssertionError(f"the browser holds the labels {sorted(wire.labels())}") from None
     time.sleep(4)
