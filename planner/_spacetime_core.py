@@ -13,6 +13,15 @@ centre→goal take ``start_steps`` and ``goal_steps``. A state is (node, k); its
 arrival step (Hart, Nilsson & Raphael 1968; the time-expanded formulation of Silver 2005, "Cooperative
 pathfinding", with private obstacles as in Erdmann & Lozano-Pérez 1987).
 
+Terrain and turns (:func:`astar_cost`). When the slope or turn weights of f_pp are active, a state's cost is
+instead the path-planning cost in seconds: a wait costs its time, a grid move in direction d entered with
+heading h costs ``len_d / v + scale · edge_cost(a1=0)`` — the travel time at cruise speed plus the α2-weighted
+slope and α3-weighted turn terms of the very edge cost D* Lite uses (:func:`planner._dstar_core.edge_cost`),
+``scale = 1 / (α1 · v)`` converting f_pp's metres into seconds. So with nobody in the way a robot's path
+minimises f_pp exactly as D* Lite's does. The exact start → centre and centre → goal pieces cost their time
+(they are in every path). With α3 > 0 the state carries the heading of the last move (9 values, "none" at the
+start; waits keep it). MAPF mode and plans without those weights keep the unit-cost time search.
+
 Reservations (the higher-priority robots' trajectories) are stored as positions at every lattice step
 ``tpos[toff[j] + k]`` for k = 0..K_j (K_j its arrival step; it rests at its goal afterwards, forever).
 Once every reserved robot rests (k >= t_static) the world is static, so states with k >= t_static are
@@ -37,7 +46,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .grid import FREE, cuts_corner, jit_cell_centre, jit_padded_cell, neighbour
+from ._dstar_core import edge_cost
+from .grid import FREE, NO_HEADING, cuts_corner, jit_cell_centre, jit_padded_cell, neighbour
 
 INF_STEPS = np.int64(1) << np.int64(40)
 EMPTY = np.int64(-1)
@@ -401,6 +411,43 @@ def backward_steps(kind, wp, dirs, msteps, goal_cell, goal_steps):
     return dist
 
 
+@njit(cache=True)
+def backward_cost(kind, slope, wp, dirs, res, a2, inv_speed, scale, goal_cell, goal_cost):
+    """``(ncp,)`` float64 least cost (s, see :func:`astar_cost`) from every padded cell to the goal without turn
+    costs (INF: unreachable): an admissible, consistent heuristic of the terrain-weighted search. The slope
+    term is symmetric in u and v, so the backward search prices every move as the forward one."""
+    n = kind.size
+    dist = np.full(n, np.inf)
+    keys = np.empty(n * 8 + 1, dtype=np.float64)
+    subs = np.empty(n * 8 + 1, dtype=np.int64)
+    vals = np.empty(n * 8 + 1, dtype=np.int64)
+    dist[goal_cell] = goal_cost
+    size = _heap_push(keys, subs, vals, 0, goal_cost, goal_cell, goal_cell)
+    while size > 0:
+        du = keys[0]
+        u, size = _heap_pop(keys, subs, vals, size)
+        if du > dist[u]:
+            continue
+        for d in dirs:
+            v = _move_allowed(kind, wp, u, d)
+            if v < 0:
+                continue
+            nd = du + _move_cost(kind, slope, wp, u, d, NO_HEADING, res, a2, 0.0, inv_speed, scale)
+            if nd < dist[v]:
+                dist[v] = nd
+                size = _heap_push(keys, subs, vals, size, nd, v, v)
+    return dist
+
+
+@njit(cache=True, inline="always")
+def _move_cost(kind, slope, wp, u, d, h, res, a2, a3, inv_speed, scale):
+    """Cost (s) of the grid move from ``u`` in direction ``d`` entered with heading ``h``: the travel time at
+    cruise speed plus ``scale`` times f_pp's slope and turn terms of the same edge."""
+    length = res * (1.4142135623730951 if d & 1 else 1.0)
+    extra = edge_cost(kind, slope, wp, u, d, h, res, 1.0, 0.0, a2, a3)  # ρ: never added, u→v is allowed
+    return length * inv_speed + scale * extra
+
+
 # ---------------------------------------------------------------------------------------------- search
 @njit(cache=True)
 def astar(
@@ -415,33 +462,75 @@ def astar(
     on FOUND, ``nodes`` and ``steps`` (int64) are the action end points from (start, 0) to (goal, arrival)
     and ``length`` the metres driven.
     """
+    status, nodes, steps, expansions, length, _ = astar_cost(
+        kind, wp, dirs, msteps, ox, oy, res,
+        start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
+        mode, res_arrays, res_params, max_expansions, max_arrival,
+        False, _NO_SLOPE, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, _NO_COST,
+    )  # fmt: skip
+    return status, nodes, steps, expansions, length
+
+
+_NO_SLOPE = np.zeros(1)
+_NO_COST = np.zeros(1)
+
+
+@njit(cache=True)
+def astar_cost(
+    kind, wp, dirs, msteps, ox, oy, res,
+    start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
+    mode, res_arrays, res_params, max_expansions, max_arrival,
+    weighted, slope, a2, a3, inv_speed, scale, tau, step_cost, hc,
+):  # fmt: skip
+    """:func:`astar`, and with ``weighted`` the terrain- and turn-weighted search of the module docstring:
+    the least-cost path (s) arriving by step ``max_arrival``.
+
+    Weighted arguments: ``slope`` ``(ncp,)`` the padded per-cell slope; ``a2``, ``a3`` f_pp's slope and turn
+    weights; ``inv_speed`` 1/v; ``scale`` 1/(α1·v); ``tau`` the step (s), the cost of a wait step and of a
+    lattice step of the virtual start/goal moves; ``step_cost`` a lower bound of the cost of any action per
+    lattice step (s); ``hc`` ``(ncp + 2,)`` the admissible cost-to-go of :func:`backward_cost`. ``h`` (steps)
+    stays the bound's time heuristic.
+
+    Returns ``(status, nodes, steps, expansions, length, cost)``: as :func:`astar`, and the path's cost (its
+    arrival time in s, or its weighted cost).
+    """
     ncp = kind.size
     nn = ncp + 2
+    nh = 9 if weighted and a3 != 0.0 else 1
     t_static = res_params[8]
     empty = np.zeros(0, dtype=np.int64)
     g_from = goal_free_from(mode, goal_node, gx, gy, ri, res_arrays, res_params)
     if g_from >= INF_STEPS:
-        return GOAL_NEVER_FREE, empty, empty, 0, 0.0
+        return GOAL_NEVER_FREE, empty, empty, 0, 0.0, 0.0
     cap = 1024
     nd_node = np.empty(cap, dtype=np.int64)
     nd_k = np.empty(cap, dtype=np.int64)
+    nd_g = np.empty(cap, dtype=np.float64)  # the cost: k (time search) or seconds (weighted)
+    nd_head = np.empty(cap, dtype=np.int64)  # heading of the last move (weighted, with turn costs)
     nd_par = np.empty(cap, dtype=np.int64)
     nd_moved = np.empty(cap, dtype=np.int64)  # steps spent moving: among equal arrivals, prefer waiting
     nd_closed = np.zeros(cap, dtype=np.uint8)
     skeys = np.full(2 * cap, EMPTY, dtype=np.int64)
     svals = np.empty(2 * cap, dtype=np.int64)
-    hkeys = np.empty(cap, dtype=np.int64)
+    hkeys = np.empty(cap, dtype=np.float64)  # exact for the time search's integer keys (f < 2^29 steps)
     hsubs = np.empty(cap, dtype=np.int64)
     hvals = np.empty(cap, dtype=np.int64)
     succ = np.empty(10, dtype=np.int64)
     succ_m = np.empty(10, dtype=np.int64)
+    succ_d = np.empty(10, dtype=np.int64)  # the grid direction of a move, -1 for a wait or a virtual move
     n_nodes = 1
     nd_node[0] = start_node
     nd_k[0] = 0
+    nd_g[0] = 0.0
+    nd_head[0] = NO_HEADING
     nd_par[0] = -1
     nd_moved[0] = 0
-    hput(skeys, svals, start_node, 0)
-    hsize = _heap_push(hkeys, hsubs, hvals, 0, _key(max(h[start_node], g_from), 0), start_node, 0)
+    hput(skeys, svals, start_node * nh + (NO_HEADING if nh > 1 else 0), 0)
+    if weighted:
+        key0 = max(hc[start_node], g_from * step_cost)
+    else:
+        key0 = np.float64(_key(max(h[start_node], g_from), 0))
+    hsize = _heap_push(hkeys, hsubs, hvals, 0, key0, start_node, 0)
     expansions = 0
     while hsize > 0:
         x, hsize = _heap_pop(hkeys, hsubs, hvals, hsize)
@@ -449,7 +538,8 @@ def astar(
             continue
         u = nd_node[x]
         k = nd_k[x]
-        if hget(skeys, svals, min(k, t_static) * nn + u) != x:
+        hu = nd_head[x] if nh > 1 else 0
+        if hget(skeys, svals, (min(k, t_static) * nn + u) * nh + hu) != x:
             continue
         nd_closed[x] = 1
         if u == goal_node and k >= g_from:
@@ -471,19 +561,21 @@ def astar(
                 qx, qy = node_xy(nodes[i], ncp, wp, ox, oy, res, sx, sy, gx, gy)
                 length += math.sqrt((qx - px) ** 2 + (qy - py) ** 2)
                 px, py = qx, qy
-            return FOUND, nodes, steps, expansions, length
+            return FOUND, nodes, steps, expansions, length, nd_g[x]
         if expansions >= max_expansions:
-            return LIMIT, empty, empty, expansions, 0.0
+            return LIMIT, empty, empty, expansions, 0.0, 0.0
         expansions += 1
         # Successors: wait, then the moves.
         ns = 0
         if u != ncp + 1:
             succ[ns] = u
             succ_m[ns] = 1
+            succ_d[ns] = -1
             ns += 1
         if u == ncp:
             succ[ns] = start_cell
             succ_m[ns] = start_steps
+            succ_d[ns] = -1
             ns += 1
         elif u < ncp:
             for d in dirs:
@@ -491,10 +583,12 @@ def astar(
                 if v >= 0:
                     succ[ns] = v
                     succ_m[ns] = msteps[d]
+                    succ_d[ns] = d
                     ns += 1
             if u == goal_cell and goal_node == ncp + 1 and k + goal_steps >= g_from:
                 succ[ns] = ncp + 1
                 succ_m[ns] = goal_steps
+                succ_d[ns] = -1
                 ns += 1
         ux, uy = node_xy(u, ncp, wp, ox, oy, res, sx, sy, gx, gy)
         for a in range(ns):
@@ -505,10 +599,23 @@ def astar(
             f = k2 + max(h[v], g_from - k2)  # it cannot finish before its goal is free: still consistent
             if f > max_arrival:
                 continue
-            key = min(k2, t_static) * nn + v
+            d = succ_d[a]
+            if weighted:
+                if d >= 0:
+                    g2 = nd_g[x] + _move_cost(kind, slope, wp, u, d, nd_head[x], res, a2, a3, inv_speed, scale)
+                    head2 = d
+                else:
+                    g2 = nd_g[x] + succ_m[a] * tau
+                    head2 = nd_head[x]
+                fkey = g2 + max(hc[v], (g_from - k2) * step_cost)
+            else:
+                g2 = np.float64(k2)
+                head2 = NO_HEADING
+                fkey = np.float64(_key(f, k2))
+            key = (min(k2, t_static) * nn + v) * nh + (head2 if nh > 1 else 0)
             old = hget(skeys, svals, key)
             moved = nd_moved[x] + (0 if v == u else succ_m[a])
-            if old >= 0 and (nd_k[old] < k2 or (nd_k[old] == k2 and (nd_moved[old] <= moved or nd_closed[old]))):
+            if old >= 0 and (nd_g[old] < g2 or (nd_g[old] == g2 and (nd_moved[old] <= moved or nd_closed[old]))):
                 continue
             vx, vy = node_xy(v, ncp, wp, ox, oy, res, sx, sy, gx, gy)
             if not _action_free(mode, u, v, ux, uy, vx, vy, k, succ_m[a], ri, res_arrays, res_params):
@@ -517,6 +624,8 @@ def astar(
                 cap *= 2
                 nd_node = _grow(nd_node, cap)
                 nd_k = _grow(nd_k, cap)
+                nd_g = _grow(nd_g, cap)
+                nd_head = _grow(nd_head, cap)
                 nd_par = _grow(nd_par, cap)
                 nd_moved = _grow(nd_moved, cap)
                 nd_closed = _grow(nd_closed, cap)
@@ -529,12 +638,14 @@ def astar(
             n_nodes += 1
             nd_node[y] = v
             nd_k[y] = k2
+            nd_g[y] = g2
+            nd_head[y] = head2
             nd_par[y] = x
             nd_moved[y] = moved
             hput(skeys, svals, key, y)
             # then fewer steps spent moving (among equal arrivals, prefer waiting), then the node: a total order
-            hsize = _heap_push(hkeys, hsubs, hvals, hsize, _key(f, k2), moved * nn + v, y)
-    return NO_PATH, empty, empty, expansions, 0.0
+            hsize = _heap_push(hkeys, hsubs, hvals, hsize, fkey, moved * nn + v, y)
+    return NO_PATH, empty, empty, expansions, 0.0, 0.0
 
 
 @njit(cache=True)

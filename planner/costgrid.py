@@ -15,7 +15,7 @@ import numpy.typing as npt
 from scipy import sparse
 
 from . import _dstar_core as core
-from .grid import FREE, NO_HEADING, OUTSIDE, directions, padded_cell, padded_index, padded_shape
+from .grid import DIRECTIONS, FREE, NO_HEADING, OUTSIDE, directions, padded_cell, padded_index, padded_shape
 from .maps import GridMap, inflate_occupancy
 from .scenario import Scenario, Weights
 
@@ -106,6 +106,24 @@ class CostGrid:
                 *self.alpha,
             )
         )  # fmt: skip
+
+    def path_cost(self, cells: npt.ArrayLike, heading: int | None = None) -> float:
+        """f_pp of a cell path ``(K, 2)`` (row, col), consecutive repeats (waits) dropped: the sum of
+        :meth:`edge_cost` over its moves, each entered with the previous move's heading (``heading`` for the
+        first). What D* Lite minimises; tests and diagnostics compare planners' paths by it."""
+        rc = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        if len(rc) > 1:
+            rc = rc[np.concatenate([[True], np.any(rc[1:] != rc[:-1], axis=1)])]
+        lookup = {(int(dr), int(dc)): d for d, (dr, dc) in enumerate(DIRECTIONS)}
+        total, h = 0.0, heading
+        for a, b in zip(rc[:-1], rc[1:], strict=True):
+            step = (int(b[0] - a[0]), int(b[1] - a[1]))
+            if step not in lookup:
+                raise ValueError(f"cells {tuple(a)} and {tuple(b)} are not neighbours")
+            d = lookup[step]
+            total += self.edge_cost((int(a[0]), int(a[1])), d, h)
+            h = d
+        return total
 
     def to_csgraph(self, *, headings: bool = False) -> sparse.csr_matrix:
         """The search graph as a sparse matrix over states (``index · nh + heading``; nh = 9 with headings)."""

@@ -300,6 +300,30 @@ class _Bounder:
         return p.scenario.weights.performance_index(self.makespan, self.idle) >= self.value - 1e-9
 
 
+_NO_ARRAY = np.zeros(1)
+
+
+@dataclass(frozen=True)
+class _TerrainCost:
+    """f_pp's slope and turn weights as the space-time search prices them (see :mod:`planner._spacetime_core`):
+    a move costs its travel time at cruise speed plus ``scale(v) · (α2·s + α3·t)``, scale = 1/(α1·v) turning
+    f_pp's metres into seconds (α1 = 0: f_pp ignores distance, so those terms dominate time, 1e6/v). Inactive
+    (the unit-cost time search, e.g. every MAPF instance) unless α2 > 0 on a map with slopes, or α3 > 0."""
+
+    active: bool
+    a1: float
+    a2: float
+    a3: float
+
+    @classmethod
+    def of(cls, scenario: Scenario, slope: npt.NDArray[np.float64]) -> _TerrainCost:
+        a1, a2, a3 = scenario.weights.alpha
+        return cls(bool((a2 > 0 and np.any(slope > 0)) or a3 > 0), a1, a2, a3)
+
+    def scale(self, speed: float) -> float:
+        return 1.0 / (self.a1 * speed) if self.a1 > 0 else 1e6 / speed
+
+
 class PrioritizedPlanner:
     """The lattice, per-robot grids and heuristics of one scenario: plans priority orders.
 
@@ -366,6 +390,8 @@ class PrioritizedPlanner:
             self._n_buckets = nbx * nby
             self._bucket_grid = (nbx, nby, bs, float(x0), float(y0))
         self._h: dict[int, npt.NDArray[np.int64]] = {}
+        self._hc: dict[int, npt.NDArray[np.float64]] = {}
+        self._terrain = _TerrainCost.of(scenario, self._slope)
         self.lower_bounds = np.array([self._heuristic(i)[self._robots[i].start_node] for i in range(self.n_robots)])
         for i in np.flatnonzero(self.lower_bounds >= core.INF_STEPS):
             rid = scenario.robots[i].id
@@ -374,7 +400,9 @@ class PrioritizedPlanner:
     # ------------------------------------------------------------------ set-up
     def _kind(self, clearance: float) -> npt.NDArray[np.uint8]:
         if clearance not in self._kinds:
-            self._kinds[clearance] = CostGrid.of_scenario(self.scenario, clearance).kind
+            grid = CostGrid.of_scenario(self.scenario, clearance)
+            self._kinds[clearance] = grid.kind
+            self._slope = grid.slope  # the same for every clearance
         return self._kinds[clearance]
 
     def _make_robot(self, robot: Robot) -> _Robot:
@@ -413,9 +441,27 @@ class PrioritizedPlanner:
             self._h[i] = np.concatenate([h, [h_start, 0]]).astype(np.int64)
         return self._h[i]
 
+    def _cost_to_go(self, i: int) -> npt.NDArray[np.float64]:
+        """``(ncp + 2,)`` robot ``i``'s admissible cost-to-go (s) of the terrain-weighted search."""
+        if i not in self._hc:
+            r, t = self._robots[i], self._terrain
+            tau, scale = self.time_step, t.scale(r.speed)
+            hc = core.backward_cost(
+                self._kind(r.clearance), self._slope, self._wp, self._dirs, self.scenario.grid.resolution, t.a2,
+                1.0 / r.speed, scale, r.goal_cell, r.goal_steps * tau,
+            )  # fmt: skip
+            self._hc[i] = np.concatenate([hc, [hc[r.start_cell] + r.start_steps * tau, 0.0]])
+        return self._hc[i]
+
+    @property
+    def terrain_weighted(self) -> bool:
+        """Whether the searches minimise f_pp's slope and turn terms besides time (see :class:`_TerrainCost`)."""
+        return self._terrain.active
+
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
         state["_h"] = {}
+        state["_hc"] = {}
         return state
 
     # ------------------------------------------------------------------ queries
@@ -496,15 +542,28 @@ class PrioritizedPlanner:
     def _search(self, i: int, resv: _Reservations, max_arrival: int) -> tuple[int, LatticePath | None, int]:
         r = self._robots[i]
         ox, oy, res = self._origin
-        status, nodes, steps, n, length = core.astar(
+        t = self._terrain
+        if t.active:
+            weighted = (True, self._slope, t.a2, t.a3, 1.0 / r.speed, t.scale(r.speed), self.time_step)
+            weighted += (self._step_cost(i), self._cost_to_go(i))
+        else:
+            weighted = (False, _NO_ARRAY, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, _NO_ARRAY)
+        status, nodes, steps, n, length, _ = core.astar_cost(
             self._kind(r.clearance), self._wp, self._dirs, r.msteps, ox, oy, res,
             r.start_node, r.start_cell, r.start_steps, r.goal_cell, r.goal_node, r.goal_steps, *r.start, *r.goal,
             r.radius, self._heuristic(i), self.mode.kernel_mode, resv.arrays(), resv.params(), self.max_expansions,
-            max_arrival,
+            max_arrival, *weighted,
         )  # fmt: skip
         if status != core.FOUND:
             return int(status), None, int(n)
         return int(status), LatticePath(nodes, steps, float(length)), int(n)
+
+    def _step_cost(self, i: int) -> float:
+        """A lower bound (s) of the weighted cost of any action per lattice step: a wait costs τ a step, a move
+        at least its travel time at cruise speed over its steps."""
+        r, res = self._robots[i], self.scenario.grid.resolution
+        moves = [res * (math.sqrt(2.0) if d & 1 else 1.0) / (r.speed * int(r.msteps[d])) for d in self._dirs]
+        return min([self.time_step, *moves])
 
     def _expand(self, i: int, path: LatticePath) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
         r = self._robots[i]
