@@ -35,7 +35,9 @@ from .prioritized import PrioritizedPlanner
 from .priority_search import PrioritySearch
 from .registry import MethodInfo, Registry
 from .result import Metrics, PlanResult, Status, Trajectory
+from .objective import Objective
 from .scenario import (
+    MethodOptions,
     Robot,
     Scenario,
     Weights,
@@ -63,8 +65,10 @@ __all__ = [
     "Lattice",
     "MapFormatError",
     "MethodInfo",
+    "MethodOptions",
     "Metrics",
     "NoPathError",
+    "Objective",
     "PairRegion",
     "PlanResult",
     "PlanViolation",

@@ -1,25 +1,200 @@
-"""Method ``auto``: the seed paper's velocity planning where it works, prioritized planning where it does not.
+"""Method ``auto``: a portfolio of the registered methods; the lowest-Γ valid plan wins.
 
-Coordination-diagram planning keeps every robot's D* Lite path (slope- and turn-aware) and only decides who
-waits, so it runs first when the robot count is within its limit; it fails fast (a pairwise test) when the
-fixed paths deadlock, e.g. two robots swapping the ends of a corridor. Then, or when there are too many robots
-for it, hill climbing over priority orders plans in space-time and may change the paths. The result names the
-method that ran (``PlanResult.method``) and says why (``PlanResult.note``, ``diagnostics["auto"]``).
+The seed paper's rule for distributed selection, "every candidate is computed and the lowest Γ is assigned to
+all", applied across methods: within the time limit ``auto`` runs every member of :data:`PORTFOLIO` that is
+registered and takes the robot count (coordination keeps the D* Lite paths and only schedules; hill climbing
+plans in space-time and may change the paths; the complete and the repair methods of the scale issue join by
+one entry each), validates each solved plan (:func:`planner.validate.validate_plan`) and returns the one with
+the lowest objective (Γ, or the sum of costs when the scenario's options ask for it; ties: portfolio order).
+
+Members run one after another, each with its share of the time still left (a member that finishes early
+leaves its time to the next), or at once through the context's executor when it has two or more workers and
+the time limit pays for shipping the work (a warm pool: the service's workers, a Dask cluster). The plan's
+``note`` and ``diagnostics["auto"]`` (:class:`AutoDiagnostics`) list every candidate's method, status and Γ.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
 
-from . import coordination, priority_search
 from .base import SolveContext
-from .result import PlanResult
+from .objective import Objective
+from .registry import Registry
+from .result import PlanResult, Status
+from .scenario import Scenario
+from .solver import run_method
 
-__all__ = ["COORDINATION_SHARE", "METHOD", "solve"]
+__all__ = ["METHOD", "PORTFOLIO", "AutoDiagnostics", "AutoCandidate", "Member", "Portfolio"]
+
+log = logging.getLogger(__name__)
 
 METHOD = "auto"
-#: the part of the time limit coordination may use before hill climbing gets the rest
-COORDINATION_SHARE = 0.6
+
+
+@dataclass(frozen=True)
+class Member:
+    """One portfolio entry: a registered method's name, its weight in the split of the time, and whether its
+    ``infeasible`` is a proof for the whole problem (coordination's covers its fixed paths only, hill
+    climbing's one order)."""
+
+    name: str
+    share: float = 1.0
+    proves_infeasible: bool = False
+
+
+#: The members, in the order they run (and win ties). Names that are not registered are skipped, so a new
+#: method joins with one line here.
+PORTFOLIO: tuple[Member, ...] = (
+    Member("coordination", share=0.5),
+    Member("hill-climbing"),
+    Member("lacam", proves_infeasible=True),
+    Member("lns"),
+)
+
+#: parallel members only when every one gets at least this long (shipping a scenario and a result to a warm
+#: worker costs tens of milliseconds, a cold one seconds)
+PARALLEL_MIN_S = 2.0
+
+
+@dataclass(frozen=True)
+class AutoCandidate:
+    """What one member returned: its status, objective values and time (s), and its reason if not solved."""
+
+    method: str
+    status: Status
+    performance_index: float | None
+    sum_of_costs: float | None
+    time_s: float
+    reason: str | None
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "method": self.method,
+            "status": self.status.value,
+            "performance_index": self.performance_index,
+            "sum_of_costs": self.sum_of_costs,
+            "time_s": self.time_s,
+            "reason": self.reason,
+        }
+
+    def describe(self) -> str:
+        if self.status is Status.SOLVED:
+            return f"{self.method} Γ {self.performance_index:.2f}"
+        return f"{self.method} {self.status.value} ({self.reason})"
+
+
+@dataclass(frozen=True)
+class AutoDiagnostics:
+    """``diagnostics["auto"]``: the member that won (``ran``; None when none solved), why, every candidate, the
+    objective compared and how the members ran (``"serial"`` or ``"parallel"``)."""
+
+    ran: str | None
+    why: str
+    candidates: tuple[AutoCandidate, ...]
+    objective: Objective
+    mode: str
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "ran": self.ran,
+            "why": self.why,
+            "objective": self.objective.value,
+            "mode": self.mode,
+            "candidates": [c.to_json() for c in self.candidates],
+        }
+
+
+@dataclass(frozen=True)
+class _MemberTask:
+    """Picklable work item of a parallel run: one member on the scenario until ``deadline`` (monotonic)."""
+
+    registry: Registry
+    name: str
+    scenario: Scenario
+    seed: int
+    deadline: float
+
+
+def _run_member_task(task: _MemberTask) -> PlanResult:
+    ctx = SolveContext()
+    ctx.started, ctx.deadline = time.monotonic(), task.deadline
+    return run_method(task.registry.get(task.name), task.scenario, seed=task.seed, context=ctx)
+
+
+class Portfolio:
+    """The ``auto`` planner over a registry's methods (a registered planner; see the module docstring).
+
+    Args:
+        registry: where the members are looked up, at each call (methods registered later join).
+        members: the portfolio (default :data:`PORTFOLIO`).
+    """
+
+    def __init__(self, registry: Registry, members: Sequence[Member] = PORTFOLIO) -> None:
+        self.registry = registry
+        self.members = tuple(members)
+
+    def eligible(self, scenario: Scenario) -> tuple[list[Member], list[str]]:
+        """The members that can take ``scenario``, and why the others cannot (registered ones only)."""
+        ok, skipped = [], []
+        for m in self.members:
+            if m.name not in self.registry or m.name == METHOD:
+                continue
+            limit = self.registry.get(m.name).max_robots
+            if limit is not None and scenario.n_robots > limit:
+                skipped.append(f"{m.name} takes at most {limit} robots, not {scenario.n_robots}")
+            else:
+                ok.append(m)
+        return ok, skipped
+
+    def __call__(
+        self, scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveContext | None = None
+    ) -> PlanResult:
+        ctx = context or SolveContext().start(time_limit_s)
+        members, skipped = self.eligible(scenario)
+        if not members:
+            return PlanResult.failure(Status.INFEASIBLE, METHOD, "no method takes this scenario: " + "; ".join(skipped))
+        objective = scenario.options.objective or Objective.GAMMA
+        ex = ctx.executor
+        parallel = (
+            ex is not None and ex.workers >= 2 and len(members) >= 2 and ctx.time_left() >= PARALLEL_MIN_S
+        )  # fmt: skip
+        # a NoPathError (a robot has no path at all) is a proof for every method: planner.solve makes it a result
+        if parallel:
+            results = self._parallel(scenario, seed, ctx, members)
+        else:
+            results = self._serial(scenario, seed, ctx, members)
+        return _combine(results, members, skipped, objective, "parallel" if parallel else "serial")
+
+    def _serial(
+        self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]
+    ) -> list[PlanResult]:
+        out = []
+        for k, m in enumerate(members):
+            ctx.check_cancel()
+            rest = members[k:]
+            share = m.share / sum(x.share for x in rest)
+            lo = k / len(members)
+            sub = _sub_context(ctx, share * ctx.time_left(), lo, (k + 1) / len(members))
+            out.append(run_method(self.registry.get(m.name), scenario, seed=seed, context=sub))
+        return out
+
+    def _parallel(
+        self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]
+    ) -> list[PlanResult]:
+        deadline = ctx.deadline - 0.05 * ctx.time_left()  # collecting the results takes a moment
+        tasks = [_MemberTask(self.registry, m.name, scenario, seed, deadline) for m in members]
+        out: list[PlanResult | None] = [None] * len(tasks)
+        done = 0
+        for i, res in ctx.executor.imap_unordered(_run_member_task, tasks):
+            out[i] = res
+            done += 1
+            ctx.report(done / len(tasks), None)
+        return [r for r in out if r is not None]
 
 
 def _sub_context(ctx: SolveContext, seconds: float, lo: float, hi: float) -> SolveContext:
@@ -32,33 +207,46 @@ def _sub_context(ctx: SolveContext, seconds: float, lo: float, hi: float) -> Sol
     return sub.start(max(seconds, 0.0))
 
 
-def solve(scenario, *, time_limit_s: float, seed: int, context: SolveContext | None = None) -> PlanResult:
-    ctx = context or SolveContext().start(time_limit_s)
-    n, limit = scenario.n_robots, coordination.MAX_ROBOTS
-    tried = None
-    if n <= limit:
-        sub = _sub_context(ctx, COORDINATION_SHARE * ctx.time_left(), 0.0, COORDINATION_SHARE)
-        res = coordination.solve(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
-        if res.solved:
-            why = f"{n} robots (coordination takes up to {limit}) and their fixed paths admit a schedule"
-            return _annotated(res, why, None)
-        tried = res.reason
-        why = f"coordination found no schedule on the fixed paths ({res.status.value}: {res.reason})"
-        lo = COORDINATION_SHARE
-    else:
-        why = f"{n} robots is more than coordination takes ({limit})"
-        lo = 0.0
-    sub = _sub_context(ctx, ctx.time_left(), lo, 1.0)
-    res = priority_search.solve(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
-    return _annotated(res, f"{why}, so hill climbing over priority orders", tried)
+def _value(res: PlanResult, objective: Objective) -> float:
+    m = res.metrics
+    if not res.solved or m is None:
+        return math.inf
+    return m.sum_of_costs if objective is Objective.SOC else m.performance_index
 
 
-def _annotated(res: PlanResult, why: str, coordination_reason: str | None) -> PlanResult:
-    info = {"ran": res.method, "why": why}
-    if coordination_reason is not None:
-        info["coordination"] = coordination_reason
-    out = res.with_diagnostics(auto=info)
-    note = f"auto chose {res.method}: {why}"
-    if not res.solved:
-        return replace(out, note=note, reason=f"{res.reason} (auto tried: {why})")
-    return replace(out, note=note)
+def _combine(
+    results: Sequence[PlanResult], members: Sequence[Member], skipped: Sequence[str], objective: Objective, mode: str
+) -> PlanResult:
+    cands = tuple(
+        AutoCandidate(
+            r.method if r.method else m.name,
+            r.status,
+            r.metrics.performance_index if r.solved and r.metrics else None,
+            r.metrics.sum_of_costs if r.solved and r.metrics else None,
+            r.metrics.planning_time_s if r.metrics else 0.0,
+            r.reason,
+        )
+        for r, m in zip(results, members, strict=True)
+    )
+    listed = "; ".join([c.describe() for c in cands] + list(skipped))
+    values = [_value(r, objective) for r in results]
+    best = min(range(len(results)), key=lambda i: values[i])
+    key = "Γ" if objective is Objective.GAMMA else "sum of costs"
+    if math.isfinite(values[best]):
+        win = results[best]
+        why = f"lowest {key} of the candidates: {listed}"
+        diag = AutoDiagnostics(win.method, why, cands, objective, mode)
+        return replace(win.with_diagnostics(auto=diag), note=f"auto chose {win.method}: {why}")
+    status = _failed_status(results, members)
+    why = f"no candidate found a plan: {listed}"
+    diag = AutoDiagnostics(None, why, cands, objective, mode)
+    return PlanResult.failure(status, METHOD, why, diagnostics={"auto": diag})
+
+
+def _failed_status(results: Sequence[PlanResult], members: Sequence[Member]) -> Status:
+    """A proof of infeasibility beats a timeout (more time would not help), a timeout beats giving up."""
+    if any(r.status is Status.INFEASIBLE and m.proves_infeasible for r, m in zip(results, members, strict=True)):
+        return Status.INFEASIBLE
+    if any(r.status is Status.TIMEOUT for r in results):
+        return Status.TIMEOUT
+    return results[-1].status

@@ -37,8 +37,8 @@ def default_registry() -> Registry:
     reg.add(
         MethodInfo(
             auto.METHOD,
-            auto.solve,
-            "coordination when the robots fit its limit and their fixed paths admit a schedule, else hill climbing",
+            auto.Portfolio(reg),
+            "a portfolio: every method that takes the robots runs within the time limit, the lowest-Γ plan wins",
         )
     )
     reg.add(

@@ -39,6 +39,7 @@ from .errors import NoPathError
 from .geometry import polyline_length
 from .grid import cell_centre, directions, padded_cell, padded_index, padded_shape
 from .maps import GridMap
+from .objective import Objective
 from .result import PlanResult, Status, Trajectory
 from .scenario import Robot, Scenario
 
@@ -67,20 +68,6 @@ class CollisionModel(enum.StrEnum):
     @property
     def kernel_mode(self) -> int:
         return core.MODE_MAPF if self is CollisionModel.MAPF else core.MODE_DISC
-
-
-class Objective(enum.StrEnum):
-    """What a priority order is judged by: Γ = γ1·max T_i + γ2·Σ I_i, or the sum of costs Σ T_i."""
-
-    GAMMA = "gamma"
-    SOC = "soc"
-
-    @classmethod
-    def parse(cls, value: str) -> Objective:
-        try:
-            return cls(value)
-        except ValueError:
-            raise ValueError(f"objective must be one of {[o.value for o in cls]}, got {value!r}") from None
 
 
 @dataclass(frozen=True, eq=False)

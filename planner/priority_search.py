@@ -18,7 +18,9 @@ multi-robot prioritized path planning"), and swapped with random higher robots.
 
 Each batch of neighbours (a fixed size, so the result does not depend on the executor) is evaluated through
 the context's executor; a swap of positions i < j reuses the first i robots' paths of the current order
-(planning is deterministic). Anytime: at the deadline it returns the best plan found.
+(planning is deterministic). No order is planned twice: every evaluated order's result is memoised, random
+restarts draw orders not evaluated yet, and the search ends once every order has been evaluated (on 2 robots
+after 2 evaluations). Anytime: at the deadline it returns the best plan found.
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ import numpy.typing as npt
 
 from .base import SolveContext
 from .executor import SerialExecutor
-from .prioritized import Objective, OrderResult, PrioritizedPlanner
+from .objective import Objective
+from .prioritized import OrderResult, PrioritizedPlanner
 from .result import PlanResult, Status
 from .scenario import Scenario
 
@@ -117,36 +120,61 @@ class PrioritySearch:
         self.best: _Scored | None = None
         self.initial: _Scored | None = None
         self.timed_out = False
+        self._seen: dict[tuple[int, ...], _Scored] = {}
+        self._n_orders = math.factorial(planner.n_robots) if planner.n_robots <= 20 else math.inf
         self._info: tuple[OrderResult, npt.NDArray[np.float64], dict[int, list[int]]] | None = None
 
     # ------------------------------------------------------------------ evaluation
     def _score(self, result: OrderResult) -> tuple[int, float]:
+        if result.pruned and not result.failures and not result.feasible:
+            # stopped by a bound: it cannot beat the plan it was compared with, so it is never accepted
+            return (self.planner.n_robots + 1, math.inf)
         return (result.unplanned, self.planner.objective(result, self.objective) if result.feasible else 0.0)
+
+    @property
+    def orders_evaluated(self) -> int:
+        """Distinct priority orders planned so far."""
+        return len(self._seen)
+
+    @property
+    def exhausted(self) -> bool:
+        """Every priority order has been evaluated."""
+        return len(self._seen) >= self._n_orders
 
     def _evaluate(self, candidates: Sequence[Candidate], cur: _Scored | None) -> list[_Scored] | None:
         """Scored results in candidate order, or None when the deadline cut the batch short. Against a
-        current result, a candidate stops as soon as it cannot beat it (its score is then worse)."""
+        current result, a candidate stops as soon as it cannot beat it (its score is then worse). An order
+        evaluated before is not planned again: its first evaluation is reused (memoised)."""
         self.ctx.check_cancel()
         budget = self.ctx.time_left()
         if budget <= 0:
             return None
-        base, max_failures, bound = None, None, None
-        if cur is not None:
-            base = cur.result
-            max_failures = cur.score[0]
-            bound = (self.objective, cur.score[1]) if cur.score[0] == 0 else None
-        ex = self.ctx.executor or SerialExecutor()  # none chosen: in-process
-        n_chunks = max(1, min(ex.workers, len(candidates)))
-        chunks = [c.tolist() for c in np.array_split(np.arange(len(candidates)), n_chunks) if len(c)]
-        tasks = [_Task(self.planner, base, [candidates[i] for i in c], budget, max_failures, bound) for c in chunks]
-        results = [r for part in ex.map(_evaluate_chunk, tasks) for r in part]
-        self.evaluations += len(results)
-        self.expansions += sum(r.expansions for r in results)
-        scored = [_Scored(r, self._score(r)) for r in results if r.complete]
-        for s in scored:
-            if self.best is None or s.score < self.best.score:
-                self.best = s
-        return scored if len(scored) == len(results) else None
+        fresh: dict[tuple[int, ...], Candidate] = {}
+        for order, keep in candidates:
+            if order not in self._seen and order not in fresh:
+                fresh[order] = (order, keep)
+        if fresh:
+            base, max_failures, bound = None, None, None
+            if cur is not None:
+                base = cur.result
+                max_failures = cur.score[0]
+                bound = (self.objective, cur.score[1]) if cur.score[0] == 0 else None
+            todo = list(fresh.values())
+            ex = self.ctx.executor or SerialExecutor()  # none chosen: in-process
+            n_chunks = max(1, min(ex.workers, len(todo)))
+            chunks = [c.tolist() for c in np.array_split(np.arange(len(todo)), n_chunks) if len(c)]
+            tasks = [_Task(self.planner, base, [todo[i] for i in c], budget, max_failures, bound) for c in chunks]
+            results = [r for part in ex.map(_evaluate_chunk, tasks) for r in part]
+            self.evaluations += len(results)
+            self.expansions += sum(r.expansions for r in results)
+            if not all(r.complete for r in results):
+                return None
+            for r in results:
+                s = _Scored(r, self._score(r))
+                self._seen[r.order] = s
+                if self.best is None or s.score < self.best.score:
+                    self.best = s
+        return [self._seen[order] for order, _ in candidates]
 
     # ------------------------------------------------------------------ neighbours
     def _blockers(self, cur: OrderResult) -> dict[int, list[int]]:
@@ -255,7 +283,7 @@ class PrioritySearch:
         tried: set[tuple[int, int]] = set()
         promote = not cur.result.feasible
         used = 0
-        while used < self.max_jumps and not self._optimal(cur):
+        while used < self.max_jumps and not self._optimal(cur) and not self.exhausted:
             cands: list[Candidate] = []
             promotion = self._promotion(cur.result) if promote else None
             promote = False
@@ -282,11 +310,23 @@ class PrioritySearch:
                 self.accepted += 1
                 log.debug("accepted order %d: score %s after %d evaluations", self.accepted, cur.score, used)
 
+    def _restart(self) -> tuple[int, ...] | None:
+        """A random order not evaluated yet (None after a few draws that all were)."""
+        for _ in range(_DRAW_TRIES):
+            order = tuple(int(i) for i in self.rng.permutation(self.planner.n_robots))
+            if order not in self._seen:
+                return order
+        return None
+
     def run(self) -> _Scored | None:
         """Search; the best result found (None if not even the first order could be evaluated)."""
         p = self.planner
         for cycle in range(self.max_cycles):
-            order = p.longest_first() if cycle == 0 else tuple(int(i) for i in self.rng.permutation(p.n_robots))
+            if self.exhausted:
+                break
+            order = p.longest_first() if cycle == 0 else self._restart()
+            if order is None:
+                continue
             scored = self._evaluate([(order, 0)], None)
             if scored is None:
                 self.timed_out = True
@@ -308,13 +348,19 @@ def solve(
     time_limit_s: float,
     seed: int,
     context: SolveContext | None = None,
-    objective: Objective | str = Objective.GAMMA,
-    max_cycles: int = DEFAULT_MAX_CYCLES,
-    max_jumps: int = DEFAULT_MAX_JUMPS,
+    objective: Objective | str | None = None,
+    max_cycles: int | None = None,
+    max_jumps: int | None = None,
     batch_size: int = DEFAULT_BATCH,
 ) -> PlanResult:
-    """Method ``hill-climbing``: the best priority order found before the time limit (see the module)."""
+    """Method ``hill-climbing``: the best priority order found before the time limit (see the module).
+    ``objective``, ``max_cycles`` and ``max_jumps`` default to the scenario's options, then to Γ,
+    :data:`DEFAULT_MAX_CYCLES` and :data:`DEFAULT_MAX_JUMPS`."""
     ctx = context or SolveContext().start(time_limit_s)
+    opts = scenario.options
+    objective = objective or opts.objective or Objective.GAMMA
+    max_cycles = max_cycles or opts.max_cycles or DEFAULT_MAX_CYCLES
+    max_jumps = max_jumps or opts.max_jumps or DEFAULT_MAX_JUMPS
     planner = PrioritizedPlanner(scenario)  # NoPathError: planner.solve() makes it a result
     search = PrioritySearch(
         planner,
@@ -332,6 +378,7 @@ def solve(
         "expansions": search.expansions,
         "accepted_moves": search.accepted,
         "cycles": search.cycles,
+        "orders_evaluated": search.orders_evaluated,
         "initial_objective": search.initial.score[1] if search.initial and search.initial.score[0] == 0 else None,
         "best_objective": best.score[1] if best and best.score[0] == 0 else None,
         "stopped_by_time_limit": search.timed_out,

@@ -27,8 +27,10 @@ from .mapio import (
     rows_from_grid,
 )
 from .maps import GridMap
+from .objective import Objective
 
 __all__ = [
+    "MethodOptions",
     "Robot",
     "Scenario",
     "Weights",
@@ -99,6 +101,61 @@ class Weights:
         return self.gamma[0] * makespan + self.gamma[1] * total_idle
 
 
+@dataclass(frozen=True)
+class MethodOptions:
+    """Method parameters a scenario may set (scenario JSON ``"options"``; None: the method's default).
+
+    Attributes:
+        objective: what hill climbing judges orders by and ``auto`` compares candidates by (Γ by default).
+        max_cycles: hill climbing's cycles (the first order, then random restarts).
+        max_jumps: hill climbing's evaluated neighbours per cycle.
+    """
+
+    objective: Objective | None = None
+    max_cycles: int | None = None
+    max_jumps: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.objective is not None:
+            try:
+                object.__setattr__(self, "objective", Objective(self.objective))
+            except ValueError:
+                raise ScenarioError(
+                    f"must be one of {[o.value for o in Objective]}, got {self.objective!r}", field="options.objective"
+                ) from None
+        for key in ("max_cycles", "max_jumps"):
+            v = getattr(self, key)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1):
+                raise ScenarioError(f"must be a positive integer, got {v!r}", field=f"options.{key}")
+            if v is not None:
+                object.__setattr__(self, key, int(v))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object (only the options that are set)."""
+        out: dict[str, Any] = {}
+        if self.objective is not None:
+            out["objective"] = self.objective.value
+        for key in ("max_cycles", "max_jumps"):
+            if getattr(self, key) is not None:
+                out[key] = getattr(self, key)
+        return out
+
+    def merged(self, **changes: Any) -> MethodOptions:
+        """These options with the given ones (not None) overriding them."""
+        return replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+    @classmethod
+    def from_dict(cls, d: Any) -> MethodOptions:
+        if not isinstance(d, Mapping):
+            raise ScenarioError("must be an object", field="options")
+        unknown = sorted(set(d) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise ScenarioError(
+                f"unknown key(s) {unknown}; expected some of {sorted(cls.__dataclass_fields__)}", field="options"
+            )
+        return cls(**dict(d))
+
+
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """A multi-robot planning problem. Built checked: see :meth:`check`.
@@ -109,6 +166,8 @@ class Scenario:
     ``hidden_obstacles`` are (row, col) cells that are occupied in reality but not in the robots' map (Guo &
     Parker's map-discrepancy assumption): planners ignore them; a simulation (the visualiser) reveals one when a
     robot comes within ``sensor_range`` metres of it, and the robots replan.
+
+    ``options`` are method parameters (:class:`MethodOptions`).
     """
 
     name: str
@@ -123,6 +182,7 @@ class Scenario:
     map_spec: Mapping[str, Any] | None = None
     hidden_obstacles: tuple[tuple[int, int], ...] = ()
     sensor_range: float = 2.0
+    options: MethodOptions = field(default_factory=MethodOptions)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "robots", tuple(self.robots))
@@ -289,6 +349,7 @@ _TOP_KEYS = {
     "connectivity",
     "hidden_obstacles",
     "sensor_range",
+    "options",
 }
 _ROBOT_KEYS = {"id", "start", "goal", "radius", "speed"}
 
@@ -328,6 +389,7 @@ def scenario_from_dict(data: Any, *, base_dir: Path | None = None, map_dirs: Seq
         map_spec=dict(data["map"]),
         hidden_obstacles=_hidden_from_list(data.get("hidden_obstacles", []), grid),
         sensor_range=_number(data, "sensor_range", 2.0, "sensor_range"),
+        options=MethodOptions.from_dict(data.get("options", {})),
     )
 
 
@@ -348,6 +410,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "safety_margin": s.safety_margin,
         "connectivity": s.connectivity,
     }
+    if s.options.to_dict():
+        out["options"] = s.options.to_dict()
     if s.hidden_obstacles:
         out["hidden_obstacles"] = s.grid.cell_center(np.array(s.hidden_obstacles)).tolist()
         out["sensor_range"] = s.sensor_range

@@ -15,13 +15,12 @@ import time
 
 from .base import Cancelled, SolveContext
 from .errors import InputError, NoPathError, PlanViolation
-from .methods import default_registry
-from .registry import Registry
+from .registry import MethodInfo, Registry
 from .result import PlanResult, Status
 from .scenario import Scenario
 from .validate import validate_plan
 
-__all__ = ["solve"]
+__all__ = ["run_method", "solve"]
 
 log = logging.getLogger(__name__)
 
@@ -40,7 +39,11 @@ def solve(
     Raises :class:`~planner.errors.InputError` for an unknown method or a scenario the method cannot take;
     "cannot plan" is a non-solved result, never an exception.
     """
-    reg = registry or default_registry()
+    if registry is None:
+        from .methods import default_registry  # here: the shipped methods' modules import this one
+
+        registry = default_registry()
+    reg = registry
     info = reg.check(scenario, method)
     name = info.name
     limit = scenario.time_limit_s if time_limit_s is None else float(time_limit_s)
@@ -49,11 +52,24 @@ def solve(
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise InputError(f"must be an integer >= 0, got {seed!r}", field="seed")
     ctx = (context or SolveContext()).start(limit)
-    t0 = time.perf_counter()
     try:
-        result = info.planner(scenario, time_limit_s=limit, seed=scenario.seed if seed is None else seed, context=ctx)
+        return run_method(info, scenario, seed=scenario.seed if seed is None else seed, context=ctx)
     except NoPathError as exc:
-        result = PlanResult.failure(Status.INFEASIBLE, name, str(exc))
+        elapsed = time.monotonic() - ctx.started
+        return PlanResult.failure(Status.INFEASIBLE, name, str(exc)).with_planning_time(elapsed)
+
+
+def run_method(info: MethodInfo, scenario: Scenario, *, seed: int, context: SolveContext) -> PlanResult:
+    """Run one registered planner in a started ``context`` (its deadline is the limit), turn a cancel into a
+    ``timeout`` result, measure planning time and validate a solved plan (an unsafe one is never returned).
+    :class:`~planner.errors.NoPathError` propagates (:func:`solve` makes it ``infeasible``; a portfolio
+    knows it is a proof for every method). Used by :func:`solve` and by ``auto``'s members."""
+    name = info.name
+    t0 = time.perf_counter()
+    if context.time_left() <= 0:
+        return PlanResult.failure(Status.TIMEOUT, name, "not started: no time was left for this method")
+    try:
+        result = info.planner(scenario, time_limit_s=context.time_left(), seed=seed, context=context)
     except Cancelled as exc:
         result = PlanResult.failure(Status.TIMEOUT, name, f"cancelled: {exc}")
     elapsed = time.perf_counter() - t0
