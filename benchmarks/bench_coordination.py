@@ -73,7 +73,7 @@ def bench_scaling(n: int, time_limit: float, offset: float) -> dict:
         "memory_mb": round(max((c["memory_bytes"] for c in cands), default=0) / 1e6, 1),
         "performance_index": round(r.metrics.performance_index, 3) if r.metrics else None,
         "makespan": round(r.metrics.makespan, 3) if r.metrics else None,
-        "optimal": bool(sel and sel["optimal"]),
+        "optimal": bool(sel and sel["optimal_on_lattice"]),
         "gap": round(sel["cost"] / sel["lower_bound"] - 1, 4) if sel and sel["lower_bound"] else None,
         "executor": d.executor if d is not None else None,
     }

@@ -8,7 +8,7 @@ reads it back, checking it::
     {"robots": [ids], "dt": Δt, "step_length": {id: m}, "steps": {id: K_i}, "paths": {id: [[x, y], ...]},
      "regions": [{"robots": [id_i, id_j], "lo": [k_i0, k_j0], "mask": ["0110...", ...]}],
      "conflict_intervals": {id: [[s0, s1], ...]}, "candidates": [{...}], "executor": "...",
-     "schedule": [[k_1..k_N], ...], "selected": id}
+     "schedule": [[k_1..k_N], ...], "selected": id, "optimal_on_lattice": bool, "independent": bool}
 
 (mask rows over k_i from k_i0, one character per k_j from k_j0, "1" = collision).
 """
@@ -77,7 +77,9 @@ class RegionReport:
 
 @dataclass(frozen=True)
 class CandidateReport:
-    """One robot's broadcast candidate (distributed selection); ``owner`` None: the search had no owner."""
+    """One robot's broadcast candidate (distributed selection); ``owner`` None: the search had no owner.
+    ``optimal_on_lattice``: its schedule is proven optimal on coordination's own diagram (the fixed paths,
+    the time step and the inflated collision regions), not among all plans."""
 
     owner: str | None
     status: Status
@@ -88,7 +90,7 @@ class CandidateReport:
     time_s: float
     cost: float | None
     lower_bound: float
-    optimal: bool
+    optimal_on_lattice: bool
     reason: str | None
 
     def to_json(self) -> dict[str, Any]:
@@ -102,7 +104,7 @@ class CandidateReport:
             "time_s": self.time_s,
             "cost": self.cost,
             "lower_bound": self.lower_bound,
-            "optimal": self.optimal,
+            "optimal_on_lattice": self.optimal_on_lattice,
             "reason": self.reason,
         }
 
@@ -122,7 +124,7 @@ class CandidateReport:
                 time_s=float(data.get("time_s", 0.0)),
                 cost=number(data.get("cost")),
                 lower_bound=float("inf") if data.get("lower_bound") is None else float(data["lower_bound"]),
-                optimal=bool(data.get("optimal", False)),
+                optimal_on_lattice=bool(data.get("optimal_on_lattice", data.get("optimal", False))),
                 reason=None if data.get("reason") is None else str(data["reason"]),
             )
         except (AttributeError, KeyError, TypeError, ValueError) as exc:
@@ -145,6 +147,10 @@ class CoordinationDiagnostics:
         candidates: every robot's candidate (empty when the deadlock test ruled the search out).
         selected: the robot whose candidate was chosen (None if none).
         executor: where the candidates ran (None when no search ran).
+        optimal_on_lattice: the returned schedule is proven optimal on this diagram (fixed paths, Δt,
+            inflated regions); not a claim about all plans.
+        independent: the robots' own paths at full speed were already collision-free (validated), so that
+            plan was returned without a search (its schedule: every robot moves at every step).
     """
 
     robots: tuple[str, ...]
@@ -158,6 +164,8 @@ class CoordinationDiagnostics:
     candidates: tuple[CandidateReport, ...] = ()
     selected: str | None = None
     executor: str | None = None
+    optimal_on_lattice: bool = False
+    independent: bool = False
 
     def __post_init__(self) -> None:
         n = len(self.robots)
@@ -183,6 +191,8 @@ class CoordinationDiagnostics:
             out["executor"] = self.executor
         out["schedule"] = self.schedule.tolist()
         out["selected"] = self.selected
+        out["optimal_on_lattice"] = self.optimal_on_lattice
+        out["independent"] = self.independent
         return out
 
     @classmethod
@@ -214,4 +224,5 @@ class CoordinationDiagnostics:
         return cls(
             ids, dt, step_length, steps, paths, regions, intervals, sched, candidates,
             None if sel is None else str(sel), None if ex is None else str(ex),
+            bool(data.get("optimal_on_lattice", False)), bool(data.get("independent", False)),
         )  # fmt: skip

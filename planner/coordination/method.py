@@ -4,10 +4,13 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
+
 from ..base import SolveContext
-from ..paths import plan_paths
+from ..paths import constant_speed_trajectory, plan_paths
 from ..result import PlanResult, Status
 from ..scenario import Scenario
+from ..validate import find_violations
 from .problem import CoordinationOptions, CoordinationProblem
 from .selection import run_candidates, select
 
@@ -27,7 +30,9 @@ def solve(
 ) -> PlanResult:
     """Plan ``scenario`` by coordination-diagram velocity planning with distributed selection.
 
-    Deterministic: ``seed`` is accepted for the common signature and not used.
+    Deterministic: ``seed`` is accepted for the common signature and not used. When the robots' own paths at
+    full speed are already collision-free (the validator's verdict), that plan is returned as it is: no
+    schedule can be better.
 
     Raises:
         NoPathError: a robot has no collision-free path (:func:`planner.solve` makes it a result).
@@ -37,6 +42,12 @@ def solve(
     paths = plan_paths(scenario, given=ctx.paths)
     problem = CoordinationProblem.from_scenario(scenario, paths, step=opts.step)
     diag = problem.diagnostics()
+    own = [constant_speed_trajectory(p.robot, p.points) for p in paths]
+    if not find_violations(scenario, own, first_only=True):  # nobody needs to wait: the lower bound itself
+        steps = np.array([diag.steps[rid] for rid in diag.robots], dtype=np.int64)
+        schedule = np.minimum(np.arange(int(steps.max(initial=0)) + 1)[:, None], steps[None, :])
+        diag = replace(diag, schedule=schedule, optimal_on_lattice=True, independent=True)
+        return PlanResult.success(scenario, METHOD, own, diagnostics={"coordination": diag})
     reason = problem.deadlock()
     if reason is not None:
         return PlanResult.failure(Status.INFEASIBLE, METHOD, reason, diagnostics={"coordination": diag})
@@ -51,5 +62,7 @@ def solve(
         return PlanResult.failure(
             status, METHOD, f"no candidate found a schedule: {why}", diagnostics={"coordination": diag}
         )
-    diag = replace(diag, schedule=best.result.schedule, selected=ids[best.result.owner])
+    diag = replace(
+        diag, schedule=best.result.schedule, selected=ids[best.result.owner], optimal_on_lattice=best.result.optimal
+    )
     return PlanResult.success(scenario, METHOD, best.trajectories, diagnostics={"coordination": diag})

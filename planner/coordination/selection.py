@@ -51,7 +51,7 @@ class Candidate:
             time_s=r.time_s,
             cost=r.cost if solved else None,
             lower_bound=r.lower_bound,
-            optimal=r.optimal,
+            optimal_on_lattice=r.optimal,
             reason=r.reason,
         )
 

@@ -1,12 +1,11 @@
-"""Method auto: coordination where the fixed paths admit a schedule, hill climbing where they deadlock or the
-robots are too many; the result names the method that ran and says why. And the corridor swap with one side
-bay across all methods (issue 4)."""
+"""Method auto, a portfolio: every method that takes the robots runs, the lowest-Γ validated plan wins, and the
+note and diagnostics list every candidate. And the corridor swap with one side bay across all methods (issue 4)."""
 
 from __future__ import annotations
 
 import pytest
 
-from planner import Status, load_scenario, solve, validate_plan
+from planner import Status, default_registry, load_scenario, solve, validate_plan
 from planner.coordination import MAX_ROBOTS
 from planner.instances import random_instance
 
@@ -33,29 +32,94 @@ def test_the_corridor_swap_with_a_side_bay(corridor_bay):
         assert len(ducked) == 1, method
     r = solve(corridor_bay, method="auto", time_limit_s=10)
     assert r.method == "hill-climbing"
-    assert r.diagnostics["auto"]["ran"] == "hill-climbing" and "deadlock" in r.diagnostics["auto"]["coordination"]
-    assert r.note.startswith("auto chose hill-climbing: coordination found no schedule")
+    auto = r.diagnostics["auto"]
+    assert auto.ran == "hill-climbing" and [c.method for c in auto.candidates] == ["coordination", "hill-climbing"]
+    coord_c, hc_c = auto.candidates
+    assert coord_c.status is Status.INFEASIBLE and "deadlock" in coord_c.reason and coord_c.performance_index is None
+    assert hc_c.status is Status.SOLVED and hc_c.performance_index == pytest.approx(r.metrics.performance_index)
+    assert r.note.startswith("auto chose hill-climbing: lowest Γ of the candidates: coordination infeasible (deadlock")
     assert r.to_dict()["note"] == r.note
+    assert r.to_dict(diagnostics=True)["diagnostics"]["auto"]["candidates"][0]["status"] == "infeasible"
 
 
-def test_auto_keeps_the_fixed_paths_when_they_admit_a_schedule():
+def test_auto_returns_the_lowest_gamma_of_its_candidates():
+    """Where coordination solves but hill climbing finds a better plan (the crossing: 22.84 vs 17.76), auto
+    returns hill climbing's, and every candidate's Γ is in the note."""
+    crossing = load_scenario("static_maps/crossing.json")
+    r = solve(crossing, method="auto", time_limit_s=10)
+    coord = solve(crossing, method="coordination", time_limit_s=10)
+    hc = solve(crossing, method="hill-climbing", time_limit_s=10)
+    assert coord.solved and hc.solved
+    best = min(coord.metrics.performance_index, hc.metrics.performance_index)
+    assert r.solved and r.metrics.performance_index == pytest.approx(best)
+    assert r.method == "hill-climbing"
+    cands = {c.method: c.performance_index for c in r.diagnostics["auto"].candidates}
+    assert cands["coordination"] == pytest.approx(coord.metrics.performance_index)
+    assert f"coordination Γ {coord.metrics.performance_index:.2f}" in r.note
+
+
+def test_auto_keeps_coordination_when_its_plan_is_best():
     s = scenario(["......", "......", "......"], [("a", (0, 1), (5, 1)), ("b", (2, 0), (2, 2))])
     r = solve(s, method="auto")
-    assert r.solved and r.method == "coordination"
-    assert r.diagnostics["auto"] == {
-        "ran": "coordination",
-        "why": "2 robots (coordination takes up to 10) and their fixed paths admit a schedule",
-    }
-    same = solve(s, method="coordination")
-    assert r.metrics.performance_index == pytest.approx(same.metrics.performance_index)
+    coord = solve(s, method="coordination")
+    hc = solve(s, method="hill-climbing")
+    assert coord.metrics.performance_index <= hc.metrics.performance_index
+    assert r.solved and r.method == "coordination"  # ties go to the first member
+    assert r.metrics.performance_index == pytest.approx(coord.metrics.performance_index)
+    assert r.diagnostics["auto"].ran == "coordination"
 
 
-def test_auto_goes_to_hill_climbing_beyond_the_coordination_limit():
+def test_auto_goes_without_coordination_beyond_its_limit():
     s = random_instance(load_scenario("static_maps/warehouse.json").grid, MAX_ROBOTS + 2, seed=1, method="auto")
     r = solve(s, time_limit_s=10)
     assert r.solved and r.method == "hill-climbing"
-    assert f"{MAX_ROBOTS + 2} robots is more than coordination takes ({MAX_ROBOTS})" in r.note
+    assert f"coordination takes at most {MAX_ROBOTS} robots, not {MAX_ROBOTS + 2}" in r.note
+    assert [c.method for c in r.diagnostics["auto"].candidates] == ["hill-climbing"]
     validate_plan(s, r)
+
+
+def test_auto_portfolio_is_built_over_the_registry():
+    """A method registered later joins auto when it is in the portfolio; one that is not registered is skipped."""
+    from planner import MethodInfo, PlanResult, Registry
+    from planner.auto import PORTFOLIO, Member, Portfolio
+
+    assert [m.name for m in PORTFOLIO][:2] == ["coordination", "hill-climbing"]
+    reg = Registry()
+    calls = []
+
+    def fake(scenario, *, time_limit_s, seed, context=None):
+        calls.append(time_limit_s)
+        return PlanResult.failure(Status.TIMEOUT, "fake", "gave up")
+
+    reg.add(MethodInfo("fake", fake, "a fake"))
+    reg.add(MethodInfo("independent", default_registry().get("independent").planner, "baseline"))
+    auto = Portfolio(reg, (Member("not-registered"), Member("fake"), Member("independent")))
+    reg.add(MethodInfo("auto", auto, "portfolio"))
+    s = scenario(["......", "......", "......"], [("a", (0, 1), (5, 1)), ("b", (0, 2), (5, 2))])
+    r = solve(s, method="auto", registry=reg, time_limit_s=4.0)
+    assert r.solved and r.method == "independent" and len(calls) == 1
+    assert calls[0] == pytest.approx(2.0, abs=0.1)  # half the time: two members share it
+    assert [c.method for c in r.diagnostics["auto"].candidates] == ["fake", "independent"]
+    assert "fake timeout (gave up)" in r.note
+
+
+def test_auto_when_coordination_only_ran_out_of_time_says_timeout_not_deadlock():
+    arena9 = load_scenario("static_maps/arena-9.json")
+    r = solve(arena9, method="auto", time_limit_s=1.0)
+    coord = next(c for c in r.diagnostics["auto"].candidates if c.method == "coordination")
+    if coord.status is Status.TIMEOUT:  # on a fast machine coordination may finish within its half
+        assert "deadlock" not in r.note and "coordination timeout" in r.note
+
+
+def test_auto_compares_by_the_sum_of_costs_when_the_options_say_so():
+    from planner import MethodOptions, Objective
+
+    crossing = load_scenario("static_maps/crossing.json").replace(options=MethodOptions(objective=Objective.SOC))
+    r = solve(crossing, method="auto", time_limit_s=10)
+    assert r.diagnostics["auto"].objective is Objective.SOC
+    socs = [c.sum_of_costs for c in r.diagnostics["auto"].candidates if c.sum_of_costs is not None]
+    assert r.metrics.sum_of_costs == pytest.approx(min(socs))
+    assert "lowest sum of costs" in r.note
 
 
 def test_auto_reports_progress_over_the_whole_run(corridor_bay):

@@ -67,7 +67,7 @@ def test_two_robots_crossing_one_waits_exactly_as_long_as_needed():
     # a's candidate makes b yield (Γ 7 + 1); b's own yield penalty makes a yield instead (Γ 8 + 1)
     assert [c["owner"] for c in d["candidates"]] == ["a", "b"]
     assert [c["performance_index"] for c in d["candidates"]] == pytest.approx([8.0, 9.0])
-    assert all(c["optimal"] and c["status"] == "solved" for c in d["candidates"])
+    assert all(c["optimal_on_lattice"] and c["status"] == "solved" for c in d["candidates"])
     # f_vp: 20 joint moves of √2·0.2 m, 15 solo moves of 0.2 m, 5 halts of b at β2·0.2 (+ β3·0.2 for b's own)
     assert d["candidates"][0]["cost"] == pytest.approx(20 * math.sqrt(2) * 0.2 + 15 * 0.2 + 1.0)
     assert d["candidates"][1]["cost"] == pytest.approx(15 * math.sqrt(2) * 0.2 + 25 * 0.2 + 1.0)
@@ -128,11 +128,39 @@ def test_a_three_way_deadlock_that_no_pair_shows_is_found_by_the_search():
 
 def test_starts_closer_than_the_diagram_threshold_are_reported():
     grid = grid_from_rows(["......", "......", "......"])
-    robots = (Robot("a", (0.5, 1.5), (5.5, 0.5), 0.35), Robot("b", (1.3, 1.5), (5.5, 2.5), 0.35))
+    robots = (Robot("a", (0.5, 1.5), (5.5, 0.5), 0.35), Robot("b", (1.3, 1.5), (0.5, 0.5), 0.35))
     s = Scenario("close", grid, robots)
     r = co.solve(s, time_limit_s=5, seed=0)
     assert r.status is Status.INFEASIBLE
     assert "start 0.8 m apart" in r.reason and "0.875 m" in r.reason
+
+
+def test_an_independent_plan_that_is_already_safe_is_returned_as_it_is():
+    """Starts too close for the diagram's threshold, but driving away from each other at full speed is safe
+    (the validator says so): that plan is returned, marked independent and optimal on the lattice."""
+    grid = grid_from_rows(["......", "......", "......"])
+    robots = (Robot("a", (0.5, 1.5), (5.5, 0.5), 0.35), Robot("b", (1.3, 1.5), (5.5, 2.5), 0.35))
+    s = Scenario("close", grid, robots)
+    r = solve(s, method="coordination", time_limit_s=5)
+    own = solve(s, method="independent", time_limit_s=5)
+    assert r.solved and own.solved
+    assert r.metrics.performance_index == pytest.approx(own.metrics.performance_index)
+    assert r.metrics.total_idle_time == 0.0
+    d = r.diagnostics["coordination"]
+    assert d.independent and d.optimal_on_lattice and d.candidates == ()
+    assert d.schedule[-1].tolist() == [d.steps["a"], d.steps["b"]]
+    back = co.CoordinationDiagnostics.from_json(d.to_json())
+    assert back.independent and back.optimal_on_lattice
+
+
+def test_the_selected_schedule_says_it_is_optimal_on_the_lattice():
+    grid = grid_from_rows(["......", "......", "......"])
+    robots = (Robot("a", (0.5, 1.5), (5.5, 1.5), 0.35), Robot("b", (1.5, 0.5), (1.5, 2.5), 0.35))
+    r = solve(Scenario("cross", grid, robots), method="coordination", time_limit_s=5)
+    d = r.diagnostics["coordination"]
+    assert r.solved and not d.independent and d.optimal_on_lattice
+    assert d.to_json()["optimal_on_lattice"] is True
+    assert all("optimal_on_lattice" in c and "optimal" not in c for c in d.to_json()["candidates"])
 
 
 def test_the_default_scenario_is_solved_and_safe():

@@ -129,3 +129,40 @@ def test_a_scenario_without_any_feasible_order_is_infeasible():
     plan = solve(s, method="hill-climbing")
     assert plan.status is Status.INFEASIBLE
     assert plan.reason.startswith("no priority order found in which every robot can plan")
+
+
+def test_two_robots_mean_two_evaluations_not_thousands():
+    """Every order is memoised: on 2 robots there are 2 orders, so 2 plans, and the search stops there."""
+    s = scenario(BAY, BAY_ROBOTS, **MAPF)
+    plan = solve(s, method="hill-climbing", time_limit_s=5.0)
+    assert plan.solved
+    assert plan.diagnostics["evaluations"] == 2 and plan.diagnostics["orders_evaluated"] == 2
+    assert not plan.diagnostics["stopped_by_time_limit"]
+
+
+def test_no_order_is_evaluated_twice_on_a_larger_instance():
+    s = _movingai(64)
+    planner = PrioritizedPlanner(s)
+    seen = []
+    real = planner.plan_order
+
+    def counting(order, **kw):
+        seen.append(tuple(order))
+        return real(order, **kw)
+
+    planner.plan_order = counting
+    search = ps.PrioritySearch(planner, objective="gamma", seed=3, context=SolveContext().start(30.0), max_cycles=3, max_jumps=20)
+    search.run()
+    assert len(seen) == len(set(seen)) == search.evaluations == search.orders_evaluated > 20
+
+
+def test_objective_cycles_and_jumps_come_from_the_scenario_options():
+    from planner import MethodOptions, Objective
+
+    s = _movingai(64).replace(options=MethodOptions(objective=Objective.SOC, max_cycles=1, max_jumps=5))
+    plan = solve(s, method="hill-climbing", time_limit_s=30.0)
+    assert plan.diagnostics["objective"] is Objective.SOC
+    assert plan.diagnostics["cycles"] == 1 and plan.diagnostics["evaluations"] == 1 + 5
+    # an explicit argument still wins over the scenario's options
+    fewer = ps.solve(s, time_limit_s=30.0, seed=0, max_jumps=2)
+    assert fewer.diagnostics["evaluations"] == 1 + 2
