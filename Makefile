@@ -16,6 +16,8 @@ $(PY):
 $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev,dask]'
+	@echo "fleetplan: compiling planners, first install only (a minute or two; later starts load them from numba's cache)"
+	$(PY) -m planner.warmup
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -21,18 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from planner import (
-    Executor,
-    InputError,
-    ProcessExecutor,
-    SerialExecutor,
-    SolveContext,
-    load_movingai_scenario,
-    load_scenario,
-    solve,
-)
-from planner.instances import lower_bounds, random_instance
-from planner.mapio import default_map_dirs
+from planner import Executor, InputError, ProcessExecutor, SerialExecutor  # light: the CLI imports this module
 
 __all__ = ["COLUMNS", "MapSource", "RunSpec", "plan_runs", "run_one", "sweep", "write_plots", "write_table"]
 
@@ -84,6 +73,8 @@ class RunSpec:
 
 def resolve_maps(names: Iterable[str], movingai_dir: Path) -> list[MapSource]:
     """Map names → sources: a shipped scenario name (``warehouse``) or a MovingAI map (``random-32-32-10``)."""
+    from planner.mapio import default_map_dirs  # here: the CLI imports this module, and mapio loads scipy
+
     out = []
     static_dir = default_map_dirs()[0]
     for name in names:
@@ -103,6 +94,9 @@ def resolve_maps(names: Iterable[str], movingai_dir: Path) -> list[MapSource]:
 
 def build_scenario(spec: RunSpec):
     """The benchmark instance of one run (deterministic in the spec)."""
+    from planner import load_movingai_scenario, load_scenario
+    from planner.instances import random_instance
+
     src = spec.map
     if src.kind == "movingai":
         return load_movingai_scenario(src.path, src.scen, spec.robots, method=spec.method, seed=spec.seed)
@@ -123,6 +117,9 @@ def build_scenario(spec: RunSpec):
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Plan one benchmark instance; a CSV row. Module-level so worker processes can run it."""
+    from planner import SolveContext, solve
+    from planner.instances import lower_bounds
+
     row: dict[str, Any] = {"map": spec.map.name, "robots": spec.robots, "method": spec.method, "seed": spec.seed}
     try:
         scenario = build_scenario(spec)

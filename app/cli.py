@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from . import bench
+from . import bench  # light: it imports the planners only when a benchmark runs
 
 EXIT_OK, EXIT_INPUT, EXIT_UNSOLVED, EXIT_INTERNAL = 0, 1, 2, 3
 
@@ -44,6 +44,9 @@ def _build_parser(method_names: Sequence[str]) -> argparse.ArgumentParser:
     p.add_argument("--connectivity", type=int, choices=(4, 8), help="4: MAPF mode; 8: the disc model")
     p.add_argument("--out", help="write the plan JSON here and print a summary instead")
     p.add_argument("--diagnostics", action="store_true", help="include the planner's diagnostics in the JSON")
+    p.add_argument("--objective", choices=("gamma", "soc"), help="what hill climbing and auto compare plans by")
+    p.add_argument("--max-cycles", type=int, help="hill climbing: cycles (first order, then random restarts)")
+    p.add_argument("--max-jumps", type=int, help="hill climbing: neighbours evaluated per cycle")
 
     v = sub.add_parser("validate", help="check a plan against a scenario in continuous time")
     v.add_argument("scenario")
@@ -80,8 +83,10 @@ def _load_scenario(args: argparse.Namespace):
     if args.map or args.scen:
         if args.scenario:
             raise _Usage("give a scenario file or --map/--scen/--agents, not both")
-        if not (args.map and args.scen and args.agents):
+        if not (args.map and args.scen and args.agents is not None):
             raise _Usage("--map, --scen and --agents go together")
+        if args.agents < 1:
+            raise _Usage(f"--agents must be at least 1 (the first K agents of the .scen file), got {args.agents}")
         scenario = load_movingai_scenario(args.map, args.scen, args.agents)
     elif args.scenario:
         scenario = load_scenario(args.scenario)
@@ -90,6 +95,12 @@ def _load_scenario(args: argparse.Namespace):
     changes = {}
     if args.connectivity is not None:
         changes["connectivity"] = args.connectivity
+    knobs = {"objective": args.objective, "max_cycles": args.max_cycles, "max_jumps": args.max_jumps}
+    if any(v is not None for v in knobs.values()):
+        for flag in ("max_cycles", "max_jumps"):
+            if knobs[flag] is not None and knobs[flag] < 1:
+                raise _Usage(f"--{flag.replace('_', '-')} must be a positive integer, got {knobs[flag]}")
+        changes["options"] = scenario.options.merged(**knobs)
     return scenario.replace(**changes) if changes else scenario
 
 
@@ -99,15 +110,18 @@ class _Usage(Exception):
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     from planner import solve
+    from planner.warmup import warm_up
 
+    if args.out and not Path(args.out).parent.is_dir():
+        raise _Usage(f"cannot write {args.out}: the folder {Path(args.out).parent} does not exist")
     scenario = _load_scenario(args)
     if args.time_limit is not None and not args.time_limit > 0:
         raise _Usage(f"--time-limit must be positive, got {args.time_limit}")
+    warm_up(methods=[args.method or scenario.method])  # before the clock: the limit measures planning, not loading
     result = solve(scenario, method=args.method, time_limit_s=args.time_limit, seed=args.seed)
     doc = json.dumps(result.to_dict(diagnostics=args.diagnostics), indent=None if args.out is None else 2)
     if args.out:
         try:
-            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
             Path(args.out).write_text(doc + "\n")
         except OSError as exc:
             raise _Usage(f"cannot write {args.out}: {exc.strerror or exc}") from None

@@ -157,7 +157,7 @@ class Portfolio:
         ctx = context or SolveContext().start(time_limit_s)
         members, skipped = self.eligible(scenario)
         if not members:
-            return PlanResult.failure(Status.INFEASIBLE, METHOD, "no method takes this scenario: " + "; ".join(skipped))
+            return PlanResult.failure(Status.UNSOLVED, METHOD, "no method takes this scenario: " + "; ".join(skipped))
         objective = scenario.options.objective or Objective.GAMMA
         ex = ctx.executor
         parallel = (

@@ -1,9 +1,13 @@
-"""The shipped planners, registered explicitly: :func:`default_registry` (nothing registers itself at import)."""
+"""The shipped planners, registered explicitly: :func:`default_registry` (nothing registers itself at import).
+
+The entries are :class:`~planner.registry.LazyPlanner` references: building the registry (``fleetplan methods``,
+``--help``) imports no planner; each is imported on its first call.
+"""
 
 from __future__ import annotations
 
-from . import auto, coordination, independent, prioritized, priority_search
-from .registry import MethodInfo, Registry
+from .limits import COORDINATION_MAX_ROBOTS
+from .registry import LazyPlanner, MethodInfo, Registry
 
 __all__ = ["default_registry"]
 
@@ -13,38 +17,38 @@ def default_registry() -> Registry:
     reg = Registry()
     reg.add(
         MethodInfo(
-            coordination.METHOD,
-            coordination.solve,
+            "coordination",
+            LazyPlanner("planner.coordination:solve"),
             "D* Lite paths + coordination-diagram velocity planning (move or halt), distributed selection of "
             "the lowest-Γ candidate (Guo & Parker 2002)",
-            max_robots=coordination.MAX_ROBOTS,
+            max_robots=COORDINATION_MAX_ROBOTS,
         )
     )
     reg.add(
         MethodInfo(
-            prioritized.METHOD,
-            prioritized.solve,
+            "prioritized",
+            LazyPlanner("planner.prioritized:solve"),
             "robots plan one by one in space-time (longest path first), avoiding the higher-priority robots",
         )
     )
     reg.add(
         MethodInfo(
-            priority_search.METHOD,
-            priority_search.solve,
+            "hill-climbing",
+            LazyPlanner("planner.priority_search:solve"),
             "prioritized planning with a seeded hill-climbing search over priority orders (anytime, objective Γ)",
         )
     )
     reg.add(
         MethodInfo(
-            auto.METHOD,
-            auto.Portfolio(reg),
+            "auto",
+            LazyPlanner("planner.auto:Portfolio", reg),
             "a portfolio: every method that takes the robots runs within the time limit, the lowest-Γ plan wins",
         )
     )
     reg.add(
         MethodInfo(
-            independent.METHOD,
-            independent.solve,
+            "independent",
+            LazyPlanner("planner.independent:solve"),
             "each robot drives its own D* Lite path at full speed; solved only if the paths never collide",
         )
     )

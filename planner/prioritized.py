@@ -692,9 +692,14 @@ def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveC
     result = planner.plan_order(order, deadline=ctx.deadline, stop_at_failure=True, check_cancel=ctx.check_cancel)
     if not result.complete:
         done = sum(p is not None for p in result.paths)
-        return PlanResult.failure(
-            Status.TIMEOUT, METHOD, f"time limit reached after planning {done} of {planner.n_robots} robots"
-        )
+        if done == 0:
+            why = (
+                f"time limit reached before the first robot was planned: setting up the space-time search took "
+                f"{time.monotonic() - ctx.started:.2f} s of the {ctx.deadline - ctx.started:.2f} s limit"
+            )
+        else:
+            why = f"time limit reached after planning {done} of {planner.n_robots} robots"
+        return PlanResult.failure(Status.TIMEOUT, METHOD, why)
     if result.failures:
         return PlanResult.failure(
             Status.INFEASIBLE, METHOD, planner.describe_failure(result), diagnostics=planner.diagnostics(result)

@@ -386,7 +386,13 @@ def solve(
     if best is None or not best.result.feasible:
         status = Status.TIMEOUT if search.timed_out else Status.INFEASIBLE
         if best is None:
-            return PlanResult.failure(status, METHOD, "time limit reached before the first order was planned")
+            spent = time.monotonic() - ctx.started
+            return PlanResult.failure(
+                status,
+                METHOD,
+                f"time limit reached before the first order was planned: setting up the space-time search took "
+                f"{spent:.2f} s of the {ctx.deadline - ctx.started:.2f} s limit",
+            )
         why = planner.describe_failure(best.result)
         return PlanResult.failure(
             status,

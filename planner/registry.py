@@ -7,14 +7,46 @@ API's ``GET /api/methods`` list its names.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
-from .base import Planner
 from .errors import InputError
-from .scenario import Scenario
 
-__all__ = ["MethodInfo", "Registry"]
+if TYPE_CHECKING:
+    from .base import Planner
+    from .result import PlanResult
+    from .scenario import Scenario
+
+__all__ = ["LazyPlanner", "MethodInfo", "Registry"]
+
+
+class LazyPlanner:
+    """A planner imported on its first call: ``"module:attribute"``, and with ``args`` the attribute is a factory
+    called with them once (e.g. ``auto``'s portfolio over the registry). Listing the methods thus imports no
+    planner (and no numba); picklable (worker processes import it themselves)."""
+
+    def __init__(self, target: str, *args: Any) -> None:
+        self.target = target
+        self.args = args
+        self._planner: Planner | None = None
+
+    def resolve(self) -> Planner:
+        if self._planner is None:
+            module, attr = self.target.split(":")
+            obj = getattr(importlib.import_module(module), attr)
+            self._planner = obj(*self.args) if self.args else obj
+        return self._planner
+
+    def __call__(self, scenario: Scenario, **kwargs: Any) -> PlanResult:
+        return self.resolve()(scenario, **kwargs)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"target": self.target, "args": self.args, "_planner": None}
+
+    def __repr__(self) -> str:
+        return f"LazyPlanner({self.target!r})"
 
 
 @dataclass(frozen=True)
@@ -25,6 +57,12 @@ class MethodInfo:
     planner: Planner
     description: str
     max_robots: int | None = None
+
+    def too_many(self, scenario: Scenario) -> str | None:
+        """Why this method cannot take the scenario's robot count (its limit), or None when it can."""
+        if self.max_robots is not None and scenario.n_robots > self.max_robots:
+            return f"method {self.name!r} takes at most {self.max_robots} robots, the scenario has {scenario.n_robots}"
+        return None
 
 
 class Registry:
@@ -51,14 +89,13 @@ class Registry:
 
     def check(self, scenario: Scenario, method: str | None = None) -> MethodInfo:
         """The method that would plan ``scenario`` (default: the scenario's own), after checking that it can
-        take it; raises :class:`~planner.errors.InputError` otherwise. Callers that queue work (the service)
-        use this to answer bad requests at once."""
+        take it; raises :class:`~planner.errors.InputError` otherwise (the limit in the message). Callers
+        that queue work (the service) use this to answer requests at once; :func:`planner.solve` instead
+        returns an ``unsolved`` result (:meth:`MethodInfo.too_many`): the scenario itself is valid."""
         info = self.get(method or scenario.method)
-        if info.max_robots is not None and scenario.n_robots > info.max_robots:
-            raise InputError(
-                f"method {info.name!r} takes at most {info.max_robots} robots, the scenario has {scenario.n_robots}",
-                field="robots",
-            )
+        why = info.too_many(scenario)
+        if why is not None:
+            raise InputError(why, field="robots")
         return info
 
     def __iter__(self) -> Iterator[MethodInfo]:

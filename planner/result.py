@@ -29,9 +29,14 @@ __all__ = ["JsonForm", "Metrics", "PlanResult", "Status", "Trajectory", "compute
 
 
 class Status(enum.StrEnum):
+    """``infeasible`` is a proof that no plan exists; ``unsolved``: the method found none without such a proof
+    (an incomplete method out of options, or a proof only for its own restricted problem); ``timeout``: the
+    time limit ended the search."""
+
     SOLVED = "solved"
     INFEASIBLE = "infeasible"
     TIMEOUT = "timeout"
+    UNSOLVED = "unsolved"
 
 
 @dataclass(frozen=True, eq=False)

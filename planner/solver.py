@@ -36,21 +36,25 @@ def solve(
 ) -> PlanResult:
     """Plan ``scenario`` with ``method`` (default: the scenario's) and return a validated result.
 
-    Raises :class:`~planner.errors.InputError` for an unknown method or a scenario the method cannot take;
-    "cannot plan" is a non-solved result, never an exception.
+    Raises :class:`~planner.errors.InputError` for an unknown method or a bad time limit or seed; "cannot
+    plan" is a non-solved result, never an exception: also a method asked for more robots than it takes
+    (``unsolved``, its limit in the reason; the scenario is valid, another method may plan it).
     """
     if registry is None:
         from .methods import default_registry  # here: the shipped methods' modules import this one
 
         registry = default_registry()
     reg = registry
-    info = reg.check(scenario, method)
+    info = reg.get(method or scenario.method)
     name = info.name
     limit = scenario.time_limit_s if time_limit_s is None else float(time_limit_s)
     if not limit > 0:
         raise InputError(f"must be positive, got {limit}", field="time_limit_s")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise InputError(f"must be an integer >= 0, got {seed!r}", field="seed")
+    too_many = info.too_many(scenario)
+    if too_many is not None:
+        return PlanResult.failure(Status.UNSOLVED, name, f"not started: {too_many}").with_planning_time(0.0)
     ctx = (context or SolveContext()).start(limit)
     try:
         return run_method(info, scenario, seed=scenario.seed if seed is None else seed, context=ctx)
@@ -80,7 +84,7 @@ def run_method(info: MethodInfo, scenario: Scenario, *, seed: int, context: Solv
         except PlanViolation as exc:
             log.error("method %s produced an unsafe plan for %s: %s", name, scenario.name, exc)
             return PlanResult.failure(
-                Status.INFEASIBLE,
+                Status.UNSOLVED,
                 result.method,
                 f"internal error: the planner's plan failed validation ({exc}); it is not returned",
                 diagnostics={**result.diagnostics, "validation_error": str(exc)},

@@ -1,19 +1,23 @@
-"""Load every planner's compiled code before real work, so that no time limit is spent compiling.
+"""Load every planner's compiled code before real work, so that no time limit is spent compiling or loading.
 
-numba compiles a kernel on its first call (seconds in a fresh install) and later loads it from its on-disk
-cache (``cache=True``, fractions of a second); a long-running process (the service's workers, the benchmark
-harness) calls :func:`warm_up` once at start-up.
+numba compiles a kernel on its first call (tens of seconds for all of them in a fresh install) and later loads it
+from its on-disk cache (``cache=True``: a second or two for all of them). ``make install`` calls
+:func:`warm_up` once so that the cache exists (``python -m planner.warmup``); a long-running process (the
+service's workers, the benchmark harness) calls it at start-up, and ``fleetplan plan`` warms the method it is
+about to run before its clock starts. The tiny scenarios exercise every kernel signature the planners use: the
+disc model and MAPF mode, and the terrain- and turn-weighted space-time search.
 """
 
 from __future__ import annotations
 
 import logging
+import time
+from collections.abc import Sequence
 
 from .errors import FleetplanError
 from .mapio import grid_from_rows
-from .methods import default_registry
 from .registry import Registry
-from .scenario import Robot, Scenario
+from .scenario import Robot, Scenario, Weights
 from .solver import solve
 
 __all__ = ["warm_up"]
@@ -21,19 +25,35 @@ __all__ = ["warm_up"]
 log = logging.getLogger(__name__)
 
 
-def warm_up(registry: Registry | None = None) -> None:
-    """Plan a tiny scenario with every method of ``registry`` (default: the shipped planners), in the disc
-    model and in MAPF mode."""
-    from . import prioritized
-
-    reg = registry or default_registry()
+def _tiny_cases() -> list[Scenario]:
     grid = grid_from_rows(["......", "......", "......"])
     robots = (Robot("a", (0.5, 0.5), (5.5, 2.5), 0.35), Robot("b", (5.5, 0.5), (0.5, 2.5), 0.35))
-    for connectivity, margin in ((8, 0.05), (4, 0.0)):
-        tiny = Scenario("warm-up", grid, robots, safety_margin=margin, connectivity=connectivity)
-        for name in reg.names():
+    return [
+        Scenario("warm-up", grid, robots, safety_margin=0.05, connectivity=8),
+        Scenario("warm-up-mapf", grid, robots, safety_margin=0.0, connectivity=4),
+        Scenario("warm-up-turns", grid, robots, weights=Weights(alpha=(1.0, 1.0, 1.0))),
+    ]
+
+
+def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None = None) -> float:
+    """Plan tiny scenarios with ``methods`` (default: every method of ``registry``, itself by default the shipped
+    planners); returns the seconds it took. ``auto`` warms its members."""
+    from . import prioritized
+    from .methods import default_registry
+
+    t0 = time.perf_counter()
+    reg = registry or default_registry()
+    names = [n for n in (methods or reg.names()) if n in reg]
+    for tiny in _tiny_cases():
+        for name in names:
             try:
                 solve(tiny, method=name, time_limit_s=5.0, registry=reg)
             except FleetplanError as exc:  # a method that cannot take the tiny case is still warm
                 log.debug("warm-up of %s: %s", name, exc)
-    prioritized.warm_up()
+    if registry is None and methods is None:
+        prioritized.warm_up()
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":  # make install: compile every kernel once, into numba's on-disk cache
+    warm_up()

@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..base import SolveContext
+from ..limits import COORDINATION_MAX_ROBOTS
 from ..paths import constant_speed_trajectory, plan_paths
 from ..result import PlanResult, Status
 from ..scenario import Scenario
@@ -17,7 +18,7 @@ from .selection import run_candidates, select
 __all__ = ["MAX_ROBOTS", "METHOD", "solve"]
 
 METHOD = "coordination"
-MAX_ROBOTS = 10
+MAX_ROBOTS = COORDINATION_MAX_ROBOTS
 
 
 def solve(

@@ -132,7 +132,7 @@ def test_coordination_solves_a_crossing_and_the_plan_validates(tmp_path, capsys)
         tmp_path,
         [
             {"id": "a", "start": [0.5, 1.5], "goal": [5.5, 1.5]},
-            {"id": "b", "start": [2.5, 0.5], "goal": [2.5, 2.5]},
+            {"id": "b", "start": [1.5, 0.5], "goal": [1.5, 2.5]},  # both at (1.5, 1.5) at t = 1 on their own
         ],
     )
     out = tmp_path / "plan.json"
@@ -277,3 +277,54 @@ def test_a_bad_seed_or_an_unwritable_output_is_bad_input(tmp_path, capsys, extra
     assert main(["plan", str(s), "--method", "independent", *extra]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0]
+
+
+def test_out_into_a_missing_folder_is_bad_input_and_creates_nothing(tmp_path, capsys):
+    s = _scenario(tmp_path, [{"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5]}])
+    out = tmp_path / "missing" / "plan.json"
+    assert main(["plan", str(s), "--method", "independent", "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"fleetplan: error: cannot write {out}: the folder {out.parent} does not exist"]
+    assert not out.parent.exists()
+
+
+def test_agents_zero_names_the_real_problem(capsys):
+    argv = ["plan", "--map", str(SHARED / "random-32-32-10.map"), "--scen", str(SHARED / "random-32-32-10-random-1.scen")]
+    assert main([*argv, "--agents", "0"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["fleetplan: error: --agents must be at least 1 (the first K agents of the .scen file), got 0"]
+
+
+def test_coordination_over_its_robot_limit_exits_2_with_the_limit(tmp_path, capsys):
+    robots = [{"id": f"r{i}", "start": [0.5 + i, 0.5], "goal": [0.5 + i, 2.5]} for i in range(12)]
+    s = _scenario(tmp_path, robots, rows=("." * 12,) * 3)
+    assert main(["plan", str(s), "--method", "coordination"]) == 2
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["status"] == "unsolved"
+    assert captured.err.strip() == (
+        "fleetplan: unsolved: not started: method 'coordination' takes at most 10 robots, the scenario has 12"
+    )
+
+
+def test_hill_climbing_knobs_from_the_command_line(tmp_path, capsys):
+    argv = ["plan", "--map", str(SHARED / "random-32-32-10.map"), "--scen", str(SHARED / "random-32-32-10-random-1.scen")]
+    argv += ["--agents", "64", "--method", "hill-climbing", "--diagnostics", "--time-limit", "30"]
+    assert main([*argv, "--objective", "soc", "--max-cycles", "1", "--max-jumps", "3"]) == 0
+    d = json.loads(capsys.readouterr().out)["diagnostics"]
+    assert d["objective"] == "soc" and d["cycles"] == 1 and d["evaluations"] == 1 + 3
+    assert main([*argv, "--max-jumps", "0"]) == 1
+    assert "--max-jumps must be a positive integer, got 0" in capsys.readouterr().err
+
+
+def test_methods_help_and_validate_import_no_compiled_planner(tmp_path):
+    """The light commands never load numba (measured with python -X importtime in README)."""
+    s = _scenario(tmp_path, [{"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5]}])
+    plan = tmp_path / "p.json"
+    assert main(["plan", str(s), "--method", "independent", "--out", str(plan)]) == 0
+    code = (
+        "import sys\nfrom app.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+        "print('numba' in sys.modules, file=sys.stderr)"
+    )
+    for argv in (["methods"], ["validate", str(s), str(plan)], ["--help"], ["plan", "--help"]):
+        proc = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=ROOT)
+        assert proc.stderr.strip().splitlines()[-1] == "False", argv

@@ -28,16 +28,21 @@ def test_an_unsafe_plan_is_never_reported_as_solved():
     reg = Registry()
     reg.add(MethodInfo("reckless", reckless, "drives through the other robot"))
     result = solve(_two_robots(), method="reckless", registry=reg)
-    assert result.status is Status.INFEASIBLE
+    assert result.status is Status.UNSOLVED
     assert "failed validation" in result.reason and "discs overlap" in result.reason
     assert result.trajectories == ()
 
 
 def test_robot_limit_and_time_limit_are_checked():
+    """Over a method's robot limit the scenario is still valid: solve() says ``unsolved`` with the limit (the
+    CLI's exit 2); the registry's early check (the service's 422) raises with the limit in the message."""
     reg = Registry()
     reg.add(MethodInfo("one", default_registry().get("independent").planner, "one robot only", max_robots=1))
+    r = solve(_two_robots(), method="one", registry=reg)
+    assert r.status is Status.UNSOLVED
+    assert r.reason == "not started: method 'one' takes at most 1 robots, the scenario has 2"
     with pytest.raises(InputError, match="at most 1 robots") as err:
-        solve(_two_robots(), method="one", registry=reg)
+        reg.check(_two_robots(), "one")
     assert err.value.field == "robots"
     with pytest.raises(InputError, match="positive"):
         solve(_two_robots(), method="independent", time_limit_s=0)
@@ -65,3 +70,19 @@ def test_path_hints_replace_planning_for_fixed_path_methods():
     wrong = np.array([[1.5, 0.5], [3.5, 0.5]])  # does not start at the robot's start: ignored
     r = solve(s, method="independent", context=SolveContext(paths={"a": wrong}))
     assert r.solved and r.metrics.makespan == pytest.approx(3.0)
+
+
+def test_registered_names_match_the_planners_and_load_lazily():
+    import subprocess
+    import sys
+
+    from planner import auto, independent, prioritized, priority_search
+    from planner import coordination as co
+
+    modules = {"coordination": co, "prioritized": prioritized, "hill-climbing": priority_search}
+    modules.update({"auto": auto, "independent": independent})
+    assert default_registry().names() == list(modules)
+    assert all(m.METHOD == name for name, m in modules.items())
+    code = "import sys, planner; planner.default_registry().names(); print('numba' in sys.modules, 'scipy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
