@@ -1,4 +1,5 @@
-"""Compiled core of the coordination-diagram search (private: use :mod:`planner.coordination`).
+"""Compiled core of the coordination-diagram search (private: use :mod:`planner.coordination`). The entry points
+release the GIL (``nogil``): ``auto`` runs its members in threads.
 
 The diagram is the lattice Π_i {0..K_i}; a node is a vector k of lattice coordinates. From a node every
 non-empty subset of the robots not yet at their goal advances by one sample (2^m − 1 actions for m such
@@ -47,7 +48,7 @@ def _c_at(c, a, b):
     return c[a, b]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def pair_cost_to_go(k_i, k_j, lo_i, lo_j, mask, w_i, w_j):
     """Exact minimum idle cost from every ``(a, b)`` of the box ``[0, hi_i) × [0, hi_j)`` (hi = lo + the
     mask's shape) to ``(k_i, k_j)`` in the 2-D diagram of one pair: halting robot i costs ``w_i`` while it
@@ -78,7 +79,7 @@ def pair_cost_to_go(k_i, k_j, lo_i, lo_j, mask, w_i, w_j):
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def forward_reach(lo_i, lo_j, mask):
     """``(hi_i, hi_j)`` bool: the free cells of the box reachable from (0, 0) by monotone moves."""
     mh, mw = mask.shape
@@ -128,7 +129,7 @@ def _lookup(table, coords, k, n):
         slot = (slot + 1) & tmask
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rebuild_table(table, coords, n_nodes):
     """Re-insert nodes ``0..n_nodes-1`` into an emptied (e.g. larger) table."""
     table[:] = -1
@@ -145,7 +146,7 @@ def _pair_lb(pc, poff, pshape, p, a, b):
     return pc[poff[p] + a * w + b]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def push_start(k_goal, arc, lengths, n_full, ell2, pi, pj, pc, poff, pshape, match, b1, w_idle, rho, hw,
                coords, g, parent, pos, hk1, hk2, hs, hsize, table, stats):  # fmt: skip
     """Create node 0 at the origin of the diagram and queue it (unless a pair can never reach its goal)."""
@@ -204,7 +205,7 @@ def _chain_length(kn, n_full, ell2, rem, sq):
     return total
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def astar_run(k_goal, arc, lengths, n_full, ell2, pi, pj, pc, poff, pshape, match, b1, w_idle, rho, hw,
               coords, g, parent, pos, hk1, hk2, hs, hsize, table, stats, max_expansions):  # fmt: skip
     """Expand up to ``max_expansions`` nodes. Returns FOUND (``stats[GOAL]`` is the goal node), EXHAUSTED
@@ -318,7 +319,7 @@ def astar_run(k_goal, arc, lengths, n_full, ell2, pi, pj, pc, poff, pshape, matc
     return EXHAUSTED
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def extract_schedule(coords, parent, goal):
     """``(T + 1, N)`` lattice coordinates from the origin to ``goal``, one row per time step."""
     length = 0

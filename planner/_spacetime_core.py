@@ -1,7 +1,7 @@
 """Compiled core of space-time prioritized planning: A* on the time-expanded grid against private obstacles.
 
 Private: use :mod:`planner.prioritized`. Everything lives in arrays owned by the caller (no jitclass, so
-that ``cache=True`` works).
+that ``cache=True`` works). The entry points release the GIL (``nogil``): ``auto`` runs its members in threads.
 
 Graph. Nodes are the padded cells of a robot's inflated :class:`~planner.costgrid.CostGrid` (the conventions
 of :mod:`planner.grid`: padded index, cell codes, no corner cutting; ``wp`` the padded width, ``ncp`` the
@@ -68,7 +68,7 @@ def _slot(key, mask):
     return np.int64(h & np.uint64(mask))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hget(keys, vals, key):
     """Value stored under ``key`` (>= 0) in an open-addressing table, or -1."""
     mask = keys.size - 1
@@ -82,7 +82,7 @@ def hget(keys, vals, key):
         i = (i + 1) & mask
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hput(keys, vals, key, val):
     """Store ``val`` under ``key``; returns 1 when the key is new (the caller keeps the load below 1/2)."""
     mask = keys.size - 1
@@ -99,7 +99,7 @@ def hput(keys, vals, key, val):
         i = (i + 1) & mask
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hrehash(keys, vals, capacity):
     """The same table in ``capacity`` (a power of two) slots."""
     nk = np.full(capacity, EMPTY, dtype=np.int64)
@@ -150,7 +150,7 @@ def _too_close(ax0, ay0, ax1, ay1, bx0, by0, bx1, by1, dist):
 
 
 # ---------------------------------------------------------------------------------------------- reservations
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def register_mapf(j, cells, hkeys, hvals, rest_head, rest_robot, rest_next, n_rest, nb):
     """Mode 0: robot ``j`` is at padded cell ``cells[k]`` at step k = 0..K, then rests at ``cells[K]``.
     Returns the number of new hash keys."""
@@ -175,7 +175,7 @@ def _bucket(x, y, bo_x, bo_y, bs, nbx, nby):
     return _cell_of(y, bo_y, bs, nby) * nbx + _cell_of(x, bo_x, bs, nbx)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def register_disc(
     j, pos, hkeys, hvals, ent_robot, ent_next, n_ent, rest_head, rest_robot, rest_next, n_rest,
     nb, nbx, nby, bs, bo_x, bo_y,
@@ -198,7 +198,7 @@ def register_disc(
     return added
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _vertex_free(v, t, hkeys, hvals, rest_head, rest_robot, rest_next, tK, nb, t_static):
     """Mode 0: nobody reserved padded cell ``v`` at step ``t`` (including robots resting there)."""
     if t <= t_static and hget(hkeys, hvals, t * nb + v) >= 0:
@@ -211,7 +211,7 @@ def _vertex_free(v, t, hkeys, hvals, rest_head, rest_robot, rest_next, tK, nb, t
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _no_swap(u, v, k, hkeys, hvals, nb, t_static):
     """Mode 0: nobody moves from ``v`` to ``u`` during step k → k+1."""
     if k + 1 > t_static:
@@ -222,7 +222,7 @@ def _no_swap(u, v, k, hkeys, hvals, nb, t_static):
     return hget(hkeys, hvals, (k + 1) * nb + u) != a
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def piece_free(x0, y0, x1, y1, k, ri, res_arrays, res_params):
     """Mode 1: the disc of radius ``ri`` moving linearly from (x0, y0) to (x1, y1) during step k → k+1 keeps
     r_i + r_j + margin from every reserved robot j (moving or resting)."""
@@ -260,7 +260,7 @@ def piece_free(x0, y0, x1, y1, k, ri, res_arrays, res_params):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def goal_free_from(mode, goal_node, gx, gy, ri, res_arrays, res_params):
     """The first step from which a robot resting at its goal for good meets nobody; INF_STEPS when a
     resting robot is in the way forever."""
@@ -282,7 +282,7 @@ def goal_free_from(mode, goal_node, gx, gy, ri, res_arrays, res_params):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _action_free(mode, u, v, ux, uy, vx, vy, k, m, ri, res_arrays, res_params):
     """The action u → v (a wait when u == v) over steps k .. k+m collides with no reserved robot."""
     if mode == MODE_MAPF:
@@ -314,7 +314,7 @@ def _before(k1, s1, k2, s2):
     return k1 < k2 or (k1 == k2 and s1 < s2)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _heap_push(keys, subs, vals, n, key, sub, val):
     """Binary heap ordered by (key, sub); distinct (key, sub) pairs make the pop order independent of the
     heap's history, so pruning entries never changes which of equal-cost paths is found."""
@@ -333,7 +333,7 @@ def _heap_push(keys, subs, vals, n, key, sub, val):
     return n + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _heap_pop(keys, subs, vals, n):
     top = vals[0]
     n -= 1
@@ -366,7 +366,7 @@ def _key(f, k):
     return (f << _TIE_BITS) + (_TIE_MAX - min(k, _TIE_MAX))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _grow(a, n):
     b = np.empty(n, dtype=a.dtype)
     b[: a.size] = a
@@ -384,7 +384,7 @@ def _move_allowed(kind, wp, u, d):
 
 
 # ---------------------------------------------------------------------------------------------- heuristic
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def backward_steps(kind, wp, dirs, msteps, goal_cell, goal_steps):
     """``(ncp,)`` int64 exact number of steps from every padded cell to the goal (INF_STEPS: unreachable),
     with moves of ``msteps[d]`` steps and ``goal_steps`` steps from the goal cell's centre to the exact goal."""
@@ -411,7 +411,7 @@ def backward_steps(kind, wp, dirs, msteps, goal_cell, goal_steps):
     return dist
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def backward_cost(kind, slope, wp, dirs, res, a2, inv_speed, scale, goal_cell, goal_cost):
     """``(ncp,)`` float64 least cost (s, see :func:`astar_cost`) from every padded cell to the goal without turn
     costs (INF: unreachable): an admissible, consistent heuristic of the terrain-weighted search. The slope
@@ -449,7 +449,7 @@ def _move_cost(kind, slope, wp, u, d, h, res, a2, a3, inv_speed, scale):
 
 
 # ---------------------------------------------------------------------------------------------- search
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def astar(
     kind, wp, dirs, msteps, ox, oy, res,
     start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
@@ -475,7 +475,7 @@ _NO_SLOPE = np.zeros(1)
 _NO_COST = np.zeros(1)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def astar_cost(
     kind, wp, dirs, msteps, ox, oy, res,
     start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
@@ -648,7 +648,7 @@ def astar_cost(
     return NO_PATH, empty, empty, expansions, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def expand_path(nodes, steps, ncp, wp, ox, oy, res, sx, sy, gx, gy):
     """Positions ``(K+1, 2)`` and nodes ``(K+1,)`` at every lattice step of a path of action end points."""
     K = steps[steps.size - 1]

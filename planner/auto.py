@@ -7,16 +7,21 @@ plans in space-time and may change the paths; the complete and the repair method
 one entry each), validates each solved plan (:func:`planner.validate.validate_plan`) and returns the one with
 the lowest objective (Γ, or the sum of costs when the scenario's options ask for it; ties: portfolio order).
 
-Members run one after another, each with its share of the time still left (a member that finishes early
-leaves its time to the next), or at once through the context's executor when it has two or more workers and
-the time limit pays for shipping the work (a warm pool: the service's workers, a Dask cluster). The plan's
+Members run at once, each with the whole time limit: in threads of this process when the machine has two or
+more cores (the compiled kernels release the GIL), or through the context's executor when it has two or more
+workers and the time limit pays for shipping the work (a warm pool: the service's workers, a Dask cluster).
+With one core, or a one-worker executor (e.g. ``fleetplan bench``'s one core per run), they run one after
+another, each with its share of the time still left (a member that finishes early leaves its time to the next). The plan's
 ``note`` and ``diagnostics["auto"]`` (:class:`AutoDiagnostics`) list every candidate's method, status and Γ.
 """
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import logging
 import math
+import os
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -91,7 +96,7 @@ class AutoCandidate:
 @dataclass(frozen=True)
 class AutoDiagnostics:
     """``diagnostics["auto"]``: the member that won (``ran``; None when none solved), why, every candidate, the
-    objective compared and how the members ran (``"serial"`` or ``"parallel"``)."""
+    objective compared and how the members ran (``"threads"``, ``"processes"`` or ``"serial"``)."""
 
     ran: str | None
     why: str
@@ -159,16 +164,21 @@ class Portfolio:
         if not members:
             return PlanResult.failure(Status.UNSOLVED, METHOD, "no method takes this scenario: " + "; ".join(skipped))
         objective = scenario.options.objective or Objective.GAMMA
-        ex = ctx.executor
-        parallel = (
-            ex is not None and ex.workers >= 2 and len(members) >= 2 and ctx.time_left() >= PARALLEL_MIN_S
-        )  # fmt: skip
+        mode = self.mode(ctx, len(members))
         # a NoPathError (a robot has no path at all) is a proof for every method: planner.solve makes it a result
-        if parallel:
-            results = self._parallel(scenario, seed, ctx, members)
-        else:
-            results = self._serial(scenario, seed, ctx, members)
-        return _combine(results, members, skipped, objective, "parallel" if parallel else "serial")
+        run = {"processes": self._parallel, "threads": self._threads, "serial": self._serial}[mode]
+        results = run(scenario, seed, ctx, members)
+        return _combine(results, members, skipped, objective, mode)
+
+    def mode(self, ctx: SolveContext, n_members: int) -> str:
+        """``"processes"`` (the context's executor has 2+ workers and the time pays for it), ``"threads"`` (no
+        executor given and 2+ cores), else ``"serial"``."""
+        ex = ctx.executor
+        if n_members < 2:
+            return "serial"
+        if ex is not None:
+            return "processes" if ex.workers >= 2 and ctx.time_left() >= PARALLEL_MIN_S else "serial"
+        return "threads" if (os.cpu_count() or 1) >= 2 else "serial"
 
     def _serial(
         self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]
@@ -182,6 +192,28 @@ class Portfolio:
             sub = _sub_context(ctx, share * ctx.time_left(), lo, (k + 1) / len(members))
             out.append(run_method(self.registry.get(m.name), scenario, seed=seed, context=sub))
         return out
+
+    def _threads(
+        self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]
+    ) -> list[PlanResult]:
+        fractions = [0.0] * len(members)
+        lock = threading.Lock()
+
+        def member_context(k: int) -> SolveContext:
+            def progress(fraction: float, best: float | None) -> None:
+                with lock:  # the caller sees the members' mean progress, never going back
+                    fractions[k] = max(fractions[k], fraction)
+                    ctx.report(sum(fractions) / len(fractions), None)
+
+            sub = SolveContext(progress=progress, should_stop=ctx.should_stop, executor=None, paths=ctx.paths)
+            sub.started, sub.deadline = time.monotonic(), ctx.deadline
+            return sub
+
+        def run(k: int) -> PlanResult:
+            return run_method(self.registry.get(members[k].name), scenario, seed=seed, context=member_context(k))
+
+        with cf.ThreadPoolExecutor(max_workers=len(members), thread_name_prefix="fleetplan-auto") as pool:
+            return list(pool.map(run, range(len(members))))
 
     def _parallel(
         self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]

@@ -96,6 +96,16 @@ class WeightsIn(BaseModel):
     gamma: Annotated[list[Num], Field(min_length=2, max_length=2)] = [1.0, 1.0]
 
 
+class OptionsIn(BaseModel):
+    """Method parameters (docs/conventions.md, "Method options"); absent: the method's default."""
+
+    model_config = _STRICT
+
+    objective: Literal["gamma", "soc"] | None = Field(None, description="what hill climbing and auto compare by")
+    max_cycles: Annotated[int, Strict()] | None = Field(None, ge=1, description="hill climbing: cycles")
+    max_jumps: Annotated[int, Strict()] | None = Field(None, ge=1, description="hill climbing: neighbours a cycle")
+
+
 class ScenarioIn(BaseModel):
     """Scenario JSON (../shared/interfaces.md): the body of planning requests and saved scenarios."""
 
@@ -112,6 +122,7 @@ class ScenarioIn(BaseModel):
     connectivity: Literal[4, 8] = Field(8, description="8: the disc model; 4: MAPF mode")
     hidden_obstacles: list[Point] | None = Field(None, description="occupied in reality, not in the robots' map")
     sensor_range: Num = Field(2.0, gt=0, description="m at which a hidden obstacle is seen")
+    options: OptionsIn | None = Field(None, description="method parameters: objective, max_cycles, max_jumps")
 
 
 # ---------------------------------------------------------------------------------------------- responses
@@ -209,7 +220,7 @@ class PlanOut(BaseModel):
         }
     )
 
-    status: Literal["solved", "infeasible", "timeout"]
+    status: Literal["solved", "infeasible", "timeout", "unsolved"]
     method: str = Field(description="the method that ran (for auto: the one it chose)")
     reason: str | None = None
     note: str | None = Field(None, description="a remark for the user, e.g. why auto chose the method that ran")

@@ -3,9 +3,11 @@ note and diagnostics list every candidate. And the corridor swap with one side b
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
-from planner import Status, default_registry, load_scenario, solve, validate_plan
+from planner import SerialExecutor, SolveContext, Status, default_registry, load_scenario, solve, validate_plan
 from planner.coordination import MAX_ROBOTS
 from planner.instances import random_instance
 
@@ -96,11 +98,16 @@ def test_auto_portfolio_is_built_over_the_registry():
     auto = Portfolio(reg, (Member("not-registered"), Member("fake"), Member("independent")))
     reg.add(MethodInfo("auto", auto, "portfolio"))
     s = scenario(["......", "......", "......"], [("a", (0, 1), (5, 1)), ("b", (0, 2), (5, 2))])
-    r = solve(s, method="auto", registry=reg, time_limit_s=4.0)
+    r = solve(s, method="auto", registry=reg, time_limit_s=4.0, context=SolveContext(executor=SerialExecutor()))
     assert r.solved and r.method == "independent" and len(calls) == 1
-    assert calls[0] == pytest.approx(2.0, abs=0.1)  # half the time: two members share it
+    assert calls[0] == pytest.approx(2.0, abs=0.1)  # serial: half the time, two members share it
     assert [c.method for c in r.diagnostics["auto"].candidates] == ["fake", "independent"]
-    assert "fake timeout (gave up)" in r.note
+    assert "fake timeout (gave up)" in r.note and r.diagnostics["auto"].mode == "serial"
+    calls.clear()
+    r = solve(s, method="auto", registry=reg, time_limit_s=4.0)  # no executor given: threads, the whole limit each
+    assert r.solved and r.diagnostics["auto"].mode == ("threads" if (os.cpu_count() or 1) >= 2 else "serial")
+    if r.diagnostics["auto"].mode == "threads":
+        assert calls[0] == pytest.approx(4.0, abs=0.1)
 
 
 def test_auto_when_coordination_only_ran_out_of_time_says_timeout_not_deadlock():
@@ -123,8 +130,6 @@ def test_auto_compares_by_the_sum_of_costs_when_the_options_say_so():
 
 
 def test_auto_reports_progress_over_the_whole_run(corridor_bay):
-    from planner import SolveContext
-
     seen = []
     r = solve(corridor_bay, method="auto", time_limit_s=5, context=SolveContext(progress=lambda f, b: seen.append(f)))
     assert r.solved and seen and seen == sorted(seen) and 0.0 <= seen[0] and seen[-1] <= 1.0

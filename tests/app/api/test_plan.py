@@ -95,3 +95,21 @@ def test_a_request_that_waits_in_the_queue_too_long_is_503_and_its_job_is_cancel
         for job_id in busy:
             client.delete(f"/api/plans/{job_id}")
     idle(service)
+
+
+def test_method_options_in_the_request_reach_hill_climbing(client):
+    body = tiny(method="hill-climbing", options={"objective": "soc", "max_cycles": 1, "max_jumps": 2})
+    plan = client.post("/api/plan", params={"diagnostics": True}, json=body).json()
+    assert plan["status"] == "solved"
+    d = plan["diagnostics"]
+    assert d["objective"] == "soc" and d["cycles"] == 1 and d["evaluations"] == 1  # one robot: one order
+    bad = client.post("/api/plan", json=tiny(options={"max_jumps": 0}))
+    assert bad.status_code == 422 and "max_jumps" in str(bad.json()["detail"])
+    bad = client.post("/api/plan", json=tiny(options={"objective": "makespan"}))
+    assert bad.status_code == 422 and "objective" in str(bad.json()["detail"])
+
+
+def test_a_method_over_its_robot_limit_is_a_422_with_the_limit(client):
+    robots = [{"id": f"r{i}", "start": [0.5 + i, 0.5], "goal": [0.5 + i, 2.5]} for i in range(3)]
+    r = client.post("/api/plan", json=tiny(map={"rows": ["......"] * 3}, robots=robots, method="capped"))
+    assert r.status_code == 422 and "takes at most 2 robots, the scenario has 3" in str(r.json()["detail"])
