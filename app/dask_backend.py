@@ -56,6 +56,10 @@ class DaskExecutor:
     worker's client; otherwise it uses the given client. Single-item batches run in place.
     """
 
+    #: its workers load the planners before they take work (the service warms them): ``auto`` may ship its
+    #: members there
+    warm = True
+
     def __init__(self, client: Any = None, *, owns_client: bool = False) -> None:
         self._client = client
         self._owns = owns_client

@@ -79,7 +79,63 @@ _WHERE = {
     "write_movingai_map": "mapio",
 }
 
-__all__ = sorted(_WHERE)
+__all__ = [
+    "Cancelled",
+    "CollisionRegions",
+    "CoordinationOptions",
+    "CoordinationProblem",
+    "CostGrid",
+    "DStarLite",
+    "Executor",
+    "FleetplanError",
+    "GridMap",
+    "GridPath",
+    "InputError",
+    "Lattice",
+    "MapFormatError",
+    "MethodInfo",
+    "MethodOptions",
+    "Metrics",
+    "NoPathError",
+    "Objective",
+    "PairRegion",
+    "PlanResult",
+    "PlanViolation",
+    "PrioritizedPlanner",
+    "PrioritySearch",
+    "ProcessExecutor",
+    "Registry",
+    "Robot",
+    "RobotPath",
+    "Scenario",
+    "ScenarioError",
+    "SerialExecutor",
+    "SolveContext",
+    "Status",
+    "Trajectory",
+    "Weights",
+    "constant_speed_trajectory",
+    "default_registry",
+    "find_violations",
+    "grid_from_rows",
+    "inflate_occupancy",
+    "load_heightmap",
+    "load_map",
+    "load_movingai_map",
+    "load_movingai_scen",
+    "load_movingai_scenario",
+    "load_ros_map",
+    "load_scenario",
+    "map_from_spec",
+    "plan_path",
+    "plan_paths",
+    "save_scenario",
+    "scenario_from_dict",
+    "scenario_to_dict",
+    "solve",
+    "validate_plan",
+    "write_movingai_map",
+]
 
 
 def __getattr__(name: str) -> Any:
@@ -116,12 +172,12 @@ if TYPE_CHECKING:  # the eager imports, for type checkers and IDEs
     )
     from .maps import GridMap, inflate_occupancy
     from .methods import default_registry
+    from .objective import Objective
     from .paths import RobotPath, constant_speed_trajectory, plan_paths
     from .prioritized import PrioritizedPlanner
     from .priority_search import PrioritySearch
     from .registry import MethodInfo, Registry
     from .result import Metrics, PlanResult, Status, Trajectory
-    from .objective import Objective
     from .scenario import (
         MethodOptions,
         Robot,

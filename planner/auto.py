@@ -8,10 +8,11 @@ one entry each), validates each solved plan (:func:`planner.validate.validate_pl
 the lowest objective (Γ, or the sum of costs when the scenario's options ask for it; ties: portfolio order).
 
 Members run at once, each with the whole time limit: in threads of this process when the machine has two or
-more cores (the compiled kernels release the GIL), or through the context's executor when it has two or more
-workers and the time limit pays for shipping the work (a warm pool: the service's workers, a Dask cluster).
-With one core, or a one-worker executor (e.g. ``fleetplan bench``'s one core per run), they run one after
-another, each with its share of the time still left (a member that finishes early leaves its time to the next). The plan's
+more cores (the compiled kernels release the GIL), or through the context's executor when it is warm (its
+workers have the planners loaded: a Dask cluster, a warmed :class:`~planner.executor.ProcessExecutor`), has two
+or more workers and the time limit pays for shipping the work. With one core, or a one-worker executor (e.g.
+``fleetplan bench``'s one core per run), they run one after another, each with its share of the time still left
+(a member that finishes early leaves its time to the next). The plan's
 ``note`` and ``diagnostics["auto"]`` (:class:`AutoDiagnostics`) list every candidate's method, status and Γ.
 """
 
@@ -28,13 +29,14 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from .base import SolveContext
+from .executor import is_warm
 from .objective import Objective
 from .registry import Registry
 from .result import PlanResult, Status
 from .scenario import Scenario
 from .solver import run_method
 
-__all__ = ["METHOD", "PORTFOLIO", "AutoDiagnostics", "AutoCandidate", "Member", "Portfolio"]
+__all__ = ["METHOD", "PORTFOLIO", "AutoCandidate", "AutoDiagnostics", "Member", "Portfolio"]
 
 log = logging.getLogger(__name__)
 
@@ -171,18 +173,17 @@ class Portfolio:
         return _combine(results, members, skipped, objective, mode)
 
     def mode(self, ctx: SolveContext, n_members: int) -> str:
-        """``"processes"`` (the context's executor has 2+ workers and the time pays for it), ``"threads"`` (no
-        executor given and 2+ cores), else ``"serial"``."""
+        """``"processes"`` (the context's executor is warm, has 2+ workers, and the time pays for shipping),
+        ``"serial"`` (one member, one core, or a one-worker executor: e.g. one core per benchmark run), else
+        ``"threads"``."""
         ex = ctx.executor
-        if n_members < 2:
+        if n_members < 2 or (ex is not None and ex.workers < 2) or (os.cpu_count() or 1) < 2:
             return "serial"
-        if ex is not None:
-            return "processes" if ex.workers >= 2 and ctx.time_left() >= PARALLEL_MIN_S else "serial"
-        return "threads" if (os.cpu_count() or 1) >= 2 else "serial"
+        if ex is not None and is_warm(ex) and ctx.time_left() >= PARALLEL_MIN_S:
+            return "processes"
+        return "threads"
 
-    def _serial(
-        self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]
-    ) -> list[PlanResult]:
+    def _serial(self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]) -> list[PlanResult]:
         out = []
         for k, m in enumerate(members):
             ctx.check_cancel()
@@ -193,9 +194,7 @@ class Portfolio:
             out.append(run_method(self.registry.get(m.name), scenario, seed=seed, context=sub))
         return out
 
-    def _threads(
-        self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]
-    ) -> list[PlanResult]:
+    def _threads(self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]) -> list[PlanResult]:
         fractions = [0.0] * len(members)
         lock = threading.Lock()
 

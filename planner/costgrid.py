@@ -8,6 +8,7 @@ must repair). :meth:`CostGrid.to_csgraph` exports exactly the same graph for a s
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -116,7 +117,7 @@ class CostGrid:
             rc = rc[np.concatenate([[True], np.any(rc[1:] != rc[:-1], axis=1)])]
         lookup = {(int(dr), int(dc)): d for d, (dr, dc) in enumerate(DIRECTIONS)}
         total, h = 0.0, heading
-        for a, b in zip(rc[:-1], rc[1:], strict=True):
+        for a, b in itertools.pairwise(rc):
             step = (int(b[0] - a[0]), int(b[1] - a[1]))
             if step not in lookup:
                 raise ValueError(f"cells {tuple(a)} and {tuple(b)} are not neighbours")

@@ -15,7 +15,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, Protocol, TypeVar, runtime_checkable
 
-__all__ = ["Executor", "ProcessExecutor", "SerialExecutor", "default_workers"]
+__all__ = ["Executor", "ProcessExecutor", "SerialExecutor", "default_workers", "is_warm"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -33,6 +33,18 @@ class Executor(Protocol):
 
     @property
     def workers(self) -> int: ...
+
+
+def is_warm(executor: Executor) -> bool:
+    """Whether the executor's workers have the compiled planners loaded (``warm`` attribute; default False), so
+    that shipping a whole planning run there costs no loading (``auto``'s members)."""
+    return bool(getattr(executor, "warm", False))
+
+
+def _warm_worker(_: int) -> None:
+    from .warmup import warm_up
+
+    warm_up()
 
 
 class SerialExecutor:
@@ -68,6 +80,14 @@ class ProcessExecutor:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self._ctx = mp.get_context(start_method)
         self._pool: cf.ProcessPoolExecutor | None = None
+        self.warm = False
+
+    def warm_up(self) -> ProcessExecutor:
+        """Start the workers and load the compiled planners in them (see :func:`planner.warmup.warm_up`)."""
+        if self._workers > 1:
+            list(self._ensure_pool().map(_warm_worker, range(self._workers)))
+        self.warm = True
+        return self
 
     @property
     def workers(self) -> int:
@@ -105,6 +125,7 @@ class ProcessExecutor:
         if self._pool is not None:
             self._pool.shutdown(wait=wait, cancel_futures=True)
             self._pool = None
+            self.warm = False
 
     def __enter__(self) -> ProcessExecutor:
         return self

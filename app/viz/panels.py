@@ -18,6 +18,7 @@ import numpy as np
 import viser
 
 from planner import FleetplanError, Scenario, ScenarioError, Weights
+from planner.auto import AutoDiagnostics
 
 from .library import Entry, ScenarioLibrary
 from .session import Frame, SceneState, Session
@@ -219,8 +220,8 @@ class Panels:
             if seg.t0 > 0:
                 text += f"  \nspliced in at t = {seg.t0:.2f} s"
             auto = r.diagnostics.get("auto") if r.diagnostics else None
-            if isinstance(auto, dict) and auto.get("why"):
-                text += f"  \n*auto chose {auto.get('ran', r.method)}: {_escape(str(auto['why']))}*"
+            if isinstance(auto, AutoDiagnostics):
+                text += f"  \n*auto chose {auto.ran or r.method}: {_escape(auto.why)}*"
         else:
             text = f"**{r.method}**: {r.status.value}  \n{_escape(r.reason or '')}"
         self.metrics.content = text

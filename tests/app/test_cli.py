@@ -289,7 +289,13 @@ def test_out_into_a_missing_folder_is_bad_input_and_creates_nothing(tmp_path, ca
 
 
 def test_agents_zero_names_the_real_problem(capsys):
-    argv = ["plan", "--map", str(SHARED / "random-32-32-10.map"), "--scen", str(SHARED / "random-32-32-10-random-1.scen")]
+    argv = [
+        "plan",
+        "--map",
+        str(SHARED / "random-32-32-10.map"),
+        "--scen",
+        str(SHARED / "random-32-32-10-random-1.scen"),
+    ]
     assert main([*argv, "--agents", "0"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["fleetplan: error: --agents must be at least 1 (the first K agents of the .scen file), got 0"]
@@ -307,7 +313,13 @@ def test_coordination_over_its_robot_limit_exits_2_with_the_limit(tmp_path, caps
 
 
 def test_hill_climbing_knobs_from_the_command_line(tmp_path, capsys):
-    argv = ["plan", "--map", str(SHARED / "random-32-32-10.map"), "--scen", str(SHARED / "random-32-32-10-random-1.scen")]
+    argv = [
+        "plan",
+        "--map",
+        str(SHARED / "random-32-32-10.map"),
+        "--scen",
+        str(SHARED / "random-32-32-10-random-1.scen"),
+    ]
     argv += ["--agents", "64", "--method", "hill-climbing", "--diagnostics", "--time-limit", "30"]
     assert main([*argv, "--objective", "soc", "--max-cycles", "1", "--max-jumps", "3"]) == 0
     d = json.loads(capsys.readouterr().out)["diagnostics"]

@@ -151,7 +151,9 @@ def test_no_order_is_evaluated_twice_on_a_larger_instance():
         return real(order, **kw)
 
     planner.plan_order = counting
-    search = ps.PrioritySearch(planner, objective="gamma", seed=3, context=SolveContext().start(30.0), max_cycles=3, max_jumps=20)
+    search = ps.PrioritySearch(
+        planner, objective="gamma", seed=3, context=SolveContext().start(30.0), max_cycles=3, max_jumps=20
+    )
     search.run()
     assert len(seen) == len(set(seen)) == search.evaluations == search.orders_evaluated > 20
 

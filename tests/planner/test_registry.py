@@ -83,6 +83,8 @@ def test_registered_names_match_the_planners_and_load_lazily():
     modules.update({"auto": auto, "independent": independent})
     assert default_registry().names() == list(modules)
     assert all(m.METHOD == name for name, m in modules.items())
-    code = "import sys, planner; planner.default_registry().names(); print('numba' in sys.modules, 'scipy' in sys.modules)"
+    code = (
+        "import sys, planner; planner.default_registry().names(); print('numba' in sys.modules, 'scipy' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
