@@ -210,7 +210,7 @@ class Panels:
         seg = frame.segment
         r = seg.result
         if r is None:
-            text = "*planning…*"
+            text = f"*{_escape(state.status)}*" if state.status.startswith("planning") else "*planning…*"
         elif r.solved and r.metrics is not None:
             m = r.metrics
             text = (

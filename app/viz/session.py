@@ -103,6 +103,14 @@ class SceneState:
     playback: Playback  # a copy
 
 
+def _warming(service: Any) -> str:
+    """A note while no planning worker is ready yet (a first start loads or compiles the planners)."""
+    load = getattr(service, "load", None)
+    if isinstance(load, dict) and load.get("ready", 1) == 0:
+        return " (the planning workers are still loading the compiled planners; the time limit starts after)"
+    return ""
+
+
 @dataclass
 class _Pending:
     gen: int
@@ -451,7 +459,7 @@ class Session:
         with self._lock:
             if self._w.pending is not None and self._w.pending.gen == gen:
                 self._w.pending.job_id = job.id
-                self._w.status = f"planning with {method}…"
+                self._w.status = f"planning with {method}…" + _warming(self.service)
         if gen != self._gen:  # superseded while submitting
             self._cancel(job.id)
 
