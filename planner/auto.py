@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from .base import SolveContext
-from .executor import is_warm
+from .executor import SerialExecutor, is_warm
 from .objective import Objective
 from .registry import Registry
 from .result import PlanResult, Status
@@ -204,7 +204,10 @@ class Portfolio:
                     fractions[k] = max(fractions[k], fraction)
                     ctx.report(sum(fractions) / len(fractions), None)
 
-            sub = SolveContext(progress=progress, should_stop=ctx.should_stop, executor=None, paths=ctx.paths)
+            # one core each: a member's own worker processes would starve the other threads
+            sub = SolveContext(
+                progress=progress, should_stop=ctx.should_stop, executor=SerialExecutor(), paths=ctx.paths
+            )
             sub.started, sub.deadline = time.monotonic(), ctx.deadline
             return sub
 
