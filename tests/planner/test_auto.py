@@ -133,3 +133,26 @@ def test_auto_reports_progress_over_the_whole_run(corridor_bay):
     seen = []
     r = solve(corridor_bay, method="auto", time_limit_s=5, context=SolveContext(progress=lambda f, b: seen.append(f)))
     assert r.solved and seen and seen == sorted(seen) and 0.0 <= seen[0] and seen[-1] <= 1.0
+
+
+def test_a_member_that_never_got_time_says_it_did_not_start():
+    import time as _time
+
+    from planner import MethodInfo, PlanResult, Registry
+    from planner.auto import Member, Portfolio
+
+    def hog(scenario, *, time_limit_s, seed, context=None):
+        _time.sleep(context.time_left() + 0.05)  # overruns its whole budget
+        return PlanResult.failure(Status.TIMEOUT, "hog", "ran out of time")
+
+    reg = Registry()
+    reg.add(MethodInfo("hog", hog, "uses all the time"))
+    reg.add(MethodInfo("independent", default_registry().get("independent").planner, "baseline"))
+    reg.add(MethodInfo("auto", Portfolio(reg, (Member("hog", share=1e9), Member("independent"))), "portfolio"))
+    s = scenario(["......", "......", "......"], [("a", (0, 1), (5, 1)), ("b", (0, 2), (5, 2))])
+    r = solve(s, method="auto", registry=reg, time_limit_s=0.3, context=SolveContext(executor=SerialExecutor()))
+    assert r.status is Status.TIMEOUT
+    second = r.diagnostics["auto"].candidates[1]
+    assert second.method == "independent" and second.status is Status.TIMEOUT
+    assert second.reason == "not started: no time was left for this method"
+    assert "deadlock" not in r.reason and "independent timeout (not started" in r.reason
