@@ -20,14 +20,16 @@ from .registry import Registry
 from .scenario import Robot, Scenario, Weights
 from .solver import solve
 
-__all__ = ["warm_up"]
+__all__ = ["tiny_cases", "warm_up"]
 
 log = logging.getLogger(__name__)
 
 
-def _tiny_cases() -> list[Scenario]:
+def tiny_cases() -> list[Scenario]:
+    """The warm-up scenarios (tests check that each makes every method do its real work)."""
     grid = grid_from_rows(["......", "......", "......"])
-    robots = (Robot("a", (0.5, 0.5), (5.5, 2.5), 0.35), Robot("b", (5.5, 0.5), (0.5, 2.5), 0.35))
+    # their own paths meet at (1.5, 1.5) at t = 1: coordination has to search (no independent shortcut)
+    robots = (Robot("a", (0.5, 1.5), (5.5, 1.5), 0.35), Robot("b", (1.5, 0.5), (1.5, 2.5), 0.35))
     return [
         Scenario("warm-up", grid, robots, safety_margin=0.05, connectivity=8),
         Scenario("warm-up-mapf", grid, robots, safety_margin=0.0, connectivity=4),
@@ -39,12 +41,13 @@ def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None =
     """Plan tiny scenarios with ``methods`` (default: every method of ``registry``, itself by default the shipped
     planners); returns the seconds it took. ``auto`` warms its members."""
     from . import prioritized
+    from .coordination import search
     from .methods import default_registry
 
     t0 = time.perf_counter()
     reg = registry or default_registry()
     names = [n for n in (methods or reg.names()) if n in reg]
-    for tiny in _tiny_cases():
+    for tiny in tiny_cases():
         for name in names:
             try:
                 solve(tiny, method=name, time_limit_s=5.0, registry=reg)
@@ -52,6 +55,8 @@ def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None =
                 log.debug("warm-up of %s: %s", name, exc)
     if registry is None and methods is None:
         prioritized.warm_up()
+    if "coordination" in names or "auto" in names:
+        search.warm_up()
     return time.perf_counter() - t0
 
 

@@ -23,7 +23,7 @@ from ..collision import PairRegion
 from ..result import Status
 from .problem import CoordinationProblem
 
-__all__ = ["ANYTIME_RUNS", "CoordinationSearch", "ScheduleResult", "search_schedule"]
+__all__ = ["ANYTIME_RUNS", "CoordinationSearch", "ScheduleResult", "search_schedule", "warm_up"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -308,3 +308,11 @@ def search_schedule(
         owner, Status.SOLVED, best.schedule, best.cost, min(lower, best.cost), optimal, expanded, generated,
         memory, took,
     )  # fmt: skip
+
+
+def warm_up() -> None:
+    """Compile (or load) the kernel a large search needs only when its node store grows
+    (:meth:`CoordinationSearch._grow`), for both node-coordinate types: tiny searches never reach it."""
+    for dtype in (np.int16, np.int32):
+        core.rebuild_table(np.full(16, -1, dtype=np.int32), np.zeros((4, 2), dtype=dtype), 1)
+
