@@ -315,4 +315,3 @@ def warm_up() -> None:
     (:meth:`CoordinationSearch._grow`), for both node-coordinate types: tiny searches never reach it."""
     for dtype in (np.int16, np.int32):
         core.rebuild_table(np.full(16, -1, dtype=np.int32), np.zeros((4, 2), dtype=dtype), 1)
-
