@@ -453,10 +453,11 @@ def _move_cost(kind, slope, wp, u, d, h, res, a2, a3, inv_speed, scale):
 def astar(
     kind, wp, dirs, msteps, ox, oy, res,
     start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
-    mode, res_arrays, res_params, max_expansions, max_arrival,
+    mode, res_arrays, res_params, max_expansions, max_arrival, k0,
 ):  # fmt: skip
     """Earliest-arrival path of one robot against the reservations, arriving by step ``max_arrival``
-    (states whose admissible f exceeds it are not generated: a bound, exact).
+    (states whose admissible f exceeds it are not generated: a bound, exact). The robot waits at its start
+    for the first ``k0`` steps (a delayed robot, in plan repair); the path then begins with that wait.
 
     Returns ``(status, nodes, steps, expansions, length)``: status FOUND / NO_PATH / GOAL_NEVER_FREE / LIMIT;
     on FOUND, ``nodes`` and ``steps`` (int64) are the action end points from (start, 0) to (goal, arrival)
@@ -465,7 +466,7 @@ def astar(
     status, nodes, steps, expansions, length, _ = astar_cost(
         kind, wp, dirs, msteps, ox, oy, res,
         start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
-        mode, res_arrays, res_params, max_expansions, max_arrival,
+        mode, res_arrays, res_params, max_expansions, max_arrival, k0,
         False, _NO_SLOPE, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, _NO_COST,
     )  # fmt: skip
     return status, nodes, steps, expansions, length
@@ -479,7 +480,7 @@ _NO_COST = np.zeros(1)
 def astar_cost(
     kind, wp, dirs, msteps, ox, oy, res,
     start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
-    mode, res_arrays, res_params, max_expansions, max_arrival,
+    mode, res_arrays, res_params, max_expansions, max_arrival, k0,
     weighted, slope, a2, a3, inv_speed, scale, tau, step_cost, hc,
 ):  # fmt: skip
     """:func:`astar`, and with ``weighted`` the terrain- and turn-weighted search of the module docstring:
@@ -492,7 +493,7 @@ def astar_cost(
     stays the bound's time heuristic.
 
     Returns ``(status, nodes, steps, expansions, length, cost)``: as :func:`astar`, and the path's cost (its
-    arrival time in s, or its weighted cost).
+    arrival step, or its weighted cost in s).
     """
     ncp = kind.size
     nn = ncp + 2
@@ -502,6 +503,11 @@ def astar_cost(
     g_from = goal_free_from(mode, goal_node, gx, gy, ri, res_arrays, res_params)
     if g_from >= INF_STEPS:
         return GOAL_NEVER_FREE, empty, empty, 0, 0.0, 0.0
+    if k0 > 0:
+        x0, y0 = node_xy(start_node, ncp, wp, ox, oy, res, sx, sy, gx, gy)
+        for s in range(k0):  # one step at a time: the MAPF test checks one step
+            if not _action_free(mode, start_node, start_node, x0, y0, x0, y0, s, 1, ri, res_arrays, res_params):
+                return NO_PATH, empty, empty, 0, 0.0, 0.0
     cap = 1024
     nd_node = np.empty(cap, dtype=np.int64)
     nd_k = np.empty(cap, dtype=np.int64)
@@ -520,16 +526,16 @@ def astar_cost(
     succ_d = np.empty(10, dtype=np.int64)  # the grid direction of a move, -1 for a wait or a virtual move
     n_nodes = 1
     nd_node[0] = start_node
-    nd_k[0] = 0
-    nd_g[0] = 0.0
+    nd_k[0] = k0
+    nd_g[0] = k0 * tau if weighted else np.float64(k0)  # an initial wait costs its time
     nd_head[0] = NO_HEADING
     nd_par[0] = -1
     nd_moved[0] = 0
-    hput(skeys, svals, start_node * nh + (NO_HEADING if nh > 1 else 0), 0)
+    hput(skeys, svals, (min(k0, t_static) * nn + start_node) * nh + (NO_HEADING if nh > 1 else 0), 0)
     if weighted:
-        key0 = max(hc[start_node], g_from * step_cost)
+        key0 = nd_g[0] + max(hc[start_node], (g_from - k0) * step_cost)
     else:
-        key0 = np.float64(_key(max(h[start_node], g_from), 0))
+        key0 = np.float64(_key(k0 + max(h[start_node], g_from - k0), k0))
     hsize = _heap_push(hkeys, hsubs, hvals, 0, key0, start_node, 0)
     expansions = 0
     while hsize > 0:
@@ -543,7 +549,7 @@ def astar_cost(
             continue
         nd_closed[x] = 1
         if u == goal_node and k >= g_from:
-            n = 0
+            n = 1 if k0 > 0 else 0
             y = x
             while y >= 0:
                 n += 1
@@ -552,6 +558,10 @@ def astar_cost(
             steps = np.empty(n, dtype=np.int64)
             y = x
             for i in range(n - 1, -1, -1):
+                if y < 0:  # the initial wait of a delayed robot
+                    nodes[i] = start_node
+                    steps[i] = 0
+                    break
                 nodes[i] = nd_node[y]
                 steps[i] = nd_k[y]
                 y = nd_par[y]
