@@ -45,7 +45,9 @@ METHOD = "auto"
 
 @dataclass(frozen=True)
 class Member:
-    """One portfolio entry: a registered method's name, its weight in the split of the time, and whether its
+    """One portfolio entry: a registered method's name, its share of the time (its weight in the split when the
+    members run one after another; at most that fraction of the limit, up to all of it, when they run at once in
+    threads: coordination's anytime search then leaves the cores to the others for the second half), and whether its
     ``infeasible`` is a proof for the whole problem (coordination's covers its fixed paths only, hill
     climbing's one order)."""
 
@@ -208,7 +210,8 @@ class Portfolio:
             sub = SolveContext(
                 progress=progress, should_stop=ctx.should_stop, executor=SerialExecutor(), paths=ctx.paths
             )
-            sub.started, sub.deadline = time.monotonic(), ctx.deadline
+            now = time.monotonic()
+            sub.started, sub.deadline = now, now + min(1.0, members[k].share) * (ctx.deadline - now)
             return sub
 
         def run(k: int) -> PlanResult:
