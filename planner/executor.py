@@ -86,6 +86,8 @@ class ProcessExecutor:
         """Start the workers and load the compiled planners in them (see :func:`planner.warmup.warm_up`)."""
         if self._workers > 1:
             list(self._ensure_pool().map(_warm_worker, range(self._workers)))
+        else:  # one worker: the work runs in this process
+            _warm_worker(0)
         self.warm = True
         return self
 
