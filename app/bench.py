@@ -115,9 +115,16 @@ def build_scenario(spec: RunSpec):
     )
 
 
+def solve(*args: Any, **kwargs: Any) -> Any:
+    """:func:`planner.solve`, imported on the first run (the CLI imports this module; tests may replace it)."""
+    from planner import solve as planner_solve
+
+    return planner_solve(*args, **kwargs)
+
+
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Plan one benchmark instance; a CSV row. Module-level so worker processes can run it."""
-    from planner import SolveContext, solve
+    from planner import SolveContext
     from planner.instances import lower_bounds
 
     row: dict[str, Any] = {"map": spec.map.name, "robots": spec.robots, "method": spec.method, "seed": spec.seed}
