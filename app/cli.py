@@ -1,7 +1,7 @@
 """The ``fleetplan`` command line (../shared/interfaces.md, "Command line").
 
-Exit status: 0 solved / valid; 1 bad input or an invalid plan (one line on stderr); 2 infeasible or
-timeout (the reason on stderr); 3 an internal error (a bug: one line on stderr, the traceback with
+Exit status: 0 solved / valid; 1 bad input or an invalid plan (one line on stderr); 2 infeasible, unsolved
+or timeout (the reason on stderr); 3 an internal error (a bug: one line on stderr, the traceback with
 ``--debug``).
 """
 
@@ -270,6 +270,18 @@ def _scene_factory(settings):
     return start_scene
 
 
+def _announcing(factory):
+    """``factory`` that prints the scene's URL once the scene is up."""
+
+    def announced_scene(service, settings_):
+        scene = factory(service, settings_)
+        where = f"{scene.url}/?token=<FLEETPLAN_TOKEN>" if settings_.token is not None else scene.url
+        print(f"fleetplan: 3D scene on {where}", flush=True)
+        return scene
+
+    return announced_scene
+
+
 def _serve_settings(args: argparse.Namespace):
     from pydantic import ValidationError
 
@@ -304,8 +316,9 @@ def _banner(settings, port: int) -> str:
     host = f"[{settings.host}]" if ":" in settings.host else settings.host
     n = settings.workers
     where = f"a Dask cluster at {settings.dask_scheduler}" if settings.dask_scheduler else "local processes"
+    auth = "; requests need Authorization: Bearer <FLEETPLAN_TOKEN>" if settings.token is not None else ""
     return (
-        f"fleetplan: REST API on http://{host}:{port}/api (docs: http://{host}:{port}/docs); "
+        f"fleetplan: REST API on http://{host}:{port}/api (docs: http://{host}:{port}/docs){auth}; "
         f"scenario {settings.default_scenario!r}; {n} planning worker{'s' if n != 1 else ''} on {where}"
     )
 
@@ -317,6 +330,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     from .catalog import MapCatalog, catalog_dirs
 
     settings = _serve_settings(args)
+    exposed = settings.exposure_error()
+    if exposed is not None:
+        raise _Usage(exposed)
     if settings.dask_scheduler and importlib.util.find_spec("distributed") is None:
         raise _Usage("--dask-scheduler needs Dask: pip install 'fleetplan[dask]'")
     scenarios = MapCatalog(catalog_dirs(settings.map_dirs)).scenario_names()
@@ -326,18 +342,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     banner = _banner(settings, sock.getsockname()[1])
     factory = _scene_factory(settings)
 
-    def announced_scene(service, settings_):
-        scene = factory(service, settings_)
-        print(f"fleetplan: 3D scene on {scene.url}", flush=True)
-        return scene
-
     class Server(uvicorn.Server):
         async def startup(self, sockets=None) -> None:
             await super().startup(sockets)
             if self.started:  # the URL is printed once it answers
                 print(banner, flush=True)
 
-    app = create_app(settings, scene_factory=announced_scene if factory is not None else None)
+    app = create_app(settings, scene_factory=_announcing(factory) if factory is not None else None)
     server = Server(uvicorn.Config(app, log_level="info" if args.debug else "warning", lifespan="on"))
     try:
         server.run(sockets=[sock])

@@ -23,8 +23,10 @@ from typing import TYPE_CHECKING, Any
 #: public name -> the module (in this package) that defines it
 _WHERE = {
     "Cancelled": "base",
+    "CollisionModel": "prioritized",
     "CollisionRegions": "collision",
     "constant_speed_trajectory": "paths",
+    "CoordinationDiagnostics": "coordination",
     "CoordinationOptions": "coordination",
     "CoordinationProblem": "coordination",
     "CostGrid": "costgrid",
@@ -81,7 +83,9 @@ _WHERE = {
 
 __all__ = [
     "Cancelled",
+    "CollisionModel",
     "CollisionRegions",
+    "CoordinationDiagnostics",
     "CoordinationOptions",
     "CoordinationProblem",
     "CostGrid",
@@ -155,7 +159,7 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # the eager imports, for type checkers and IDEs
     from .base import Cancelled, SolveContext
     from .collision import CollisionRegions, Lattice, PairRegion
-    from .coordination import CoordinationOptions, CoordinationProblem
+    from .coordination import CoordinationDiagnostics, CoordinationOptions, CoordinationProblem
     from .costgrid import CostGrid
     from .dstar import DStarLite, GridPath, plan_path
     from .errors import FleetplanError, InputError, MapFormatError, NoPathError, PlanViolation, ScenarioError
@@ -174,7 +178,7 @@ if TYPE_CHECKING:  # the eager imports, for type checkers and IDEs
     from .methods import default_registry
     from .objective import Objective
     from .paths import RobotPath, constant_speed_trajectory, plan_paths
-    from .prioritized import PrioritizedPlanner
+    from .prioritized import CollisionModel, PrioritizedPlanner
     from .priority_search import PrioritySearch
     from .registry import MethodInfo, Registry
     from .result import Metrics, PlanResult, Status, Trajectory

@@ -61,7 +61,7 @@ class Member:
 PORTFOLIO: tuple[Member, ...] = (
     Member("coordination", share=0.5),
     Member("hill-climbing"),
-    Member("lacam", proves_infeasible=True),
+    Member("lacam", proves_infeasible=True),  # infeasible only when its search is exhausted in MAPF mode
     Member("lns"),
 )
 
@@ -187,18 +187,20 @@ class Portfolio:
 
     def _serial(self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]) -> list[PlanResult]:
         out = []
+        best = _Incumbents(ctx, scenario.options.objective or Objective.GAMMA)
         for k, m in enumerate(members):
             ctx.check_cancel()
             rest = members[k:]
             share = m.share / sum(x.share for x in rest)
             lo = k / len(members)
-            sub = _sub_context(ctx, share * ctx.time_left(), lo, (k + 1) / len(members))
-            out.append(run_method(self.registry.get(m.name), scenario, seed=seed, context=sub))
+            sub = _sub_context(ctx, share * ctx.time_left(), lo, (k + 1) / len(members), best)
+            out.append(best.done(run_method(self.registry.get(m.name), scenario, seed=seed, context=sub)))
         return out
 
     def _threads(self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]) -> list[PlanResult]:
         fractions = [0.0] * len(members)
         lock = threading.Lock()
+        best = _Incumbents(ctx, scenario.options.objective or Objective.GAMMA)
 
         def member_context(k: int) -> SolveContext:
             def progress(fraction: float, best: float | None) -> None:
@@ -208,14 +210,17 @@ class Portfolio:
 
             # one core each: a member's own worker processes would starve the other threads
             sub = SolveContext(
-                progress=progress, should_stop=ctx.should_stop, executor=SerialExecutor(), paths=ctx.paths
-            )
+                progress=progress, should_stop=ctx.should_stop, executor=SerialExecutor(), paths=ctx.paths,
+                incumbent=best.offer if ctx.incumbent is not None else None,
+            )  # fmt: skip
             now = time.monotonic()
             sub.started, sub.deadline = now, now + min(1.0, members[k].share) * (ctx.deadline - now)
             return sub
 
         def run(k: int) -> PlanResult:
-            return run_method(self.registry.get(members[k].name), scenario, seed=seed, context=member_context(k))
+            return best.done(
+                run_method(self.registry.get(members[k].name), scenario, seed=seed, context=member_context(k))
+            )
 
         with cf.ThreadPoolExecutor(max_workers=len(members), thread_name_prefix="fleetplan-auto") as pool:
             return list(pool.map(run, range(len(members))))
@@ -234,13 +239,42 @@ class Portfolio:
         return [r for r in out if r is not None]
 
 
-def _sub_context(ctx: SolveContext, seconds: float, lo: float, hi: float) -> SolveContext:
+class _Incumbents:
+    """The members' anytime plans (and finished ones) passed on to the caller's incumbent listener only when they
+    beat every plan passed on before (members offer concurrently, each only its own improvements)."""
+
+    def __init__(self, ctx: SolveContext, objective: Objective) -> None:
+        self._ctx = ctx
+        self._objective = objective
+        self._best = math.inf
+        self._lock = threading.Lock()
+
+    def offer(self, plan: PlanResult) -> None:
+        if self._ctx.incumbent is None:
+            return
+        value = _value(plan, self._objective)
+        with self._lock:
+            if value >= self._best:
+                return
+            self._best = value
+        self._ctx.incumbent(plan)
+
+    def done(self, result: PlanResult) -> PlanResult:
+        if result.solved:  # validated by run_method
+            self.offer(result)
+        return result
+
+
+def _sub_context(ctx: SolveContext, seconds: float, lo: float, hi: float, best: _Incumbents) -> SolveContext:
     """A context with its own deadline whose progress maps to [lo, hi] of the caller's."""
 
-    def progress(fraction: float, best: float | None) -> None:
-        ctx.report(lo + (hi - lo) * fraction, best)
+    def progress(fraction: float, value: float | None) -> None:
+        ctx.report(lo + (hi - lo) * fraction, value)
 
-    sub = SolveContext(progress=progress, should_stop=ctx.should_stop, executor=ctx.executor, paths=ctx.paths)
+    sub = SolveContext(
+        progress=progress, should_stop=ctx.should_stop, executor=ctx.executor, paths=ctx.paths,
+        incumbent=best.offer if ctx.incumbent is not None else None,
+    )  # fmt: skip
     return sub.start(max(seconds, 0.0))
 
 

@@ -117,6 +117,25 @@ class GridMap:
         """``(H, W)`` bool: cells whose centre is closer than ``clearance`` (m) to an obstacle or the border."""
         return inflate_occupancy(self.occupancy, self.resolution, clearance)
 
+    def inflated_at(self, cells: npt.ArrayLike, clearance: float) -> npt.NDArray[np.bool_]:
+        """``(N,)`` bool: :meth:`inflated` at the given ``(N, 2)`` (row, col) cells only.
+
+        The same exact distances, computed on a window around each cell (the nearest occupied square that can
+        matter lies within ``clearance`` + half a cell) instead of over the whole map: checking a few starts
+        and goals on a large map costs microseconds, not a whole-map distance transform.
+        """
+        rc = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        if clearance < 0 or not np.isfinite(clearance):
+            raise ValueError(f"clearance must be a finite distance >= 0, got {clearance}")
+        k = int(np.ceil(clearance / self.resolution)) + 1
+        padded = np.pad(self.occupancy, k, constant_values=True)  # outside the map is a wall
+        out = np.empty(len(rc), dtype=bool)
+        for i, (r, c) in enumerate(rc.tolist()):
+            window = padded[r : r + 2 * k + 1, c : c + 2 * k + 1]
+            dist = obstacle_distance(window, self.resolution, border_is_wall=False)[k, k]
+            out[i] = bool(self.occupancy[r, c]) or dist < clearance
+        return out
+
     def with_occupancy(self, occupancy: npt.ArrayLike) -> GridMap:
         """A copy with another occupancy of the same shape (terrain kept)."""
         return GridMap(np.asarray(occupancy, dtype=bool), self.resolution, self.origin, self.heightmap)
@@ -148,7 +167,7 @@ def _half_lattice_obstacles(occ_padded: npt.NDArray[np.bool_]) -> npt.NDArray[np
     h, w = occ_padded.shape
     lattice = np.zeros((2 * h + 1, 2 * w + 1), dtype=bool)
     lattice[1::2, 1::2] = occ_padded
-    return ndimage.binary_dilation(lattice, structure=np.ones((3, 3), dtype=bool))
+    return np.asarray(ndimage.binary_dilation(lattice, structure=np.ones((3, 3), dtype=bool)), dtype=bool)
 
 
 def obstacle_distance(
@@ -164,7 +183,7 @@ def obstacle_distance(
     lattice = _half_lattice_obstacles(padded)
     if not lattice.any():
         return np.full(occ.shape, np.inf)
-    dist = ndimage.distance_transform_edt(~lattice, sampling=0.5 * resolution)
+    dist = np.asarray(ndimage.distance_transform_edt(~lattice, sampling=0.5 * resolution), dtype=np.float64)
     # Cell centres of the padded grid are the odd lattice points; drop the pad ring.
     return np.asarray(dist[1::2, 1::2][1:-1, 1:-1], dtype=np.float64)
 

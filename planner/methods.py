@@ -47,6 +47,14 @@ def default_registry() -> Registry:
     )
     reg.add(
         MethodInfo(
+            "lacam",
+            LazyPlanner("planner.lacam:solve"),
+            "LaCAM* with PIBT: complete search over joint configurations, anytime towards optimal (scales to "
+            "1000 robots)",
+        )
+    )
+    reg.add(
+        MethodInfo(
             "independent",
             LazyPlanner("planner.independent:solve"),
             "each robot drives its own D* Lite path at full speed; solved only if the paths never collide",

@@ -43,7 +43,16 @@ from .objective import Objective
 from .result import PlanResult, Status, Trajectory
 from .scenario import Robot, Scenario
 
-__all__ = ["CollisionModel", "LatticePath", "Objective", "OrderResult", "PrioritizedPlanner", "solve", "warm_up"]
+__all__ = [
+    "CollisionModel",
+    "LatticePath",
+    "Objective",
+    "OrderResult",
+    "PrioritizedPlanner",
+    "solve",
+    "vertex_swap_exact",
+    "warm_up",
+]
 
 log = logging.getLogger(__name__)
 
@@ -179,6 +188,23 @@ def pair_margin(scenario: Scenario) -> float:
             d = np.hypot(*(pts[pairs[:, 0]] - pts[pairs[:, 1]]).T) - radii[pairs[:, 0]] - radii[pairs[:, 1]]
             m = min(m, float(max(d.min(), 0.0)))
     return m
+
+
+def vertex_swap_exact(scenario: Scenario, margin: float) -> bool:
+    """Whether robots that move synchronously between 4-connected cell centres, one cell per step, collide
+    exactly on a vertex conflict or a swap: 4-connected, every start and goal a cell centre, and
+    r_i + r_j + margin <= res/√2 for every pair (see :mod:`planner._spacetime_core`)."""
+    g = scenario.grid
+    if scenario.connectivity != 4:
+        return False
+    for r in scenario.robots:
+        for p in (r.start, r.goal):
+            centre = g.cell_center(g.world_to_cell(np.asarray(p, dtype=np.float64)))
+            if float(np.hypot(*(np.asarray(p) - centre))) > 1e-9 * g.resolution:
+                return False
+    radii = sorted(r.radius for r in scenario.robots)
+    widest = radii[-1] + (radii[-2] if len(radii) > 1 else radii[-1]) + margin
+    return widest <= g.resolution / math.sqrt(2.0)
 
 
 class _Reservations:
@@ -396,7 +422,7 @@ class PrioritizedPlanner:
         self._terrain = _TerrainCost.of(scenario)
         self.lower_bounds = np.zeros(self.n_robots, dtype=np.int64)
         for i in planned:
-            self.lower_bounds[i] = self._heuristic(i)[self._robots[i].start_node]
+            self.lower_bounds[i] = self._heuristic(i)[self._lattice_robot(i).start_node]
         for i in np.flatnonzero(self.lower_bounds >= core.INF_STEPS):
             rid = scenario.robots[i].id
             raise NoPathError(f"robot {rid!r} has no collision-free path to its goal", robot=rid)
@@ -428,18 +454,25 @@ class PrioritizedPlanner:
         goal = tuple(float(v) for v in robot.goal)
         return _Robot(clear, msteps, sn, sc, start_steps, gc, gn, goal_steps, start, goal, robot.radius, robot.speed)
 
+    def _lattice_robot(self, i: int) -> _Robot:
+        """Robot ``i``'s lattice set-up (a robot only reserved in a partial plan has none)."""
+        r = self._robots[i]
+        if r is None:
+            raise ValueError(f"robot {self.scenario.robots[i].id!r} is only reserved here: it has no lattice set-up")
+        return r
+
+    def _lattice_robots(self) -> list[_Robot]:
+        return [self._lattice_robot(i) for i in range(self.n_robots)]
+
     def _mapf_exact(self) -> bool:
         """Vertex and swap conflicts are exactly the disc model's collisions (see the core's docstring)."""
-        s = self.scenario
-        if s.connectivity != 4 or any(r.msteps[0] != 1 or r.start_steps or r.goal_steps for r in self._robots):
+        if any(r.msteps[0] != 1 or r.start_steps or r.goal_steps for r in self._lattice_robots()):
             return False
-        radii = sorted(r.radius for r in s.robots)
-        widest = radii[-1] + (radii[-2] if len(radii) > 1 else radii[-1]) + self.margin
-        return widest <= s.grid.resolution / math.sqrt(2.0)
+        return vertex_swap_exact(self.scenario, self.margin)
 
     def _heuristic(self, i: int) -> npt.NDArray[np.int64]:
         if i not in self._h:
-            r = self._robots[i]
+            r = self._lattice_robot(i)
             h = core.backward_steps(self._kind(r.clearance), self._wp, self._dirs, r.msteps, r.goal_cell, r.goal_steps)
             h_start = h[r.start_cell] + r.start_steps if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
             self._h[i] = np.concatenate([h, [h_start, 0]]).astype(np.int64)
@@ -508,6 +541,7 @@ class PrioritizedPlanner:
         if keep and (base is None or base.order[:keep] != order[:keep]):
             raise ValueError("keep > 0 needs a base result with the same first robots")
         base_status = dict(base.failures) if base is not None else {}
+        kept = base.paths if base is not None else ()
         expected = int(self.lower_bounds.sum()) * 2 + self.n_robots
         resv = _Reservations(self, expected)
         paths: list[LatticePath | None] = [None] * self.n_robots
@@ -518,7 +552,7 @@ class PrioritizedPlanner:
             max_failures = 0
         for p, i in enumerate(order):
             if p < keep:
-                path = base.paths[i]
+                path = kept[i]
                 if path is None:
                     failures.append((i, base_status.get(i, core.NO_PATH)))
             else:
@@ -607,7 +641,7 @@ class PrioritizedPlanner:
     def _search(
         self, i: int, resv: _Reservations, max_arrival: int, wait: int = 0
     ) -> tuple[int, LatticePath | None, int]:
-        r = self._robots[i]
+        r = self._lattice_robot(i)
         ox, oy, res = self._origin
         t = self._terrain
         if t.active:
@@ -633,13 +667,13 @@ class PrioritizedPlanner:
         return min([self.time_step, *moves])
 
     def _expand(self, i: int, path: LatticePath) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
-        r = self._robots[i]
+        r = self._lattice_robot(i)
         ox, oy, res = self._origin
         return core.expand_path(path.nodes, path.steps, self._ncp, self._wp, ox, oy, res, *r.start, *r.goal)
 
     def _node_xy(self, i: int, nodes: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
         """``(A, 2)`` world positions of path nodes of robot ``i``."""
-        r = self._robots[i]
+        r = self._lattice_robot(i)
         ox, oy, res = self._origin
         xy = np.column_stack(cell_centre(*padded_cell(nodes, self._wp), ox, oy, res))
         xy[nodes == self._ncp] = r.start
@@ -667,11 +701,11 @@ class PrioritizedPlanner:
     @property
     def goal_cells(self) -> npt.NDArray[np.int64]:
         """``(N,)`` padded cell of each robot's goal."""
-        return np.array([r.goal_cell for r in self._robots], dtype=np.int64)
+        return np.array([r.goal_cell for r in self._lattice_robots()], dtype=np.int64)
 
     def cells_visited(self, i: int, path: LatticePath) -> npt.NDArray[np.int64]:
         """``(K+1,)`` padded cell robot ``i`` is in (or leaving) at every step of its path."""
-        r = self._robots[i]
+        r = self._lattice_robot(i)
         at = self._expand(i, path)[1]
         at[at == self._ncp] = r.start_cell
         at[at == self._ncp + 1] = r.goal_cell
@@ -696,7 +730,7 @@ class PrioritizedPlanner:
         if kind is Objective.SOC:
             return float(arrivals.sum())
         speeds = np.array([r.speed for r in self.scenario.robots])
-        lengths = np.array([p.length for p in result.paths])
+        lengths = np.array([p.length for p in result.paths if p is not None])  # all of them: it is feasible
         idle = float(np.maximum(arrivals - lengths / speeds, 0.0).sum())
         return self.scenario.weights.performance_index(float(arrivals.max()), idle)
 
@@ -774,7 +808,7 @@ def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveC
             why = f"time limit reached after planning {done} of {planner.n_robots} robots"
         return PlanResult.failure(Status.TIMEOUT, METHOD, why)
     if result.failures:
-        return PlanResult.failure(
-            Status.INFEASIBLE, METHOD, planner.describe_failure(result), diagnostics=planner.diagnostics(result)
+        return PlanResult.failure(  # one priority order failed: no proof that no plan exists
+            Status.UNSOLVED, METHOD, planner.describe_failure(result), diagnostics=planner.diagnostics(result)
         )
     return planner.to_plan(result, METHOD)

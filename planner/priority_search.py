@@ -167,13 +167,19 @@ class PrioritySearch:
             results = [r for part in ex.map(_evaluate_chunk, tasks) for r in part]
             self.evaluations += len(results)
             self.expansions += sum(r.expansions for r in results)
-            if not all(r.complete for r in results):
-                return None
+            improved = False
             for r in results:
+                if not r.complete:  # cut by the deadline: not memoised, it was not really evaluated
+                    continue
                 s = _Scored(r, self._score(r))
                 self._seen[r.order] = s
                 if self.best is None or s.score < self.best.score:
-                    self.best = s
+                    self.best, improved = s, True
+            if improved and self.best is not None and self.best.result.feasible:
+                best = self.best
+                self.ctx.offer(lambda: self.planner.to_plan(best.result, METHOD, incumbent=True))
+            if not all(r.complete for r in results):
+                return None
         return [self._seen[order] for order, _ in candidates]
 
     # ------------------------------------------------------------------ neighbours
@@ -336,7 +342,8 @@ class PrioritySearch:
             self.cycles += 1
             self._report()
             self._climb(scored[0])
-            log.debug("cycle %d done: best %s, %d evaluations", cycle, self.best.score, self.evaluations)
+            best = self.best.score if self.best is not None else None
+            log.debug("cycle %d done: best %s, %d evaluations", cycle, best, self.evaluations)
             if self.timed_out or (self.best is not None and self._optimal(self.best)):
                 break
         return self.best
@@ -384,7 +391,7 @@ def solve(
         "stopped_by_time_limit": search.timed_out,
     }
     if best is None or not best.result.feasible:
-        status = Status.TIMEOUT if search.timed_out else Status.INFEASIBLE
+        status = Status.TIMEOUT if search.timed_out else Status.UNSOLVED  # orders tried, no proof
         if best is None:
             spent = time.monotonic() - ctx.started
             return PlanResult.failure(

@@ -50,8 +50,9 @@ def solve(
         diag = replace(diag, schedule=schedule, optimal_on_lattice=True, independent=True)
         return PlanResult.success(scenario, METHOD, own, diagnostics={"coordination": diag})
     reason = problem.deadlock()
-    if reason is not None:
-        return PlanResult.failure(Status.INFEASIBLE, METHOD, reason, diagnostics={"coordination": diag})
+    if reason is not None:  # a proof for these fixed paths only: other paths may well have a plan
+        why = f"{reason} (on the fixed paths; other paths may have a plan)"
+        return PlanResult.failure(Status.UNSOLVED, METHOD, why, diagnostics={"coordination": diag})
     candidates, where = run_candidates(problem, ctx, opts)
     ids = problem.lattice.robot_ids
     diag = replace(diag, candidates=tuple(c.report(ids) for c in candidates), executor=where)
@@ -60,6 +61,8 @@ def solve(
         first = candidates[0].result
         status = Status.TIMEOUT if any(c.result.status is Status.TIMEOUT for c in candidates) else first.status
         why = next(c.result.reason for c in candidates if c.result.status is status)
+        if status is Status.INFEASIBLE:  # no schedule on the fixed paths: not a proof for the scenario
+            status, why = Status.UNSOLVED, f"{why} (on the fixed paths; other paths may have a plan)"
         return PlanResult.failure(
             status, METHOD, f"no candidate found a schedule: {why}", diagnostics={"coordination": diag}
         )

@@ -70,7 +70,7 @@ def test_infeasible_exits_2_with_the_reason_on_stderr(tmp_path, capsys):
     )
     assert main(["plan", str(s), "--method", "independent"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("fleetplan: infeasible:") and "collide" in err
+    assert err.startswith("fleetplan: unsolved:") and "collide" in err
 
 
 @pytest.mark.parametrize(
@@ -156,7 +156,7 @@ def test_coordination_corridor_swap_exits_2_with_the_reason(tmp_path, capsys):
     )
     assert main(["plan", str(s), "--method", "coordination"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("fleetplan: infeasible: deadlock: robots 'a' and 'b'") and "near (3.00, 1.50)" in err
+    assert err.startswith("fleetplan: unsolved: deadlock: robots 'a' and 'b'") and "near (3.00, 1.50)" in err
 
 
 def test_methods_lists_coordination(capsys):
@@ -179,6 +179,18 @@ def test_serve_refuses_bad_settings_with_one_line(argv, words, capsys):
     assert main(argv) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0]
+
+
+def test_serve_on_a_public_address_demands_a_token(capsys, monkeypatch):
+    monkeypatch.delenv("FLEETPLAN_TOKEN", raising=False)
+    for host in ("0.0.0.0", "::", "192.0.2.1"):
+        assert main(["serve", "--host", host, "--port", "0"]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "set FLEETPLAN_TOKEN" in err[0], err
+    monkeypatch.setenv("FLEETPLAN_TOKEN", "short")
+    assert main(["serve", "--host", "0.0.0.0", "--port", "0"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "token:" in err[0] and "at least 16" in err[0], err
 
 
 def test_serve_refuses_a_port_in_use(capsys):
