@@ -35,13 +35,17 @@ def test_the_corridor_swap_with_a_side_bay(corridor_bay):
     r = solve(corridor_bay, method="auto", time_limit_s=10)
     assert r.method == "hill-climbing"
     auto = r.diagnostics["auto"]
-    assert auto.ran == "hill-climbing" and [c.method for c in auto.candidates] == ["coordination", "hill-climbing"]
-    coord_c, hc_c = auto.candidates
-    assert coord_c.status is Status.INFEASIBLE and "deadlock" in coord_c.reason and coord_c.performance_index is None
+    assert auto.ran == "hill-climbing" and [c.method for c in auto.candidates] == [
+        "coordination",
+        "hill-climbing",
+        "lacam",
+    ]
+    coord_c, hc_c, _ = auto.candidates
+    assert coord_c.status is Status.UNSOLVED and "deadlock" in coord_c.reason and coord_c.performance_index is None
     assert hc_c.status is Status.SOLVED and hc_c.performance_index == pytest.approx(r.metrics.performance_index)
-    assert r.note.startswith("auto chose hill-climbing: lowest Γ of the candidates: coordination infeasible (deadlock")
+    assert r.note.startswith("auto chose hill-climbing: lowest Γ of the candidates: coordination unsolved (deadlock")
     assert r.to_dict()["note"] == r.note
-    assert r.to_dict(diagnostics=True)["diagnostics"]["auto"]["candidates"][0]["status"] == "infeasible"
+    assert r.to_dict(diagnostics=True)["diagnostics"]["auto"]["candidates"][0]["status"] == "unsolved"
 
 
 def test_auto_returns_the_lowest_gamma_of_its_candidates():
@@ -76,7 +80,7 @@ def test_auto_goes_without_coordination_beyond_its_limit():
     r = solve(s, time_limit_s=10)
     assert r.solved and r.method == "hill-climbing"
     assert f"coordination takes at most {MAX_ROBOTS} robots, not {MAX_ROBOTS + 2}" in r.note
-    assert [c.method for c in r.diagnostics["auto"].candidates] == ["hill-climbing"]
+    assert [c.method for c in r.diagnostics["auto"].candidates] == ["hill-climbing", "lacam"]
     validate_plan(s, r)
 
 

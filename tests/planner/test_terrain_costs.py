@@ -35,19 +35,23 @@ def _dstar_fpp(s: Scenario) -> float:
     return plan_paths(s)[0].grid_path.cost
 
 
-def _methods_for(s: Scenario) -> list[str]:
-    return [m.name for m in default_registry() if m.max_robots is None or s.n_robots <= m.max_robots]
+#: methods whose search does not price f_pp's slope and turn terms yet (each an exact expectation, xfail-strict:
+#: it turns into a failure the day the method honours them)
+TERRAIN_GAPS = {"lacam": "LaCAM*'s compiled search prices a synchronous step, not f_pp's terrain terms"}
+METHODS = [
+    pytest.param(m, marks=pytest.mark.xfail(strict=True, reason=TERRAIN_GAPS[m])) if m in TERRAIN_GAPS else m
+    for m in default_registry().names()
+]
 
 
 @pytest.mark.parametrize("rover", [0, 1])
-def test_one_robot_on_the_hills_every_method_drives_the_dstar_cost(rover):
+@pytest.mark.parametrize("name", METHODS)
+def test_one_robot_on_the_hills_every_method_drives_the_dstar_cost(rover, name):
     hills = load_scenario(HILLS)
     one = hills.replace(robots=(hills.robots[rover],))
-    want = _dstar_fpp(one)
-    for name in _methods_for(one):
-        plan = solve(one, method=name, time_limit_s=30.0)
-        assert plan.solved, (name, plan.reason)
-        assert _fpp(one, plan) == pytest.approx(want, rel=1e-9), name
+    plan = solve(one, method=name, time_limit_s=30.0)
+    assert plan.solved, (name, plan.reason)
+    assert _fpp(one, plan) == pytest.approx(_dstar_fpp(one), rel=1e-9), name
 
 
 def test_the_hills_detour_is_dearer_in_time_but_cheaper_in_fpp():

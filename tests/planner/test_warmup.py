@@ -11,7 +11,7 @@ def test_the_warm_up_cases_make_every_method_search():
     cases = tiny_cases()
     for s in cases:
         # the robots' own paths collide: coordination cannot take the independent shortcut, so its search runs
-        assert solve(s, method="independent").status is Status.INFEASIBLE, s.name
+        assert solve(s, method="independent").status is Status.UNSOLVED, s.name
         r = solve(s, method="coordination")
         assert r.solved and not r.diagnostics["coordination"].independent, s.name
     assert {s.connectivity for s in cases} == {4, 8}
