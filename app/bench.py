@@ -378,7 +378,9 @@ def _executor(args: Any) -> Executor:
         from .dask_backend import DaskExecutor
 
         return DaskExecutor.connect(args.dask_scheduler)
-    return ProcessExecutor(args.workers).warm_up()  # kernels loaded in every worker before any run's clock
+    from planner.warmup import warm_executor
+
+    return warm_executor(ProcessExecutor(args.workers))  # kernels loaded in every worker before any run's clock
 
 
 def run(args: Any, method_names: Sequence[str]) -> int:

@@ -27,7 +27,7 @@ from pathlib import Path
 from app.bench import MapSource, RunSpec, build_scenario
 from planner import ProcessExecutor, SerialExecutor, SolveContext, default_registry, load_scenario, solve
 from planner.auto import PORTFOLIO
-from planner.warmup import warm_up
+from planner.warmup import warm_executor, warm_up
 
 ROOT = Path(__file__).resolve().parents[1]
 STATIC = ROOT / "static_maps"
@@ -113,7 +113,7 @@ def compare_parallel(limit: float) -> list[dict]:
     """auto in threads (the default) vs auto with its members on a warm 2-process pool, on the shipped scenarios."""
     res = []
     with ProcessExecutor(2) as ex:
-        ex.warm_up()  # both workers started and their kernels loaded before any clock runs
+        warm_executor(ex)  # both workers started and their kernels loaded before any clock runs
         for p in sorted(STATIC.glob("*.json")):
             s = load_scenario(p)
             t0 = time.perf_counter()

@@ -9,7 +9,7 @@ the lowest objective (Γ, or the sum of costs when the scenario's options ask fo
 
 Members run at once, each with the whole time limit: in threads of this process when the machine has two or
 more cores (the compiled kernels release the GIL), or through the context's executor when it is warm (its
-workers have the planners loaded: a Dask cluster, a warmed :class:`~planner.executor.ProcessExecutor`), has two
+workers have the planners loaded: a Dask cluster, a :func:`~planner.warmup.warm_executor`), has two
 or more workers and the time limit pays for shipping the work. With one core, or a one-worker executor (e.g.
 ``fleetplan bench``'s one core per run), they run one after another, each with its share of the time still left
 (a member that finishes early leaves its time to the next). The plan's

@@ -41,12 +41,6 @@ def is_warm(executor: Executor) -> bool:
     return bool(getattr(executor, "warm", False))
 
 
-def _warm_worker(_: int) -> None:
-    from .warmup import warm_up
-
-    warm_up()
-
-
 class SerialExecutor:
     """Everything in the calling thread (tests, tiny problems, and inside worker processes)."""
 
@@ -80,16 +74,15 @@ class ProcessExecutor:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self._ctx = mp.get_context(start_method)
         self._pool: cf.ProcessPoolExecutor | None = None
+        #: the workers have the compiled planners loaded (:func:`planner.warmup.warm_executor` sets it)
         self.warm = False
 
-    def warm_up(self) -> ProcessExecutor:
-        """Start the workers and load the compiled planners in them (see :func:`planner.warmup.warm_up`)."""
+    def run_in_every_worker(self, fn: Callable[[int], Any]) -> None:
+        """Call ``fn(k)`` once in each worker (in this process with one worker): e.g. to load compiled code."""
         if self._workers > 1:
-            list(self._ensure_pool().map(_warm_worker, range(self._workers)))
-        else:  # one worker: the work runs in this process
-            _warm_worker(0)
-        self.warm = True
-        return self
+            list(self._ensure_pool().map(fn, range(self._workers)))
+        else:
+            fn(0)
 
     @property
     def workers(self) -> int:

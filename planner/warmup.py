@@ -15,12 +15,13 @@ import time
 from collections.abc import Sequence
 
 from .errors import FleetplanError
+from .executor import ProcessExecutor
 from .mapio import grid_from_rows
 from .registry import Registry
 from .scenario import Robot, Scenario, Weights
 from .solver import solve
 
-__all__ = ["tiny_cases", "warm_up"]
+__all__ = ["tiny_cases", "warm_executor", "warm_up"]
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +59,18 @@ def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None =
     if "coordination" in names or "auto" in names:
         search.warm_up()
     return time.perf_counter() - t0
+
+
+def _warm_worker(_: int) -> None:
+    warm_up()
+
+
+def warm_executor(executor: ProcessExecutor) -> ProcessExecutor:
+    """Start ``executor``'s workers and load the compiled planners in each, then mark it warm (``auto`` may ship
+    whole planning runs to a warm executor)."""
+    executor.run_in_every_worker(_warm_worker)
+    executor.warm = True
+    return executor
 
 
 if __name__ == "__main__":  # make install: compile every kernel once, into numba's on-disk cache

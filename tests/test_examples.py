@@ -33,9 +33,9 @@ def test_the_examples_are_numbered_and_each_has_a_title_and_a_main():
 
 def test_01_plans_the_shipped_crossing(capsys):
     result = _load("01_plan_a_scenario").main()
-    assert result.status is Status.SOLVED and result.method == "coordination"
+    assert result.status is Status.SOLVED and result.method == "hill-climbing"  # auto: the lowest Γ of its candidates
     out = capsys.readouterr().out
-    assert out.startswith("crossing: solved by coordination\n") and f"Γ {result.metrics.performance_index:.2f}" in out
+    assert out.startswith("crossing: solved by hill-climbing\n") and f"Γ {result.metrics.performance_index:.2f}" in out
     ids = [r.id for r in load_scenario(EXAMPLES.parent / "static_maps" / "crossing.json").robots]
     assert [t.robot_id for t in result.trajectories] == ids
 

@@ -41,11 +41,14 @@ def test_the_json_form():
         "conflict_intervals": {"a": [[0.5, 1.0]], "b": []},
         "candidates": [
             {"owner": "a", "status": "solved", "performance_index": 2.0, "expanded": 3, "generated": 7,
-             "memory_bytes": 100, "time_s": 0.01, "cost": 1.5, "lower_bound": 1.5, "optimal": True, "reason": None}
+             "memory_bytes": 100, "time_s": 0.01, "cost": 1.5, "lower_bound": 1.5, "optimal_on_lattice": True,
+             "reason": None}
         ],
         "executor": "in-process",
         "schedule": [[0, 0], [1, 0], [2, 1]],
         "selected": "a",
+        "optimal_on_lattice": False,
+        "independent": False,
     }  # fmt: skip
 
 
