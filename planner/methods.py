@@ -40,6 +40,14 @@ def default_registry() -> Registry:
     )
     reg.add(
         MethodInfo(
+            "lns",
+            LazyPlanner("planner.lns:solve"),
+            "large neighbourhood search (MAPF-LNS / LNS2): an initial plan, or a collision-tolerant repair when "
+            "there is none, refined by replanning groups of robots in space-time (anytime, objective Γ)",
+        )
+    )
+    reg.add(
+        MethodInfo(
             "auto",
             LazyPlanner("planner.auto:Portfolio", reg),
             "a portfolio: every method that takes the robots runs within the time limit, the lowest-Γ plan wins",
