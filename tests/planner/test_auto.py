@@ -13,6 +13,9 @@ from planner.instances import random_instance
 
 from .helpers import scenario
 
+#: auto's members on the shipped registry: its portfolio's registered methods, in order
+MEMBERS = ["coordination", "hill-climbing", "lacam", "lns"]
+
 
 @pytest.fixture(scope="module")
 def corridor_bay():
@@ -35,12 +38,8 @@ def test_the_corridor_swap_with_a_side_bay(corridor_bay):
     r = solve(corridor_bay, method="auto", time_limit_s=10)
     assert r.method == "hill-climbing"
     auto = r.diagnostics["auto"]
-    assert auto.ran == "hill-climbing" and [c.method for c in auto.candidates] == [
-        "coordination",
-        "hill-climbing",
-        "lacam",
-    ]
-    coord_c, hc_c, _ = auto.candidates
+    assert auto.ran == "hill-climbing" and [c.method for c in auto.candidates] == MEMBERS
+    coord_c, hc_c = auto.candidates[:2]
     assert coord_c.status is Status.UNSOLVED and "deadlock" in coord_c.reason and coord_c.performance_index is None
     assert hc_c.status is Status.SOLVED and hc_c.performance_index == pytest.approx(r.metrics.performance_index)
     assert r.note.startswith("auto chose hill-climbing: lowest Γ of the candidates: coordination unsolved (deadlock")
@@ -80,7 +79,7 @@ def test_auto_goes_without_coordination_beyond_its_limit():
     r = solve(s, time_limit_s=10)
     assert r.solved and r.method == "hill-climbing"
     assert f"coordination takes at most {MAX_ROBOTS} robots, not {MAX_ROBOTS + 2}" in r.note
-    assert [c.method for c in r.diagnostics["auto"].candidates] == ["hill-climbing", "lacam"]
+    assert [c.method for c in r.diagnostics["auto"].candidates] == MEMBERS[1:]
     validate_plan(s, r)
 
 

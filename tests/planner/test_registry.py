@@ -76,10 +76,10 @@ def test_registered_names_match_the_planners_and_load_lazily():
     import subprocess
     import sys
 
-    from planner import auto, independent, lacam, prioritized, priority_search
+    from planner import auto, independent, lacam, lns, prioritized, priority_search
     from planner import coordination as co
 
-    modules = {"coordination": co, "prioritized": prioritized, "hill-climbing": priority_search}
+    modules = {"coordination": co, "prioritized": prioritized, "hill-climbing": priority_search, "lns": lns}
     modules.update({"auto": auto, "lacam": lacam, "independent": independent})
     assert default_registry().names() == list(modules)
     assert all(m.METHOD == name for name, m in modules.items())
