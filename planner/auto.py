@@ -320,4 +320,4 @@ def _failed_status(results: Sequence[PlanResult], members: Sequence[Member]) -> 
         return Status.INFEASIBLE
     if any(r.status is Status.TIMEOUT for r in results):
         return Status.TIMEOUT
-    return results[-1].status
+    return Status.UNSOLVED  # an "infeasible" of a member that proves nothing for the whole problem is no proof
