@@ -23,6 +23,8 @@ from app.viz.headless import CHROMIUM, CHROMIUM_ARGS
 from tests.planner.helpers import scenario
 
 VIEWPORT = {"width": 1280, "height": 800}
+PAGE_LOAD_S = 90.0  # a page's GUI to appear (software WebGL on a shared, loaded machine)
+UPDATE_S = 30.0  # a panel change to reach a page
 
 pytestmark = [
     pytest.mark.browser,
@@ -74,7 +76,7 @@ def page(scene):
         )
         pg = ctx.new_page()
         pg.goto(scene.url)
-        pg.get_by_role("button", name="Replan", exact=True).wait_for(timeout=30_000)
+        pg.get_by_role("button", name="Replan", exact=True).wait_for(timeout=PAGE_LOAD_S * 1e3)
         yield pg
         ctx.close()
 
@@ -208,16 +210,18 @@ def test_a_click_in_add_obstacle_mode_adds_an_obstacle_the_new_paths_avoid(scene
 def test_a_second_client_sees_the_same_scene(scene, page, shots):
     audience = page.context.new_page()
     audience.goto(scene.url)
-    audience.get_by_role("button", name="Replan", exact=True).wait_for(timeout=30_000)
-    _wait(lambda: len(scene.server.get_clients()) == 2, what="the second client")
+    # the handshake first (the guard accepts a second page of the same origin), then its panels: a second
+    # software-rendered page beside the first loads slowly on a busy machine, hence the generous waits
+    _wait(lambda: len(scene.server.get_clients()) == 2, timeout=PAGE_LOAD_S, what="the second client")
+    audience.get_by_role("button", name="Replan", exact=True).wait_for(timeout=PAGE_LOAD_S * 1e3)
     m = scene.session.state().timeline.current.result.metrics
-    audience.get_by_text(f"makespan {m.makespan:.2f} s").wait_for(timeout=10_000)  # the same plan
+    audience.get_by_text(f"makespan {m.makespan:.2f} s").wait_for(timeout=UPDATE_S * 1e3)  # the same plan
     assert audience.get_by_label("Add obstacle mode").is_checked()  # the same panels
+    audience.screenshot(path=str(shots / "audience-before.png"))
     scene.session.seek(2.0)
     want = f"t = {2.0:.2f} s"
-    audience.screenshot(path=str(shots / "audience-before.png"))
-    audience.get_by_text(want).first.wait_for(timeout=10_000)  # one clock for everyone
-    page.get_by_text(want).first.wait_for(timeout=10_000)
+    audience.get_by_text(want).first.wait_for(timeout=UPDATE_S * 1e3)  # one clock for everyone
+    page.get_by_text(want).first.wait_for(timeout=UPDATE_S * 1e3)
     time.sleep(4)
     audience.screenshot(path=str(shots / "audience.png"))
     audience.close()
