@@ -160,8 +160,19 @@ def _pick(page, handle, option):
 def test_switching_scenario_leaves_no_stale_label(app, browser, shots):
     _, scene = app
     page, wire, _ = browser
-    _wait_wire(page, lambda: {"/markers/labels/r1", "/robots/labels/r1"} <= wire.labels(), what="crossing's labels")
-    assert any(n.startswith("/diagram/labels/") for n in wire.labels())  # crossing has 3 robots: a 3D diagram
+    # crossing's 3 robots planned by the coordination planner: a 3D diagram with labels (auto may choose another)
+    scene.session.set_method("coordination")
+    scene.session.replan(from_start=True)
+    assert scene.session.wait_idle(60)
+    assert scene.session.state().timeline.current.diagnostics is not None
+
+    def crossing_labels():  # crossing has 3 robots: a 3D diagram with labels too (drawn with the plan)
+        labels = wire.labels()
+        return {"/markers/labels/r1", "/robots/labels/r1"} <= labels and any(
+            n.startswith("/diagram/labels/") for n in labels
+        )
+
+    _wait_wire(page, crossing_labels, what="crossing's labels and its 3D diagram's")
     _pick(page, scene.view.panels.scenario, "corridor-bay")
     _wait(lambda: scene.session.state().scenario.name == "corridor-bay", what="the switch")
     assert scene.session.wait_idle(60)
