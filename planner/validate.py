@@ -18,6 +18,7 @@ from collections.abc import Collection, Sequence
 
 import numpy as np
 
+from . import _validate_core as core
 from .errors import PlanViolation
 from .geometry import closest_approach, segment_clearance, segment_lengths
 from .result import PlanResult, Trajectory
@@ -28,6 +29,7 @@ __all__ = ["find_violations", "validate_plan"]
 SPEED_RTOL = 1e-6
 DIST_TOL = 1e-9  # m: discs may touch, not overlap
 _PAIR_CHUNK = 2_000_000  # pair-intervals per vectorised block
+_WINDOW = 4  # sample intervals per broad-phase window (2-8 measured alike on 1000 MAPF robots)
 
 
 def validate_plan(
@@ -166,51 +168,86 @@ def _first_contact(d0: np.ndarray, d1: np.ndarray, r: float) -> float:
 
 
 def _check_pairs(scenario: Scenario, trajs: list[Trajectory], mask: np.ndarray | None) -> list[PlanViolation]:
+    """Every pair of discs that ever overlaps, at its earliest contact, in (i, j) order.
+
+    Broad phase: per window of :data:`_WINDOW` sample intervals, each robot's bounding box grown by its
+    radius (and a margin far above rounding); only pairs whose boxes overlap go to the narrow phase, the exact
+    closest approach of the two linear motions on each interval of the window.
+    """
     n = len(trajs)
     if n < 2 or (mask is not None and not mask.any()):
         return []
     times = np.unique(np.concatenate([t.times for t in trajs] + [np.zeros(1)]))
     pos = np.stack([t.position_at(times) for t in trajs])  # (N, K, 2)
+    if len(times) == 1:  # one instant: a zero-length interval gives the same distances, at t = 0
+        times, pos = np.concatenate([times, times]), np.concatenate([pos, pos], axis=1)
     radii = np.array([r.radius for r in scenario.robots])
-    ii, jj = np.triu_indices(n, k=1)
-    if mask is not None:
-        keep = mask[ii] | mask[jj]
-        ii, jj = ii[keep], jj[keep]
+    lo, hi = _window_boxes(pos, radii)
+    active = np.ones(n, dtype=bool) if mask is None else mask
     k = len(times)
-    per_chunk = max(1, _PAIR_CHUNK // max(k, 1))
     worst: dict[tuple[int, int], tuple[float, float, float]] = {}
-    for a in range(0, len(ii), per_chunk):
-        i, j = ii[a : a + per_chunk], jj[a : a + per_chunk]
-        d = pos[i] - pos[j]  # (P, K, 2)
-        need = (radii[i] + radii[j])[:, None] - DIST_TOL
-        if k == 1:
-            dist = np.hypot(d[..., 0], d[..., 1])
-            u = np.zeros_like(dist)
-            t_at = np.zeros_like(dist)
-        else:
-            d0 = d[:, :-1].reshape(-1, 2)
-            d1 = d[:, 1:].reshape(-1, 2)
-            dist, u = closest_approach(d0, d1)
-            dist = dist.reshape(len(i), k - 1)
-            u = u.reshape(len(i), k - 1)
-            t_at = times[:-1][None, :] + u * np.diff(times)[None, :]
-        bad_p, bad_k = np.nonzero(dist < need)
-        for p, kk in zip(bad_p.tolist(), bad_k.tolist(), strict=True):
-            key = (int(i[p]), int(j[p]))
-            if key in worst:  # keep the first (earliest) interval of this pair
-                continue
-            r_sum = float(need[p, 0] + DIST_TOL)
-            t_first = float(t_at[p, kk])
-            if k > 1:
-                t_first = times[kk] + _first_contact(d[p, kk], d[p, kk + 1], r_sum) * (times[kk + 1] - times[kk])
-            worst[key] = (t_first, float(dist[p, kk]), r_sum)
+    per_chunk = max(1, _PAIR_CHUNK // _WINDOW)
+    step = max(1, _PAIR_CHUNK // (16 * n))  # windows per broad-phase call: bounded candidate memory
+    for w0 in range(0, len(lo), step):  # earlier windows first: a pair's first violation is its earliest
+        cand = _candidates(lo[w0 : w0 + step], hi[w0 : w0 + step], active)
+        cand[:, 2] += w0
+        for a in range(0, len(cand), per_chunk):
+            i, j, kk = _intervals(cand[a : a + per_chunk], k)
+            d0 = pos[i, kk] - pos[j, kk]
+            d1 = pos[i, kk + 1] - pos[j, kk + 1]
+            dist, _ = closest_approach(d0, d1)
+            need = radii[i] + radii[j] - DIST_TOL
+            for p in np.flatnonzero(dist < need).tolist():  # (i, j, kk) ascending
+                key = (int(i[p]), int(j[p]))
+                if key in worst:
+                    continue
+                r_sum = float(need[p] + DIST_TOL)
+                t0, t1 = times[kk[p]], times[kk[p] + 1]
+                t_first = float(t0 + _first_contact(d0[p], d1[p], r_sum) * (t1 - t0))
+                worst[key] = (t_first, float(dist[p]), r_sum)
     out = []
-    for (a, b), (t_at, dist, need) in worst.items():
+    for (a, b), (t_at, dist_ab, need_ab) in sorted(worst.items()):
         out.append(
             PlanViolation(
-                f"discs overlap: closest centre distance {dist:.4g} m < {need:g} m (sum of radii)",
+                f"discs overlap: closest centre distance {dist_ab:.4g} m < {need_ab:g} m (sum of radii)",
                 robots=(scenario.robots[a].id, scenario.robots[b].id),
                 time=t_at,
             )
         )
     return out
+
+
+def _window_boxes(pos: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per window of :data:`_WINDOW` intervals and robot, the low and high corners ``(W, N, 2)`` of a box
+    holding its disc over the whole window (a robot moves linearly between samples)."""
+    k = pos.shape[1]
+    starts = np.arange(0, k - 1, _WINDOW)
+    lo = np.minimum.reduceat(pos, starts, axis=1)  # samples [start_w, start_w+1): add the window's last sample
+    hi = np.maximum.reduceat(pos, starts, axis=1)
+    lo[:, :-1] = np.minimum(lo[:, :-1], pos[:, starts[1:]])
+    hi[:, :-1] = np.maximum(hi[:, :-1], pos[:, starts[1:]])
+    grow = (radii + 1e-6 * max(1.0, float(np.abs(pos).max())))[:, None, None]  # margin far above rounding
+    lo = np.ascontiguousarray((lo - grow).transpose(1, 0, 2))
+    hi = np.ascontiguousarray((hi + grow).transpose(1, 0, 2))
+    return lo, hi
+
+
+def _candidates(lo: np.ndarray, hi: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """``(C, 3)`` candidate (i, j, window) rows, i < j, sorted; a pair whose boxes do not overlap in a window
+    cannot touch in it."""
+    buf = np.empty((max(1024, 8 * lo.shape[0] * lo.shape[1]), 3), dtype=np.int64)
+    c = core.candidate_windows(lo, hi, active, buf)
+    if c > len(buf):
+        buf = np.empty((c, 3), dtype=np.int64)
+        core.candidate_windows(lo, hi, active, buf)
+    cand = buf[:c]
+    return cand[np.lexsort((cand[:, 2], cand[:, 1], cand[:, 0]))]
+
+
+def _intervals(cand: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The candidates' sample intervals: robot indices i, j and interval start kk (each ``(M,)``), in order."""
+    first = cand[:, 2] * _WINDOW
+    count = np.minimum(_WINDOW, k - 1 - first)
+    rep = np.repeat(np.arange(len(cand)), count)
+    offset = np.arange(len(rep)) - np.repeat(np.cumsum(count) - count, count)
+    return cand[rep, 0], cand[rep, 1], first[rep] + offset
