@@ -158,8 +158,8 @@ def main() -> None:
             for method in args.methods.split(","):
                 cmd = [sys.executable, __file__, "--one", name, str(k), method, str(args.time_limit)]
                 cmd += ["--seed", str(args.seed)]
-                try:
-                    p = subprocess.run(cmd, capture_output=True, text=True, timeout=args.time_limit * 3 + 240)
+                try:  # the limit, start-up and warm-up, and validation (under a second at 1000 agents)
+                    p = subprocess.run(cmd, capture_output=True, text=True, timeout=args.time_limit * 2 + 60)
                 except subprocess.TimeoutExpired:
                     p = subprocess.CompletedProcess(cmd, -1, "", "the run overran the harness's limit")
                 if p.returncode != 0:

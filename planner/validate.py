@@ -134,27 +134,38 @@ def _check_format(scenario: Scenario, trajs: tuple[Trajectory, ...]) -> list[Pla
 
 
 def _check_static(scenario: Scenario, trajs: list[Trajectory], mask: np.ndarray | None) -> list[PlanViolation]:
+    checked = [k for k in range(len(trajs)) if mask is None or mask[k]]
+    if not checked:
+        return []
+    segs = [_segments(trajs[k].xy) for k in checked]
+    p0 = np.concatenate([s[0] for s in segs])
+    p1 = np.concatenate([s[1] for s in segs])
+    # One call for the whole fleet: with the largest radius as search radius every clearance below a
+    # robot's own radius is still exact (only squares farther than the search radius are skipped).
+    clear = segment_clearance(scenario.grid, p0, p1, search_radius=max(scenario.robots[k].radius for k in checked))
+    ends = np.cumsum([len(s[0]) for s in segs])
     out = []
-    for k, (robot, t) in enumerate(zip(scenario.robots, trajs, strict=True)):
-        if mask is not None and not mask[k]:
-            continue
-        xy = t.xy
-        p0 = xy[:-1] if len(xy) > 1 else xy
-        p1 = xy[1:] if len(xy) > 1 else xy
-        clear = segment_clearance(scenario.grid, p0, p1, search_radius=robot.radius)
-        bad = np.flatnonzero(clear < robot.radius - DIST_TOL)
+    for k, stop, n_seg in zip(checked, ends, (len(s[0]) for s in segs), strict=True):
+        robot, t = scenario.robots[k], trajs[k]
+        start = stop - n_seg
+        bad = np.flatnonzero(clear[start:stop] < robot.radius - DIST_TOL)
         if bad.size:
-            k = int(bad[0])
+            q = start + int(bad[0])
             out.append(
                 PlanViolation(
                     f"disc (radius {robot.radius:g} m) overlaps an occupied cell or leaves the map on the "
-                    f"segment ({p0[k, 0]:g}, {p0[k, 1]:g}) -> ({p1[k, 0]:g}, {p1[k, 1]:g}) "
-                    f"(clearance {clear[k]:.4g} m)",
+                    f"segment ({p0[q, 0]:g}, {p0[q, 1]:g}) -> ({p1[q, 0]:g}, {p1[q, 1]:g}) "
+                    f"(clearance {clear[q]:.4g} m)",
                     robots=(robot.id,),
-                    time=float(t.times[k]),
+                    time=float(t.times[int(bad[0])]),
                 )
             )
     return out
+
+
+def _segments(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A trajectory's segments ``(p0, p1)``, each ``(M, 2)``; one point is one zero-length segment."""
+    return (xy[:-1], xy[1:]) if len(xy) > 1 else (xy, xy)
 
 
 def _first_contact(d0: np.ndarray, d1: np.ndarray, r: float) -> float:

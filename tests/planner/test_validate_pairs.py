@@ -120,3 +120,20 @@ def test_a_fleet_far_apart_but_for_one_near_miss_and_one_overlap():
     found = find_violations(Scenario("fleet", grid, tuple(robots)), trajs)
     assert [v.robots for v in found] == [("p", "q"), ("c", "d")]
     assert found[0].time == pytest.approx(24.0, abs=0.01)
+
+
+def test_the_fleet_wide_map_check_keeps_each_robots_own_radius():
+    # One call for all robots uses the largest radius as search radius: the small robot 0.3 m from the wall
+    # is clear, the large one as close is not.
+    grid = grid_from_rows(["....@", "....."])
+    small = Robot("small", (3.7, 0.5), (3.7, 0.5), 0.25)
+    large = Robot("large", (0.5, 1.5), (3.7, 1.5), 0.45)
+    trajs = [
+        Trajectory("small", 0.25, 1.0, np.array([[0.0, 3.7, 0.5]])),
+        Trajectory("large", 0.45, 1.0, np.array([[0.0, 0.5, 1.5], [2.0, 2.5, 1.5], [3.5, 3.7, 0.8], [5.0, 3.7, 1.5]])),
+    ]
+    s = Scenario("static", grid, (small, large), safety_margin=0.0)
+    found = V._check_static(s, trajs, None)
+    assert [(v.robots, v.time) for v in found] == [(("large",), 2.0)]
+    assert "clearance 0.3 m" in str(found[0])
+    assert V._check_static(s, trajs, np.array([True, False])) == []
