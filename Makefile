@@ -44,6 +44,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_prioritized.py
 	$(PY) benchmarks/bench_viz.py
 	$(PY) benchmarks/bench_service.py
+	$(PY) benchmarks/bench_validate.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
