@@ -65,12 +65,15 @@ def test_the_scene_of_a_known_plan(server, view_of, lanes):
     body = node(server, "/robots/body")
     np.testing.assert_allclose(body.batched_positions, [[0.5, 1.5, 0.0], [0.5, 4.5, 0.0]], atol=1e-6)
     np.testing.assert_allclose(body.batched_scales[:, :2], [[0.35, 0.35], [0.35, 0.35]], rtol=1e-6)
-    path_a = node(server, "/paths/0").points
-    plan_a = frame.segment.paths["a"]
+    lines = node(server, "/paths/lines")  # every robot's path in one node, robot by robot
+    plan_a, plan_b = frame.segment.paths["a"], frame.segment.paths["b"]
+    assert len(lines.points) == len(plan_a) - 1 + len(plan_b) - 1
+    path_a = lines.points[: len(plan_a) - 1]
     np.testing.assert_allclose(path_a[:, 0, :2], plan_a[:-1], rtol=1e-6)
     np.testing.assert_allclose(path_a[:, 1, :2], plan_a[1:], rtol=1e-6)
-    assert server.scene.get_handle_by_name("/paths/2") is None
-    assert not node(server, "/conflicts/0").visible  # independent ran: no collision regions to show
+    np.testing.assert_array_equal(lines.colors[0, 0], view._colors[0])
+    np.testing.assert_array_equal(lines.colors[-1, 0], view._colors[1])
+    assert not node(server, "/paths/conflicts").visible  # independent ran: no collision regions to show
     np.testing.assert_allclose(node(server, "/markers/goals").batched_positions[:, :2], [[9.5, 1.5], [9.5, 4.5]])
     assert node(server, "/markers/labels/b").text == "b"
     np.testing.assert_allclose(node(server, "/goal_handles/a").position[:2], [9.5, 1.5])
@@ -98,12 +101,15 @@ def test_collision_regions_and_the_2d_diagram_come_from_the_diagnostics(server, 
     frame = view.step()
     diag = frame.segment.diagnostics
     assert diag is not None and diag.regions
-    hot = node(server, "/conflicts/0")
+    hot = node(server, "/paths/conflicts")
     assert hot.visible
     ((s0, s1),) = diag.conflict_intervals["a"]
     # robot a drives along y = 2.5 from x = 0.5: the highlighted stretch is exactly [0.5 + s0, 0.5 + s1]
-    np.testing.assert_allclose(hot.points[[0, -1], [0, 1], 0], [0.5 + s0, 0.5 + s1], rtol=1e-6)
-    np.testing.assert_allclose(hot.points[..., 1], 2.5, rtol=1e-6)
+    pts = hot.points
+    mine = np.all(np.abs(pts[..., 1] - 2.5) < 1e-6, axis=1) & (np.abs(pts[:, 0, 0] - pts[:, 1, 0]) > 1e-9)
+    a_hot = pts[mine]  # robot a's stretches come first and run along x; robot b's along y
+    np.testing.assert_allclose(a_hot[[0, -1], [0, 1], 0], [0.5 + s0, 0.5 + s1], rtol=1e-6)
+    assert mine[: len(a_hot)].all()
     assert view.panels.diagram_image.visible and view.panels.diagram_image.image.shape[2] == 3
     assert "1 collision region(s) over 2 robots" in view.panels.diagram_note.content
     assert server.scene.get_handle_by_name("/diagram") is None  # 2 robots: the diagram is the 2D panel
@@ -132,7 +138,8 @@ def test_a_click_in_obstacle_mode_adds_an_obstacle_and_the_paths_avoid_it(server
     np.testing.assert_array_equal(edits.batched_colors, [ADDED_RGB])
     cells = lanes.grid.world_to_cell(frame.segment.paths["a"])
     assert not np.any(np.all(cells == [1, 6], axis=1))
-    np.testing.assert_allclose(node(server, "/paths/0").points[-1, 1, :2], [9.5, 1.5], rtol=1e-6)
+    n_a = len(frame.segment.paths["a"]) - 1
+    np.testing.assert_allclose(node(server, "/paths/lines").points[n_a - 1, 1, :2], [9.5, 1.5], rtol=1e-6)
     # clicking the orange box's top removes it again
     view._on_click(SimpleNamespace(ray_origin=(6.5, 1.5, 20.0), ray_direction=(0.0, 0.0, -1.0)))
     assert session.wait_idle(30)
@@ -195,11 +202,119 @@ def test_the_coordination_planners_own_diagnostics_are_drawn(server, view_of, cr
     assert seg.result.solved and seg.result.method == "coordination"
     diag = seg.diagnostics
     assert diag is not None and diag.regions
-    for k, rid in enumerate(["a", "b"]):
-        hot = node(server, f"/conflicts/{k}")
-        assert hot.visible == bool(diag.conflict_intervals[rid])
+    assert diag.conflict_intervals["a"]
     (s0, _), *_ = diag.conflict_intervals["a"]
-    hot = node(server, "/conflicts/0").points
+    hot = node(server, "/paths/conflicts").points
     np.testing.assert_allclose(hot[0, 0, :2], [0.5 + s0, 2.5], atol=1e-6)  # robot a drives along y = 2.5 from x = 0.5
     assert "collision region(s) over 2 robots" in view.panels.diagram_note.content
     assert view.panels.diagram_image.visible
+
+
+def _labels(server):
+    return sorted(name for name, h in server.scene._handle_from_node_name.items() if isinstance(h, viser.LabelHandle))
+
+
+def test_switching_scenarios_leaves_nothing_of_the_old_one(server, view_of, three, lanes):
+    view, session = view_of(three)
+    view.step()
+    before = _labels(server)
+    assert "/markers/labels/c" in before and "/robots/labels/c" in before
+    assert any(n.startswith("/diagram/labels/") for n in before)
+    view.set_options(selected="c", robot_filter="c")
+    session.load(lanes)
+    assert session.wait_idle(30)
+    view.step()
+    assert _labels(server) == ["/markers/labels/a", "/markers/labels/b", "/robots/labels/a", "/robots/labels/b"]
+    assert server.scene.get_handle_by_name("/diagram") is None
+    assert view.options.selected is None and view.options.robot_filter == ""  # no selection carried over
+    assert view.robots.ring is None
+    assert sorted(view.markers.handles) == ["a", "b"]
+
+
+def test_large_fleets_get_no_gizmos_and_thin_paths_and_handles_do_not_carry_over(server, view_of, lanes):
+    rows = ["." * 20] * 16
+    robots = tuple(Robot(f"r{i}", (0.5, i + 0.5), (19.5, i + 0.5), 0.35) for i in range(0, 16, 2))
+    fleet = Scenario("fleet", grid_from_rows(rows), robots, method="independent")
+    view, session = view_of(lanes)
+    assert view.options.handles and view.panels.handles.value
+    session.load(fleet)
+    assert session.wait_idle(30)
+    view.step()
+    assert not view.options.handles and not view.panels.handles.value
+    assert view.markers.handles == {}
+    view.set_options(handles=True)
+    view.step()
+    assert len(view.markers.handles) == 8
+    session.load(lanes)  # a small fleet again: its own default (on), whatever was ticked before
+    assert session.wait_idle(30)
+    view.step()
+    assert view.options.handles and sorted(view.markers.handles) == ["a", "b"]
+    session.load(fleet)
+    assert session.wait_idle(30)
+    view.step()
+    assert view.markers.handles == {}
+
+
+def test_a_filter_or_the_selection_limits_the_drawn_paths(server, view_of, three):
+    view, _ = view_of(three)
+    frame = view.step()
+    n_seg = {rid: len(frame.segment.paths[rid]) - 1 for rid in "abc"}
+    assert len(node(server, "/paths/lines").points) == sum(n_seg.values())
+    view.set_options(robot_filter="b, c")
+    view.step()
+    assert len(node(server, "/paths/lines").points) == n_seg["b"] + n_seg["c"]
+    assert len(node(server, "/markers/goals").batched_positions) == 2
+    assert _labels(server).count("/markers/labels/a") == 0
+    view.set_options(robot_filter="", selected="a", only_selected=True)
+    view.step()
+    assert len(node(server, "/paths/lines").points) == n_seg["a"]
+
+
+def test_clicking_a_robot_selects_it_and_the_panel_tells_its_arrival_and_method(server, view_of, lanes):
+    view, _ = view_of(lanes)
+    frame = view.step()
+    view.robots.on_pick(1)
+    view.step()
+    view._show_panels(frame, np.zeros((2, 3)))
+    assert view.options.selected == "b" and view.panels.robot.value == "b"
+    assert view.robots.ring is not None and view.robots.selected == 1
+    traj = frame.segment.result.trajectories[1]
+    info = view.panels.robot_info.content
+    assert f"arrives at t = {traj.arrival_time:.2f} s" in info and "**independent**" in info
+    assert "idle 0.00 s" in info  # a free lane: no waiting
+
+
+def test_the_camera_frames_every_shipped_map(server):
+    from app.viz.scene import camera_pose
+
+    catalog = MapCatalog(catalog_dirs())
+    for name in catalog.scenario_names():
+        scen = ScenarioLibrary(catalog, ScenarioStore(":memory:")).resolve(name)
+        pos, look = camera_pose(scen.grid, scen.n_robots)
+        fwd = (look - pos) / np.linalg.norm(look - pos)
+        right = np.cross(fwd, [0, 0, 1.0])
+        right /= np.linalg.norm(right)
+        up = np.cross(right, fwd)
+        (x0, y0), (x1, y1) = scen.grid.extent
+        corners = np.array([[x, y, 0.0] for x in (x0, x1) for y in (y0, y1)])
+        rel = corners - pos
+        depth = rel @ fwd
+        u = (rel @ right) / depth / np.tan(np.deg2rad(37.5)) / 1.6  # -1..1 across the window
+        v = (rel @ up) / depth / np.tan(np.deg2rad(37.5))
+        assert np.all(depth > 0), name
+        assert np.all(np.abs(v) <= 1.0) and np.all(u >= -1.0) and np.all(u <= 1.0 - 2 * 0.26 + 1e-6), name
+        if scen.grid.heightmap is None and scen.n_robots != 3:
+            assert np.degrees(np.arcsin(-fwd[2])) >= 70.0, name  # 1 m walls do not hide 1 m lanes
+    top, look = camera_pose(scen.grid, 2, top_down=True)
+    assert np.degrees(np.arcsin((top - look)[2] / np.linalg.norm(top - look))) > 89.0
+
+
+def test_the_panels_do_not_import_the_scene():
+    import ast
+    from pathlib import Path
+
+    import app.viz.panels as panels
+
+    tree = ast.parse(Path(panels.__file__).read_text())
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    assert "scene" not in imported and "app.viz.scene" not in imported
