@@ -208,7 +208,9 @@ def _check_pairs(scenario: Scenario, trajs: list[Trajectory], mask: np.ndarray |
             d1 = pos[i, kk + 1] - pos[j, kk + 1]
             dist, _ = closest_approach(d0, d1)
             need = radii[i] + radii[j] - DIST_TOL
-            for p in np.flatnonzero(dist < need).tolist():  # (i, j, kk) ascending
+            bad = np.flatnonzero(dist < need)
+            _, first = np.unique(i[bad] * n + j[bad], return_index=True)  # (i, j, kk) ascending: the earliest
+            for p in bad[first].tolist():
                 key = (int(i[p]), int(j[p]))
                 if key in worst:
                     continue
