@@ -1,26 +1,9 @@
-"""Prioritized planning with private obstacles in space-time (method ``prioritized``).
-
-Robots plan one at a time in a priority order (Erdmann & Lozano-Pérez 1987): each robot searches the
-time-expanded grid (x, y, t) with waits (Silver 2005, "Cooperative pathfinding") for its earliest arrival,
-treating the trajectories of all higher-priority robots as moving obstacles — including waiting at their
-starts before they move and resting at their goals forever after they arrive. A robot may only finish when
-its goal stays free from its arrival on. The search is A* with an exact backward-Dijkstra heuristic per
-robot; the compiled core is :mod:`planner._spacetime_core`, whose docstring gives the two exact collision
-models (MAPF vertex/swap conflicts, and continuous disc distance r_i + r_j + margin).
-
-Time lattice. All robots share one step τ; every action takes whole steps and never exceeds the robot's
-speed, so every trajectory bends only on the lattice and each step is a pair of linear motions: the
-collision test is exact in continuous time, as the validator's. τ = res / (v_max · q) with the smallest q
-(steps per cell) that loses at most 2 % speed on straight and diagonal moves of every robot (q = 1 for
-MAPF mode, 7 for one speed on the 8-connected grid).
-
-The fixed order of method ``prioritized`` is longest shortest-path (in time) first, ties by scenario order;
-:mod:`planner.priority_search` searches over orders.
-"""
+"""The prioritized planner: the lattice, per-robot grids, terrain costs and exact heuristics of one scenario,
+planning priority orders with the space-time A* of :mod:`planner._spacetime_core` (Erdmann & Lozano-Pérez
+1987; Silver 2005)."""
 
 from __future__ import annotations
 
-import enum
 import logging
 import math
 import time
@@ -30,287 +13,40 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
-from . import _spacetime_core as core
-from .base import SolveContext
-from .costgrid import CostGrid
-from .errors import NoPathError
-from .geometry import polyline_length
-from .grid import cell_centre, directions, padded_cell, padded_index, padded_shape
-from .maps import GridMap
-from .objective import Objective
-from .result import PlanResult, Status, Trajectory
-from .scenario import Robot, Scenario
-
-__all__ = [
-    "CollisionModel",
-    "LatticePath",
-    "Objective",
-    "OrderResult",
-    "PrioritizedPlanner",
-    "solve",
-    "vertex_swap_exact",
-    "warm_up",
-]
+from .. import _spacetime_core as core
+from ..costgrid import CostGrid
+from ..errors import NoPathError
+from ..geometry import polyline_length
+from ..grid import cell_centre, directions, padded_cell, padded_index, padded_shape
+from ..objective import Objective
+from ..result import PlanResult, Trajectory
+from ..scenario import Robot, Scenario
+from .bounds import _Bounder
+from .lattice import (
+    _STEP_EPS,
+    CollisionModel,
+    LatticePath,
+    OrderResult,
+    _Robot,
+    _steps,
+    choose_time_step,
+    pair_margin,
+    vertex_swap_exact,
+)
+from .reservations import _Reservations
 
 log = logging.getLogger(__name__)
 
-METHOD = "prioritized"
+
 DEFAULT_MAX_EXPANSIONS = 2_000_000  # per robot: about a second of search
-MAX_STEPS_PER_CELL = 10
-SPEED_LOSS = 0.02  # accepted slow-down of a move from rounding its duration up to whole steps
-_STEP_EPS = 1e-9
+
+
 _FAILURE_TEXT = {
     core.NO_PATH: "no collision-free path in space-time around the higher-priority robots",
     core.GOAL_NEVER_FREE: "its goal is never free: a higher-priority robot rests too close to it for good",
     core.LIMIT: "the search hit its limit of {limit} expansions",
 }
-
-
-class CollisionModel(enum.StrEnum):
-    """How a robot avoids the higher-priority ones (both exact; see :mod:`planner._spacetime_core`)."""
-
-    MAPF = "mapf"  # vertex and swap conflicts: 4-connected unit moves at cell centres, discs small enough
-    DISC = "disc"  # the continuous distance of discs moving on straight segments
-
-    @property
-    def kernel_mode(self) -> int:
-        return core.MODE_MAPF if self is CollisionModel.MAPF else core.MODE_DISC
-
-
-@dataclass(frozen=True, eq=False)
-class LatticePath:
-    """One robot's space-time path: the end points of its actions.
-
-    Attributes:
-        nodes: ``(A,)`` int64 graph nodes (padded cells; ``ncp`` / ``ncp + 1`` the exact start / goal).
-        steps: ``(A,)`` int64 lattice steps, from 0 to the arrival step.
-        length: metres driven.
-    """
-
-    nodes: npt.NDArray[np.int64]
-    steps: npt.NDArray[np.int64]
-    length: float
-
-    @property
-    def arrival(self) -> int:
-        return int(self.steps[-1])
-
-
-@dataclass(frozen=True, eq=False)
-class OrderResult:
-    """The outcome of planning the robots in one priority order.
-
-    Attributes:
-        order: robot indices (scenario order), highest priority first.
-        paths: per robot in scenario order, its path or None when it could not plan (or was not reached).
-        failures: ``(robot index, status)`` of the robots that could not plan, in planning order.
-        expansions: A* expansions spent.
-        complete: False when the deadline stopped the evaluation early.
-        pruned: True when it stopped early because it could not beat a given bound (see
-            :meth:`PrioritizedPlanner.plan_order`); the robots not reached have no path.
-    """
-
-    order: tuple[int, ...]
-    paths: tuple[LatticePath | None, ...]
-    failures: tuple[tuple[int, int], ...]
-    expansions: int
-    complete: bool = True
-    pruned: bool = False
-
-    @property
-    def unplanned(self) -> int:
-        return sum(p is None for p in self.paths)
-
-    @property
-    def feasible(self) -> bool:
-        return self.complete and self.unplanned == 0
-
-
-@dataclass(frozen=True)
-class _Robot:
-    """A robot on the lattice: its grid, the steps of each move, and its start and goal nodes (a virtual node
-    when the exact point is off its cell's centre: ``start_steps`` / ``goal_steps`` > 0 steps away)."""
-
-    clearance: float
-    msteps: npt.NDArray[np.int64]  # (8,) steps of a move in direction d
-    start_node: int
-    start_cell: int
-    start_steps: int  # from the exact start to its cell's centre
-    goal_cell: int
-    goal_node: int
-    goal_steps: int  # from the goal cell's centre to the exact goal
-    start: tuple[float, float]
-    goal: tuple[float, float]
-    radius: float
-    speed: float
-
-
-def _steps(distance: float, speed: float, tau: float) -> int:
-    if distance <= 0:
-        return 0
-    return max(1, math.ceil(distance / (speed * tau) - _STEP_EPS))
-
-
-def choose_time_step(scenario: Scenario, steps_per_cell: int | None = None) -> tuple[float, int]:
-    """(τ in s, q steps per cell at the top speed): the coarsest lattice whose rounding slows no move of
-    any robot by more than 2 % (or the least lossy q up to 10)."""
-    res = scenario.grid.resolution
-    vmax = max(r.speed for r in scenario.robots)
-    moves = [res] + ([res * math.sqrt(2.0)] if scenario.connectivity == 8 else [])
-    speeds = sorted({r.speed for r in scenario.robots})
-
-    def loss(q: int) -> float:
-        tau = res / (vmax * q)
-        return max(_steps(d, v, tau) * tau * v / d - 1.0 for v in speeds for d in moves)
-
-    if steps_per_cell is not None:
-        if isinstance(steps_per_cell, bool) or not isinstance(steps_per_cell, int) or steps_per_cell < 1:
-            raise ValueError(f"steps_per_cell must be a positive integer, got {steps_per_cell!r}")
-        q = steps_per_cell
-    else:
-        losses = [loss(q) for q in range(1, MAX_STEPS_PER_CELL + 1)]
-        ok = [q for q, x in enumerate(losses, start=1) if x <= SPEED_LOSS]
-        q = ok[0] if ok else int(np.argmin(losses)) + 1
-    return res / (vmax * q), q
-
-
-def pair_margin(scenario: Scenario) -> float:
-    """The safety margin kept between robots: the scenario's, reduced where two starts or two goals are
-    already closer than r_i + r_j + margin (the plan could not keep it there)."""
-    m = scenario.safety_margin
-    radii = np.array([r.radius for r in scenario.robots])
-    for key in ("start", "goal"):
-        pts = np.array([getattr(r, key) for r in scenario.robots], dtype=np.float64)
-        pairs = cKDTree(pts).query_pairs(2 * radii.max() + m, output_type="ndarray")
-        if len(pairs):
-            d = np.hypot(*(pts[pairs[:, 0]] - pts[pairs[:, 1]]).T) - radii[pairs[:, 0]] - radii[pairs[:, 1]]
-            m = min(m, float(max(d.min(), 0.0)))
-    return m
-
-
-def vertex_swap_exact(scenario: Scenario, margin: float) -> bool:
-    """Whether robots that move synchronously between 4-connected cell centres, one cell per step, collide
-    exactly on a vertex conflict or a swap: 4-connected, every start and goal a cell centre, and
-    r_i + r_j + margin <= res/√2 for every pair (see :mod:`planner._spacetime_core`)."""
-    g = scenario.grid
-    if scenario.connectivity != 4:
-        return False
-    for r in scenario.robots:
-        for p in (r.start, r.goal):
-            centre = g.cell_center(g.world_to_cell(np.asarray(p, dtype=np.float64)))
-            if float(np.hypot(*(np.asarray(p) - centre))) > 1e-9 * g.resolution:
-                return False
-    radii = sorted(r.radius for r in scenario.robots)
-    widest = radii[-1] + (radii[-2] if len(radii) > 1 else radii[-1]) + margin
-    return widest <= g.resolution / math.sqrt(2.0)
-
-
-class _Reservations:
-    """The private obstacles of the robot being planned: the arrays the compiled core searches against."""
-
-    def __init__(self, planner: PrioritizedPlanner, expected_steps: int) -> None:
-        n = planner.n_robots
-        self._p = planner
-        cap = 1 << max(10, int(2 * expected_steps).bit_length())
-        self.hkeys = np.full(cap, core.EMPTY, dtype=np.int64)
-        self.hvals = np.empty(cap, dtype=np.int64)
-        self.hcount = 0
-        self.ent_robot = np.empty(max(16, expected_steps), dtype=np.int64)
-        self.ent_next = np.empty_like(self.ent_robot)
-        self.n_ent = 0
-        self.rest_head = np.full(planner._n_buckets, -1, dtype=np.int64)
-        self.rest_robot = np.empty(n, dtype=np.int64)
-        self.rest_next = np.empty(n, dtype=np.int64)
-        self.n_rest = 0
-        self.tpos = np.empty((max(16, expected_steps + n), 2))
-        self.n_pos = 0
-        self.toff = np.zeros(n, dtype=np.int64)
-        self.tK = np.zeros(n, dtype=np.int64)
-        self.trad = np.array([r.radius for r in planner.scenario.robots], dtype=np.float64)
-        self.t_static = 0
-
-    def add(self, j: int, pos: npt.NDArray[np.float64], at: npt.NDArray[np.int64]) -> None:
-        """Reserve robot ``j``'s trajectory: positions ``(K+1, 2)`` and nodes ``(K+1,)`` at every step."""
-        k = len(pos) - 1
-        if 2 * (self.hcount + k + 1) > self.hkeys.size:
-            cap = 1 << int(4 * (self.hcount + k + 1)).bit_length()
-            self.hkeys, self.hvals = core.hrehash(self.hkeys, self.hvals, cap)
-        if self.n_ent + k > self.ent_robot.size:
-            size = 2 * (self.n_ent + k)
-            self.ent_robot = np.resize(self.ent_robot, size)
-            self.ent_next = np.resize(self.ent_next, size)
-        if self.n_pos + k + 1 > len(self.tpos):
-            self.tpos = np.resize(self.tpos, (2 * (self.n_pos + k + 1), 2))
-        self.tpos[self.n_pos : self.n_pos + k + 1] = pos
-        self.toff[j] = self.n_pos
-        self.tK[j] = k
-        self.n_pos += k + 1
-        p = self._p
-        if p.mode is CollisionModel.MAPF:
-            self.hcount += core.register_mapf(
-                j, at, self.hkeys, self.hvals, self.rest_head, self.rest_robot, self.rest_next, self.n_rest,
-                p._n_buckets,
-            )  # fmt: skip
-        else:
-            self.hcount += core.register_disc(
-                j, pos, self.hkeys, self.hvals, self.ent_robot, self.ent_next, self.n_ent, self.rest_head,
-                self.rest_robot, self.rest_next, self.n_rest, p._n_buckets, *p._bucket_grid,
-            )  # fmt: skip
-            self.n_ent += k
-        self.n_rest += 1
-        self.t_static = max(self.t_static, k)
-
-    def arrays(self) -> tuple:
-        return (
-            self.hkeys, self.hvals, self.ent_robot, self.ent_next, self.rest_head, self.rest_robot,
-            self.rest_next, self.tpos, self.toff, self.tK, self.trad,
-        )  # fmt: skip
-
-    def params(self) -> tuple:
-        nbx, nby, bs, bo_x, bo_y = self._p._bucket_grid
-        return (self._p._n_buckets, nbx, nby, bs, bo_x, bo_y, self._p._reach, self._p.margin, self.t_static)
-
-
-class _Bounder:
-    """A running lower bound of Γ or the sum of costs while robots are planned one by one (no robot can
-    arrive before its shortest time alone, and idle time only grows)."""
-
-    def __init__(self, planner: PrioritizedPlanner, bound: tuple[Objective | str, float]) -> None:
-        self.kind, self.value = Objective.parse(bound[0]), bound[1]
-        self._p = planner
-        tau = planner.time_step
-        self.rest = float(planner.lower_bounds.sum()) * tau
-        self.soc = 0.0
-        self.makespan = float(planner.lower_bounds.max()) * tau
-        self.idle = 0.0
-
-    def max_arrival(self, i: int) -> int:
-        """The latest arrival step of robot ``i`` that could still beat the bound."""
-        p = self._p
-        tau = p.time_step
-        if self.kind is Objective.SOC:
-            slack = self.value - (self.soc + self.rest - float(p.lower_bounds[i]) * tau)
-        else:
-            g1, g2 = p.scenario.weights.gamma
-            if g1 <= 0:
-                return int(core.INF_STEPS)
-            slack = (self.value - g2 * self.idle) / g1  # it would be the makespan
-        steps = slack / tau - 1e-9
-        return int(core.INF_STEPS) if steps >= core.INF_STEPS else max(-1, math.ceil(steps) - 1)
-
-    def add(self, i: int, path: LatticePath) -> bool:
-        """Account robot ``i``'s path; True when the objective can no longer drop below the bound."""
-        p = self._p
-        t = path.arrival * p.time_step
-        self.rest -= float(p.lower_bounds[i]) * p.time_step
-        self.soc += t
-        self.makespan = max(self.makespan, t)
-        self.idle += max(t - path.length / p.scenario.robots[i].speed, 0.0)
-        if self.kind is Objective.SOC:
-            return self.soc + self.rest >= self.value - 1e-9
-        return p.scenario.weights.performance_index(self.makespan, self.idle) >= self.value - 1e-9
 
 
 _NO_ARRAY = np.zeros(1)
@@ -774,41 +510,3 @@ class PrioritizedPlanner:
             self.trajectories(result),
             diagnostics={**self.diagnostics(result), **diagnostics},
         )
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's on-disk cache) the space-time kernels of both collision models.
-
-    The first call in a fresh install compiles for several seconds; a service calls this at start-up so that
-    no plan's time limit is spent compiling.
-    """
-    grid = GridMap(np.zeros((2, 3), dtype=bool))
-    robots = (Robot("a", (0.5, 0.5), (2.5, 0.5), 0.35), Robot("b", (2.5, 1.5), (0.5, 1.5), 0.35))
-    for connectivity, margin in ((4, 0.0), (8, 0.05)):
-        s = Scenario("warm-up", grid, robots, safety_margin=margin, connectivity=connectivity)
-        planner = PrioritizedPlanner(s)
-        result = planner.plan_order(planner.longest_first(), bound=(Objective.SOC, math.inf))
-        planner.trajectories(result)
-
-
-def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveContext | None = None) -> PlanResult:
-    """Method ``prioritized``: the fixed longest-first order, planned once."""
-    ctx = context or SolveContext().start(time_limit_s)
-    planner = PrioritizedPlanner(scenario)  # NoPathError: planner.solve() makes it a result
-    order = planner.longest_first()
-    result = planner.plan_order(order, deadline=ctx.deadline, stop_at_failure=True, check_cancel=ctx.check_cancel)
-    if not result.complete:
-        done = sum(p is not None for p in result.paths)
-        if done == 0:
-            why = (
-                f"time limit reached before the first robot was planned: setting up the space-time search took "
-                f"{time.monotonic() - ctx.started:.2f} s of the {ctx.deadline - ctx.started:.2f} s limit"
-            )
-        else:
-            why = f"time limit reached after planning {done} of {planner.n_robots} robots"
-        return PlanResult.failure(Status.TIMEOUT, METHOD, why)
-    if result.failures:
-        return PlanResult.failure(  # one priority order failed: no proof that no plan exists
-            Status.UNSOLVED, METHOD, planner.describe_failure(result), diagnostics=planner.diagnostics(result)
-        )
-    return planner.to_plan(result, METHOD)
