@@ -232,7 +232,10 @@ class Portfolio:
         tasks = [_MemberTask(self.registry, m.name, scenario, seed, deadline) for m in members]
         out: list[PlanResult | None] = [None] * len(tasks)
         done = 0
-        for i, res in ctx.executor.imap_unordered(_run_member_task, tasks):
+        ex = ctx.executor
+        if ex is None:  # _mode() chooses "processes" only with a warm executor
+            raise ValueError("running the members in processes needs the context's executor")
+        for i, res in ex.imap_unordered(_run_member_task, tasks):
             out[i] = res
             done += 1
             ctx.report(done / len(tasks), None)

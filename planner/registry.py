@@ -33,11 +33,12 @@ class LazyPlanner:
         self._planner: Planner | None = None
 
     def resolve(self) -> Planner:
-        if self._planner is None:
+        planner = self._planner
+        if planner is None:
             module, attr = self.target.split(":")
             obj = getattr(importlib.import_module(module), attr)
-            self._planner = obj(*self.args) if self.args else obj
-        return self._planner
+            planner = self._planner = obj(*self.args) if self.args else obj
+        return planner
 
     def __call__(self, scenario: Scenario, **kwargs: Any) -> PlanResult:
         return self.resolve()(scenario, **kwargs)

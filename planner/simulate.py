@@ -127,6 +127,13 @@ class _Sim:
         self.dt = tick_length(scenario)
         self.fleet: FleetState | None = None
 
+    @property
+    def state(self) -> FleetState:
+        """The fleet state: set by :meth:`plan` when the first plan is solved (the only case a run goes on)."""
+        if self.fleet is None:
+            raise RuntimeError("the simulation has no solved plan to drive")
+        return self.fleet
+
     def plan(self) -> PlanResult:
         plan = solve(self.known, method=self.method, time_limit_s=self.limit, seed=self.seed, registry=self.registry)
         m = plan.metrics
@@ -146,25 +153,25 @@ class _Sim:
         return plan
 
     def positions(self, t: float) -> npt.NDArray[np.float64]:
-        by_id = {tr.robot_id: tr for tr in self.fleet.plan.trajectories}
-        return np.array([by_id[r.id].position_at(t) for r in self.fleet.scenario.robots])
+        by_id = {tr.robot_id: tr for tr in self.state.plan.trajectories}
+        return np.array([by_id[r.id].position_at(t) for r in self.state.scenario.robots])
 
     def sensed(self, t: float) -> list[Event]:
         if not self.hidden:
             return []
-        s = self.fleet.scenario
+        s = self.state.scenario
         found = sense(s.grid, sorted(self.hidden), self.positions(t), self.truth.sensor_range)
         by_robot: dict[str, list[tuple[int, int]]] = {}
         for cell, i in found:
             by_robot.setdefault(s.robots[i].id, []).append(cell)
             self.hidden.discard(cell)
-        evs = [Sensed(tuple(cells), rid) for rid, cells in by_robot.items()]
+        evs: list[Event] = [Sensed(tuple(cells), rid) for rid, cells in by_robot.items()]
         for e in evs:
             self.log.append(SimEvent(t, "sensed", {"robot": e.robot, "cells": [list(c) for c in e.cells]}))
         return evs
 
     def repair(self, t: float, events: Sequence[Event]) -> PlanResult:
-        res = self.fleet.repair(t, events, time_limit_s=self.limit, seed=self.seed)
+        res = self.state.repair(t, events, time_limit_s=self.limit, seed=self.seed)
         info = res.diagnostics.get("repair", {})
         self.replans += 1
         self.repair_times.append(float(info.get("planning_time_s", 0.0)))
@@ -183,7 +190,7 @@ class _Sim:
 
     def finish(self, status: Status, reason: str | None, end: float | None = None, **extra: Any) -> Run:
         """Validate what the robots drove (up to ``end``, default: until they rest) against the true map."""
-        fleet = self.fleet
+        fleet = self.state
         trajs = list(fleet.plan.trajectories)
         if end is not None:
             trajs = [splice(tr, end, None) if tr.times[-1] > end else tr for tr in trajs]
@@ -209,7 +216,7 @@ def _goal_of(sim: _Sim, rid: str) -> tuple[float, float]:
     for r in sim.truth.robots:
         if r.id == rid:
             return r.goal
-    return next(r.goal for r in sim.fleet.scenario.robots if r.id == rid)
+    return next(r.goal for r in sim.state.scenario.robots if r.id == rid)
 
 
 def simulate(
@@ -234,7 +241,7 @@ def simulate(
             if not res.solved:
                 return sim.finish(res.status, f"repair at t={t:g} s failed: {res.reason}", end=t)
             t = max(t, float(res.diagnostics["repair"]["t"]))
-        makespan = max(tr.arrival_time for tr in sim.fleet.plan.trajectories)
+        makespan = max(tr.arrival_time for tr in sim.state.plan.trajectories)
         if t >= makespan and not evs:
             break
         t += sim.dt
@@ -257,7 +264,7 @@ def random_tasks(scenario: Scenario, n: int, seed: int) -> list[tuple[float, flo
     cells = np.argwhere(labels == biggest)
     rng = np.random.default_rng(seed)
     picks = cells[rng.integers(0, len(cells), size=n)]
-    return [tuple(float(v) for v in c) for c in g.cell_center(picks)]
+    return [(float(c[0]), float(c[1])) for c in g.cell_center(picks)]
 
 
 def simulate_lifelong(
@@ -296,7 +303,7 @@ def simulate_lifelong(
     while t < duration_s - 1e-9:
         evs: list[Event] = list(sim.sensed(t))
         assigned: list[tuple[str, tuple[float, float]]] = []
-        fleet = sim.fleet
+        fleet = sim.state
         by_id = {tr.robot_id: tr for tr in fleet.plan.trajectories}
         taken = {_cell(g, r.goal) for r in fleet.scenario.robots}
         pos = sim.positions(t)

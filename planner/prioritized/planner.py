@@ -217,7 +217,7 @@ class PrioritizedPlanner:
     def _cost_to_go(self, i: int) -> npt.NDArray[np.float64]:
         """``(ncp + 2,)`` robot ``i``'s admissible cost-to-go (s) of the terrain-weighted search."""
         if i not in self._hc:
-            r, t = self._robots[i], self._terrain
+            r, t = self._lattice_robot(i), self._terrain
             tau, scale = self.time_step, t.scale(r.speed)
             hc = core.backward_cost(
                 self._kind(r.clearance), self._slope, self._wp, self._dirs, self.scenario.grid.resolution, t.a2,
@@ -398,7 +398,7 @@ class PrioritizedPlanner:
     def _step_cost(self, i: int) -> float:
         """A lower bound (s) of the weighted cost of any action per lattice step: a wait costs τ a step, a move
         at least its travel time at cruise speed over its steps."""
-        r, res = self._robots[i], self.scenario.grid.resolution
+        r, res = self._lattice_robot(i), self.scenario.grid.resolution
         moves = [res * (math.sqrt(2.0) if d & 1 else 1.0) / (r.speed * int(r.msteps[d])) for d in self._dirs]
         return min([self.time_step, *moves])
 

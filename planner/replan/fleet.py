@@ -121,11 +121,17 @@ class FleetState:
         inst = self._dstar.get(robot.id)
         c = inst.costs if inst is not None else None
         w = scen.weights
-        if c is None or inst.goal != goal_cell or (c.rho, *c.alpha) != (w.rho, *w.alpha) or c.grid.shape != g.shape:
+        if (
+            inst is None
+            or c is None
+            or inst.goal != goal_cell
+            or (c.rho, *c.alpha) != (w.rho, *w.alpha)
+            or c.grid.shape != g.shape
+        ):
             inst = make_dstar(scen, robot)
             self._dstar[robot.id] = inst
         else:
-            diff = np.argwhere(inst.costs.occupancy != occ)
+            diff = np.argwhere(c.occupancy != occ)
             if diff.size:
                 inst.update_cells(diff, occ[diff[:, 0], diff[:, 1]])
         inst.move_to(cell)

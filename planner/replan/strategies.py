@@ -55,8 +55,11 @@ class RepairProblem:
 class RepairStrategy(Protocol):
     """A way to plan a :class:`RepairProblem`; returns a result of ``problem.scenario`` (any status)."""
 
-    name: str
-    needs_all_paths: bool
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def needs_all_paths(self) -> bool: ...
 
     def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult: ...
 
