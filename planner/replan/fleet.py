@@ -1,340 +1,40 @@
-"""Online replanning: repair a plan from time t after events, keeping it unchanged up to t.
-
-The seed paper's robots replan in real time when what they sense differs from their map (Guo & Parker 2002,
-the map-discrepancy assumption): here a :class:`FleetState` holds the scenario as the robots know it now, the
-plan in force and one incremental D* Lite search per robot (Koenig & Likhachev 2002), and
-:meth:`FleetState.repair` applies events (:mod:`planner.events`) at time t:
-
-1. Every robot's state at t on the plan in force: its position and, for a robot between two cell centres, the
-   centre it is heading for. A robot mid-move keeps going to that centre (the straight rest of the move it is
-   on) instead of turning back to its own cell's, unless the new map blocks that move.
-2. The repair scenario: the robots at those states, the new map and goals. When two robots are momentarily in
-   one cell (not a valid start), the repair starts a little later on the current plan.
-3. The affected robots: those an event names, those whose remaining trajectory now passes within their
-   radius + margin of a newly blocked cell, and (freed cells) those whose D* Lite path got shorter. Their
-   D* Lite searches are repaired incrementally; a robot with no path at all either makes the repair
-   ``infeasible`` (a proof) or, with ``park_unreachable``, waits where it is.
-4. Strategies, tried in turn until one gives a plan that passes the validator from t on
-   (:func:`planner.validate.validate_plan` on the repair scenario): ``reprioritize`` plans only the affected
-   robots in space-time around the others' unchanged trajectories; ``recoordinate`` runs method
-   ``coordination`` on everybody's D* Lite paths (up to its robot limit); ``replan`` plans every robot afresh
-   (prioritized, longest first). A strategy is anything with a ``name`` and ``__call__(problem, context)``
-   returning a :class:`~planner.result.PlanResult` of the repair scenario, so an LNS refinement around the
-   affected robots plugs in the same way. The result says which one ran (``diagnostics["repair"]``).
-5. The new trajectories are spliced at t: up to t each robot's samples are the old ones.
-
-Time-0 of the repair scenario is t. Exceptions are typed: :class:`~planner.events.EventError` (an event that
-does not fit), :class:`NotRepairable` (no solved plan to repair); "cannot plan" is a non-solved result.
-"""
+"""The fleet state of plan repair: the scenario as the robots know it now, the plan in force and one
+incremental D* Lite search per robot (Koenig & Likhachev 2002); :meth:`FleetState.repair` applies events at
+time t and tries the strategies in turn (see :mod:`planner.replan`)."""
 
 from __future__ import annotations
 
 import logging
 import math
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from .base import Cancelled, SolveContext
-from .coordination import MAX_ROBOTS as COORDINATION_MAX_ROBOTS
-from .coordination import solve as coordinate
-from .dstar import DStarLite, with_endpoints
-from .errors import InputError, NoPathError, PlanViolation, ScenarioError
-from .events import (
-    AddRobot,
-    BlockCells,
-    Delay,
-    Event,
-    EventError,
-    FreeCells,
-    RemoveRobot,
-    Sensed,
-    SetGoal,
-    Stop,
-    event_from_dict,
-    events_from_list,
-)
-from .geometry import segment_clearance
-from .maps import GridMap
-from .paths import make_dstar, polyline_arclength
-from .prioritized import CollisionModel, PrioritizedPlanner
-from .result import PlanResult, Status, Trajectory, compute_metrics
-from .scenario import DEFAULT_RADIUS_FRACTION, Robot, Scenario
-from .validate import validate_plan
-
-__all__ = [
-    "Event",
-    "EventError",
-    "FleetState",
-    "NotRepairable",
-    "Recoordinate",
-    "RepairInfo",
-    "RepairJob",
-    "RepairProblem",
-    "RepairStrategy",
-    "Replan",
-    "Reprioritize",
-    "default_strategies",
-    "event_from_dict",
-    "events_from_list",
-    "repair",
-    "scenario_after",
-    "sense",
-    "splice",
-]
+from ..base import Cancelled, SolveContext
+from ..dstar import DStarLite, with_endpoints
+from ..errors import InputError, NoPathError, PlanViolation, ScenarioError
+from ..events import AddRobot, BlockCells, Delay, Event, EventError, FreeCells, RemoveRobot, Sensed, SetGoal, Stop
+from ..geometry import segment_clearance
+from ..maps import GridMap
+from ..paths import make_dstar, polyline_arclength
+from ..result import PlanResult, Status, Trajectory, compute_metrics
+from ..scenario import DEFAULT_RADIUS_FRACTION, Robot, Scenario
+from ..validate import validate_plan
+from .states import _centre, _check_time, _note, _segment_square_distance, _shift, _State, _state_at, _unchecked, splice
+from .strategies import RepairInfo, RepairProblem, RepairStrategy, default_strategies
 
 log = logging.getLogger(__name__)
 
+
 START_RETRY_STEPS = 30  # how often a repair start is moved later when robots share a cell at t
 START_RETRY_S = 0.1  # by this much each time
-_EPS_T = 1e-9
 
 
 class NotRepairable(InputError):
     """There is no solved plan to repair (or it does not fit the scenario)."""
-
-
-# ---------------------------------------------------------------------------------------------- sensing
-def sense(
-    grid: GridMap, hidden: Iterable[tuple[int, int]], positions: npt.ArrayLike, sensor_range: float
-) -> list[tuple[tuple[int, int], int]]:
-    """Hidden cells within ``sensor_range`` (m, from the disc centre to the nearest point of the cell's
-    square) of any robot at ``positions`` ``(N, 2)``: ``(cell, index of the nearest robot)`` per cell."""
-    left = list(hidden)
-    if not left:
-        return []
-    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
-    centres = grid.cell_center(np.array(left, dtype=np.int64))
-    half = 0.5 * grid.resolution
-    gap = np.maximum(np.abs(pos[:, None, :] - centres[None, :, :]) - half, 0.0)  # (N, K, 2)
-    dist = np.hypot(gap[..., 0], gap[..., 1])
-    seen = np.flatnonzero(dist.min(axis=0) <= sensor_range)
-    return [(left[k], int(dist[:, k].argmin())) for k in seen.tolist()]
-
-
-# ---------------------------------------------------------------------------------------------- splicing
-def splice(old: Trajectory, t: float, new: Trajectory | None, *, hold_from: float | None = None) -> Trajectory:
-    """The old trajectory up to ``t`` and then ``new`` (whose time 0 is ``t``; None: rest at the position at
-    t). ``hold_from`` < t: the robot stood still from then to t (an added robot: from 0)."""
-    s = old.samples
-    cut = t if hold_from is None else hold_from
-    head = s[s[:, 0] < cut - _EPS_T]
-    p_cut = old.position_at(cut)
-    rows = [head, [[cut, *p_cut]]]
-    if cut < t - _EPS_T:
-        rows.append([[t, *p_cut]])
-    if new is not None and len(new.samples) > 1:
-        tail = np.array(new.samples[1:], copy=True)
-        tail[:, 0] += t
-        rows.append(tail)
-    samples = np.vstack([np.asarray(r, dtype=np.float64).reshape(-1, 3) for r in rows])
-    return Trajectory(old.robot_id, old.radius, old.speed, samples)
-
-
-def _shift(traj: Trajectory, t: float) -> Trajectory:
-    """The part of ``traj`` from t on, with t as time 0."""
-    s = traj.samples
-    tail = s[s[:, 0] > t + _EPS_T].copy()
-    tail[:, 0] -= t
-    head = np.array([[0.0, *traj.position_at(t)]])
-    return Trajectory(traj.robot_id, traj.radius, traj.speed, np.vstack([head, tail]))
-
-
-# ---------------------------------------------------------------------------------------------- states
-@dataclass(frozen=True)
-class _State:
-    position: tuple[float, float]
-    entry: tuple[int, int] | None  # the cell centre it is heading for (None: free to go anywhere)
-
-
-def _is_centre(grid: GridMap, p: npt.NDArray[np.float64]) -> bool:
-    c = grid.cell_center(grid.world_to_cell(p))
-    return bool(np.all(np.abs(c - p) <= 1e-9 * max(1.0, grid.resolution)))
-
-
-def _state_at(grid: GridMap, traj: Trajectory, t: float) -> _State:
-    """Position at t and, between cell centres, the next centre of the trajectory after t."""
-    p = traj.position_at(t)
-    pos = (float(p[0]), float(p[1]))
-    if _is_centre(grid, p):
-        return _State(pos, None)
-    s = traj.samples
-    for k in np.flatnonzero(s[:, 0] > t + _EPS_T).tolist():
-        q = s[k, 1:]
-        if np.hypot(*(q - p)) > 1e-9 and _is_centre(grid, q):
-            rc = grid.world_to_cell(q)
-            return _State(pos, (int(rc[0]), int(rc[1])))
-    return _State(pos, None)
-
-
-# ---------------------------------------------------------------------------------------------- strategies
-@dataclass(frozen=True, eq=False)
-class RepairProblem:
-    """What a repair strategy plans (times from t = 0).
-
-    Attributes:
-        scenario: the robots at their states at t, the new map and goals.
-        kept: robot id → its unchanged trajectory from t, for every robot not affected.
-        affected: the ids that must be planned anew (scenario order).
-        start_cells: robot id → the cell a robot stopped mid-move drives to first.
-        paths: robot id → ``(M, 2)`` D* Lite polyline from its state to its goal (affected robots; every robot
-            when a strategy asked for all, see :attr:`RepairStrategy.needs_all_paths`).
-        waits: robot id → seconds it must stand still first (delayed robots).
-        method: the method of the plan being repaired.
-        seed: the seed of the run.
-        t0: the plan's time of the scenario's time 0 (the splice time).
-        parked: robots cut off from their goals, waiting where they are (their goal is their start).
-    """
-
-    scenario: Scenario
-    kept: Mapping[str, Trajectory]
-    affected: tuple[str, ...]
-    start_cells: Mapping[str, tuple[int, int]]
-    paths: Mapping[str, npt.NDArray[np.float64]]
-    waits: Mapping[str, float]
-    method: str
-    seed: int
-    t0: float = 0.0
-    parked: tuple[str, ...] = ()
-
-
-class RepairStrategy(Protocol):
-    """A way to plan a :class:`RepairProblem`; returns a result of ``problem.scenario`` (any status)."""
-
-    name: str
-    needs_all_paths: bool
-
-    def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult: ...
-
-
-def _index_maps(problem: RepairProblem) -> tuple[dict[int, tuple[int, int]], dict[str, int]]:
-    ids = {r.id: i for i, r in enumerate(problem.scenario.robots)}
-    return {ids[k]: v for k, v in problem.start_cells.items()}, ids
-
-
-def _prioritized(problem: RepairProblem, only: Sequence[int], kept: Mapping[int, Trajectory]) -> PrioritizedPlanner:
-    start_cells, _ = _index_maps(problem)
-    s = problem.scenario
-    model = CollisionModel.DISC if (kept or start_cells or s.connectivity == 8) else None
-    return PrioritizedPlanner(s, start_cells=start_cells, only=only, collision_model=model)
-
-
-def _plan_subset(problem: RepairProblem, context: SolveContext, method: str, ids: Sequence[str]) -> PlanResult:
-    s = problem.scenario
-    _, index = _index_maps(problem)
-    only = {index[i] for i in ids}
-    kept = {index[k]: tr for k, tr in problem.kept.items()}
-    try:
-        planner = _prioritized(problem, only, kept)
-    except NoPathError as exc:
-        return PlanResult.failure(Status.INFEASIBLE, method, str(exc))
-    order = sorted(only, key=lambda i: -int(planner.lower_bounds[i]))
-    waits = {index[k]: math.ceil(v / planner.time_step - 1e-9) for k, v in problem.waits.items() if index[k] in only}
-    result = planner.plan_around(order, kept, deadline=context.deadline, check_cancel=context.check_cancel, waits=waits)
-    if not result.complete:
-        return PlanResult.failure(Status.TIMEOUT, method, "time limit reached while repairing")
-    if result.failures:
-        return PlanResult.failure(Status.UNSOLVED, method, planner.describe_failure(result))
-    trajs = tuple(planner.trajectory(i, result.paths[i]) if i in only else kept[i] for i in range(s.n_robots))
-    # no metrics here: the repair computes them once, on the spliced plan
-    return PlanResult(Status.SOLVED, method, None, trajs, None, {"time_step_s": planner.time_step})
-
-
-@dataclass(frozen=True)
-class Reprioritize:
-    """Plan only the affected robots (longest first) in space-time around the others' kept trajectories."""
-
-    name: str = "reprioritize"
-    needs_all_paths: bool = False
-
-    def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult:
-        return _plan_subset(problem, context, "prioritized", problem.affected)
-
-
-@dataclass(frozen=True)
-class Replan:
-    """Plan every robot afresh from its state at t (prioritized, longest first)."""
-
-    name: str = "replan"
-    needs_all_paths: bool = False
-
-    def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult:
-        s = problem.scenario
-        still = {r.id for r in s.robots if math.dist(r.start, r.goal) <= 1e-9 and r.id not in problem.waits}
-        rest = {
-            r.id: Trajectory(r.id, r.radius, r.speed, np.array([[0.0, *r.start]])) for r in s.robots if r.id in still
-        }
-        moving = tuple(r.id for r in s.robots if r.id not in still)
-        return _plan_subset(replace(problem, kept=rest), context, "prioritized", moving)
-
-
-@dataclass(frozen=True)
-class Recoordinate:
-    """Method ``coordination`` on every robot's D* Lite path (robots keep their paths, only their timing is
-    planned; Guo & Parker's velocity planning). Declines (``unsolved``) above its robot limit or with delays."""
-
-    name: str = "recoordinate"
-    needs_all_paths: bool = True
-
-    def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult:
-        s = problem.scenario
-        if s.n_robots > COORDINATION_MAX_ROBOTS or problem.waits:
-            return PlanResult.failure(Status.UNSOLVED, "coordination", "not applicable to this repair")
-        ctx = replace(context, paths=dict(problem.paths))
-        try:
-            return coordinate(s, time_limit_s=max(context.time_left(), 1e-3), seed=problem.seed, context=ctx)
-        except Cancelled as exc:
-            return PlanResult.failure(Status.TIMEOUT, "coordination", f"cancelled: {exc}")
-
-
-def default_strategies(n_robots: int, method: str) -> tuple[RepairStrategy, ...]:
-    """Re-prioritise the affected robots (fast: the others keep their trajectories), else plan everyone afresh
-    (prioritized); small fleets planned by coordination then try re-coordinating (slower: seconds)."""
-    small = n_robots <= COORDINATION_MAX_ROBOTS and method in ("coordination", "auto")
-    last: tuple[RepairStrategy, ...] = (Recoordinate(),) if small else ()
-    return (Reprioritize(), Replan(), *last)
-
-
-# ---------------------------------------------------------------------------------------------- results
-@dataclass(frozen=True)
-class RepairInfo:
-    """How a repair went (``PlanResult.diagnostics["repair"]``, as :meth:`to_dict`).
-
-    ``t`` the splice time (it may be a little later than asked, see the module docstring), ``strategy`` the
-    one whose plan was taken (None when none succeeded), ``tried`` every strategy run with its status,
-    ``replanned`` the robots given new trajectories, ``parked`` those cut off from their goals (waiting),
-    ``turned_back`` robots mid-move whose move ahead became blocked. Times: wall-clock planning (validation
-    apart), validation, and the planning's CPU time (less sensitive to a busy machine).
-    """
-
-    t: float
-    strategy: str | None
-    tried: tuple[tuple[str, str], ...]
-    replanned: tuple[str, ...]
-    parked: tuple[str, ...]
-    turned_back: tuple[str, ...]
-    events: tuple[Event, ...]
-    planning_time_s: float
-    validation_time_s: float
-    planning_cpu_s: float = 0.0
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "t": self.t,
-            "strategy": self.strategy,
-            "tried": [{"strategy": n, "status": s} for n, s in self.tried],
-            "replanned": list(self.replanned),
-            "parked": list(self.parked),
-            "turned_back": list(self.turned_back),
-            "events": [e.to_dict() for e in self.events],
-            "planning_time_s": self.planning_time_s,
-            "validation_time_s": self.validation_time_s,
-            "planning_cpu_s": self.planning_cpu_s,
-        }
 
 
 # ---------------------------------------------------------------------------------------------- fleet
@@ -421,11 +121,17 @@ class FleetState:
         inst = self._dstar.get(robot.id)
         c = inst.costs if inst is not None else None
         w = scen.weights
-        if c is None or inst.goal != goal_cell or (c.rho, *c.alpha) != (w.rho, *w.alpha) or c.grid.shape != g.shape:
+        if (
+            inst is None
+            or c is None
+            or inst.goal != goal_cell
+            or (c.rho, *c.alpha) != (w.rho, *w.alpha)
+            or c.grid.shape != g.shape
+        ):
             inst = make_dstar(scen, robot)
             self._dstar[robot.id] = inst
         else:
-            diff = np.argwhere(inst.costs.occupancy != occ)
+            diff = np.argwhere(c.occupancy != occ)
             if diff.size:
                 inst.update_cells(diff, occ[diff[:, 0], diff[:, 1]])
         inst.move_to(cell)
@@ -806,122 +512,3 @@ class FleetState:
     ) -> PlanResult:
         info = RepairInfo(t, None, tuple(tried), (), (), (), tuple(events), time.perf_counter() - t0, 0.0)
         return PlanResult.failure(status, self.plan.method, reason, diagnostics={"repair": info.to_dict()})
-
-
-def _segment_square_distance(
-    a: npt.NDArray[np.float64], b: npt.NDArray[np.float64], lo: npt.NDArray[np.float64], hi: npt.NDArray[np.float64]
-) -> npt.NDArray[np.float64]:
-    """``(S, P)`` exact distance from each segment ``a → b`` ``(S, 2)`` to each axis-aligned square
-    ``[lo, hi]`` ``(P, 2)``: 0 when they meet, else the least of the end points' distances to the square and
-    the corners' distances to the segment (a segment and a convex polygon apart)."""
-    a = a[:, None, :]
-    b = b[:, None, :]
-    lo_, hi_ = lo[None], hi[None]
-
-    def to_box(p: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        g = np.maximum(np.maximum(lo_ - p, p - hi_), 0.0)
-        return np.hypot(g[..., 0], g[..., 1])
-
-    best = np.minimum(to_box(a), to_box(b))
-    ab = b - a
-    ll = np.maximum((ab * ab).sum(-1), 1e-300)
-    for cx, cy in (
-        (lo_[..., 0], lo_[..., 1]),
-        (lo_[..., 0], hi_[..., 1]),
-        (hi_[..., 0], lo_[..., 1]),
-        (hi_[..., 0], hi_[..., 1]),
-    ):
-        c = np.stack(np.broadcast_arrays(cx, cy), -1)
-        u = np.clip(((c - a) * ab).sum(-1) / ll, 0.0, 1.0)
-        d = c - a - u[..., None] * ab
-        best = np.minimum(best, np.hypot(d[..., 0], d[..., 1]))
-    # Liang–Barsky: does the segment cross the square?
-    t0 = np.zeros(best.shape)
-    t1 = np.ones(best.shape)
-    for k in range(2):
-        dk = np.broadcast_to(ab[..., k], best.shape)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ta = (lo_[..., k] - a[..., k]) / dk
-            tb = (hi_[..., k] - a[..., k]) / dk
-        flat = np.abs(dk) < 1e-300
-        inside = (a[..., k] >= lo_[..., k]) & (a[..., k] <= hi_[..., k])
-        t0 = np.where(flat, np.where(inside, t0, 2.0), np.maximum(t0, np.minimum(ta, tb)))
-        t1 = np.where(flat, np.where(inside, t1, -1.0), np.minimum(t1, np.maximum(ta, tb)))
-    return np.where(t0 <= t1, 0.0, best)
-
-
-def _check_time(t: Any) -> None:
-    if isinstance(t, bool) or not isinstance(t, int | float) or not (math.isfinite(t) and t >= 0):
-        raise InputError(f"must be a finite time >= 0 (s), got {t!r}", field="t")
-
-
-def _centre(grid: GridMap, xy: tuple[float, float], where: str, robot: str) -> tuple[float, float]:
-    p = np.asarray(xy, dtype=np.float64)
-    if not grid.contains(p):
-        raise EventError(f"{tuple(xy)} is outside the map", field=where, robot=robot)
-    c = grid.cell_center(grid.world_to_cell(p))
-    return (float(c[0]), float(c[1]))
-
-
-def _unchecked(s: Scenario, **changes: Any) -> Scenario:
-    """``s`` with ``changes``, without :meth:`Scenario.check` (the caller has checked what can fail, or the
-    scenario is a record, e.g. starts that a cell blocked long after the robots left)."""
-    out = object.__new__(Scenario)
-    for f in Scenario.__dataclass_fields__:
-        object.__setattr__(out, f, changes.get(f, getattr(s, f)))
-    if "grid" in changes:
-        object.__setattr__(out, "map_spec", None)
-    return out
-
-
-def _note(parked: Sequence[str]) -> str | None:
-    if not parked:
-        return None
-    return f"robot(s) {', '.join(parked)} cannot reach their goals on the known map and wait where they are"
-
-
-def repair(
-    scenario: Scenario,
-    plan: PlanResult,
-    t: float,
-    events: Sequence[Event] = (),
-    **options: Any,
-) -> PlanResult:
-    """One-shot :meth:`FleetState.repair` (``options``: ``time_limit_s``, ``seed``, ``context``,
-    ``strategies``, ``park_unreachable``)."""
-    kw = {k: options.pop(k) for k in ("strategies", "park_unreachable") if k in options}
-    return FleetState(scenario, plan, **kw).repair(t, events, **options)
-
-
-def scenario_after(scenario: Scenario, events: Sequence[Event], plan: PlanResult) -> Scenario:
-    """The scenario a repaired ``plan`` solves (for a caller that only has the plan, e.g. from a worker
-    process): the map with the events' cells applied, each robot from its trajectory's first to its last
-    sample. A record, not re-checked (see :func:`_unchecked`)."""
-    g = scenario.grid
-    occ = np.array(g.occupancy, copy=True)
-    for ev in events:
-        if isinstance(ev, BlockCells | FreeCells | Sensed):
-            cells = np.array(ev.cells, dtype=np.int64).reshape(-1, 2)
-            occ[cells[:, 0], cells[:, 1]] = not isinstance(ev, FreeCells)
-    robots = tuple(
-        Robot(tr.robot_id, tuple(tr.xy[0]), tuple(tr.xy[-1]), tr.radius, tr.speed) for tr in plan.trajectories
-    )
-    return _unchecked(scenario.replace(hidden_obstacles=()), grid=g.with_occupancy(occ), robots=robots)
-
-
-@dataclass(frozen=True, eq=False)
-class RepairJob:
-    """A repair to run elsewhere (a planning service's worker process): picklable, one call."""
-
-    scenario: Scenario
-    plan: PlanResult
-    t: float
-    events: tuple[Event, ...]
-
-    def run(self, *, time_limit_s: float, seed: int | None = None, context: SolveContext | None = None) -> PlanResult:
-        ctx = context or SolveContext()
-        result = FleetState(self.scenario, self.plan).repair(
-            self.t, self.events, time_limit_s=time_limit_s, seed=seed, context=ctx
-        )
-        ctx.report(1.0, result.metrics.performance_index if result.metrics else None)
-        return result
