@@ -9,7 +9,8 @@ reported solved).
 
 Per run: status, sum of costs and makespan at the time limit (anytime methods use all of it), the time to the
 first solution (from the call, distance tables included) and its sum of costs, peak RSS, the planner's own
-table bytes. Ratios: SOC and first-solution time over LaCAM3's (reference table of
+table bytes, iterations (lacam: high-level iterations; lns, objective ``soc``: LNS iterations). Ratios: SOC
+and first-solution time over LaCAM3's (reference table of
 ../shared/movingai/README.md, measured there on a 2-core machine with a 30 s budget).
 
 Run: ``python benchmarks/bench_mapf.py [--methods lacam] [--maps random-64-64-10,...] [--agents 100,1000]
@@ -19,6 +20,7 @@ Run: ``python benchmarks/bench_mapf.py [--methods lacam] [--maps random-64-64-10
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import resource
 import subprocess
@@ -87,10 +89,14 @@ def scen_agents(name: str) -> int:
 def run_one(name: str, k: int, method: str, time_limit: float, seed: int) -> dict:
     """Plan one instance in this process; returns the row (peak RSS of this process)."""
     from planner import Registry, default_registry, load_movingai_scenario, solve
+    from planner.registry import MethodInfo
     from planner.warmup import warm_up
 
     only = Registry()
-    only.add(default_registry().get(method))
+    info = default_registry().get(method)
+    if method == "lns":  # the MovingAI comparison is by sum of costs (lns minimises Γ by default)
+        info = MethodInfo(info.name, functools.partial(info.planner, objective="soc"), info.description)
+    only.add(info)
     warm_up(only)  # numba's cache loaded before the clock starts, as in a long-running service
     s = load_movingai_scenario(str(MOVINGAI / f"{name}.map"), str(scen_file(name)), k)
     t0 = time.perf_counter()
@@ -112,6 +118,8 @@ def run_one(name: str, k: int, method: str, time_limit: float, seed: int) -> dic
         "table_mb": (d.get("table_bytes", 0) + d.get("distance_table_bytes", 0)) / 1e6,
         "bytes_per_config": d.get("bytes_per_config"),
         "optimal": d.get("optimal"),
+        "iterations": d.get("iterations"),
+        "accepted_moves": d.get("accepted_moves"),
         "validated": r.solved,  # planner.solve validated it; an unsafe plan would not be "solved"
     }
     ref = REFERENCE.get((name, k))
@@ -146,7 +154,7 @@ def main() -> None:
     rows = []
     head = (
         f"{'map':<24}{'K':>5} {'method':<8}{'status':<10}{'SOC':>8}{'mksp':>6}{'first s':>9}{'1st SOC':>9}"
-        f"{'RSS MB':>8}{'L3 SOC':>8}{'SOC/L3':>7}{'L3 1st':>7}{'1st/L3':>7}"
+        f"{'RSS MB':>8}{'L3 SOC':>8}{'SOC/L3':>7}{'L3 1st':>7}{'1st/L3':>7}{'iters':>8}"
     )
     print(head)
     for name in maps:
@@ -172,7 +180,8 @@ def main() -> None:
                     f"{name:<24}{k:>5} {method:<8}{g('status'):<10}{_fmt(g('soc'), '.0f'):>8}"
                     f"{_fmt(g('makespan'), '.0f'):>6}{_fmt(g('first_s'), '.2f'):>9}{_fmt(g('first_soc'), '.0f'):>9}"
                     f"{_fmt(g('peak_rss_mb'), '.0f'):>8}{_fmt(g('lacam3_soc'), 'd'):>8}{_fmt(g('soc_ratio'), '.3f'):>7}"
-                    f"{_fmt(g('lacam3_first_s'), '.2f'):>7}{_fmt(g('first_ratio'), '.2f'):>7}",
+                    f"{_fmt(g('lacam3_first_s'), '.2f'):>7}{_fmt(g('first_ratio'), '.2f'):>7}"
+                    f"{_fmt(g('iterations'), 'd'):>8}",
                     flush=True,
                 )
     solved = [r for r in rows if r.get("status") == "solved"]

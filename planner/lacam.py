@@ -548,8 +548,16 @@ def warm_up() -> None:
             lacam.trajectories(out.configs)
 
 
-def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveContext | None = None) -> PlanResult:
-    """Method ``lacam``: LaCAM* until the time limit (or until it proves its solution optimal)."""
+def solve(
+    scenario: Scenario,
+    *,
+    time_limit_s: float,
+    seed: int,
+    context: SolveContext | None = None,
+    anytime: bool = True,
+) -> PlanResult:
+    """Method ``lacam``: LaCAM* until the time limit (or until it proves its solution optimal); with
+    ``anytime=False`` it stops at its first solution (``lns`` starts from it)."""
     ctx = context or SolveContext().start(time_limit_s)
     lacam = LaCAM(scenario)
     bad = lacam.unreachable()
@@ -564,6 +572,7 @@ def solve(scenario: Scenario, *, time_limit_s: float, seed: int, context: SolveC
     outcome = lacam.run(
         ctx.deadline,
         seed=seed,
+        anytime=anytime,
         check_cancel=ctx.check_cancel,
         progress=lambda f, best: ctx.report(f, None if best is None else float(best)),
         started=ctx.started or None,

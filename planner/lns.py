@@ -28,6 +28,7 @@ how many iterations the time limit allows (``max_iterations`` makes it exactly r
 
 from __future__ import annotations
 
+import inspect
 import logging
 import math
 import time
@@ -221,9 +222,9 @@ class LNSSearch:
         neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
         max_iterations: int | None = None,
     ) -> None:
-        for name, v in (("neighborhood_size", neighborhood_size), ("max_iterations", max_iterations)):
-            if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        for name, v, lo in (("neighborhood_size", neighborhood_size, 1), ("max_iterations", max_iterations, 0)):
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
+                raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
         self.p = planner
         self.objective = Objective.parse(objective)
         self.rng = np.random.default_rng(seed)
@@ -618,6 +619,11 @@ def lattice_paths(planner: PrioritizedPlanner, plan: PlanResult) -> list[Lattice
                 return None
         if nodes[0] != r.start_node or nodes[-1] != r.goal_node:
             return None
+        # The arrival is the first sample of the final rest at the goal (a plan may pad every trajectory to
+        # the makespan, as lacam's does; the lattice's robots rest at their goals after arriving anyway).
+        away = np.flatnonzero(nodes != r.goal_node)
+        end = int(away[-1]) + 2 if away.size else 1
+        nodes, steps, xy = nodes[:end], steps[:end], xy[:end]
         out.append(LatticePath(nodes.astype(np.int64), steps, float(np.hypot(*np.diff(xy, axis=0).T).sum())))
     return out
 
@@ -635,6 +641,14 @@ def default_initial() -> str:
     from .methods import default_registry
 
     return "lacam" if "lacam" in default_registry() else "prioritized"
+
+
+def has_first_solution_mode(method: Planner) -> bool:
+    """Whether a planner callable takes ``anytime=False`` (stop at the first solution), as ``lacam`` does."""
+    try:
+        return "anytime" in inspect.signature(method).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 def refine(
@@ -684,6 +698,7 @@ def solve(
     objective: Objective | str = Objective.GAMMA,
     initial: str | Planner | None = None,
     initial_share: float = DEFAULT_INITIAL_SHARE,
+    initial_refine_share: float = 0.0,
     neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
     max_iterations: int | None = None,
 ) -> PlanResult:
@@ -692,8 +707,13 @@ def solve(
 
     Args:
         objective: what refinement minimises (Γ or the sum of costs).
-        initial: a registered method's name (default: :func:`default_initial`) or a planner callable; it
-            gets ``initial_share`` of the time limit.
+        initial: a registered method's name (default: :func:`default_initial`) or a planner callable. One
+            with a first-solution mode (an ``anytime`` keyword, as ``lacam``) is asked for its first solution
+            only, with the whole time limit as its bound, and LNS gets all the rest; any other gets
+            ``initial_share`` of the time limit.
+        initial_refine_share: the share of the time limit an initial method with a first-solution mode may
+            spend refining its own plan before LNS (0: none, its first solution; measured not to pay,
+            docs/lns.md).
         neighborhood_size: robots replanned per iteration.
         max_iterations: refinement iterations (default: until the time limit).
     """
@@ -709,6 +729,8 @@ def solve(
         first_planner = default_registry().get(initial).planner
     if not 0 < initial_share <= 1:
         raise ValueError(f"initial_share must be in (0, 1], got {initial_share!r}")
+    if not 0 <= initial_refine_share < 1:
+        raise ValueError(f"initial_refine_share must be in [0, 1), got {initial_refine_share!r}")
     try:
         planner = PrioritizedPlanner(scenario)
     except NoPathError as exc:
@@ -720,10 +742,27 @@ def solve(
     diag: dict[str, Any] = {"initial_method": initial}
     paths = None
     if initial != PRIORITIZED:
-        sub = _sub_context(ctx, initial_share * ctx.time_left(), 0.0, 0.0)
-        first = first_planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
+        if has_first_solution_mode(first_planner):
+            anytime = initial_refine_share > 0
+            sub = _sub_context(ctx, (initial_refine_share if anytime else 1.0) * ctx.time_left(), 0.0, 0.0)
+            first = first_planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub, anytime=anytime)
+            diag["initial_mode"] = f"anytime for {initial_refine_share:.0%} of the limit" if anytime else "first"
+        else:
+            sub = _sub_context(ctx, initial_share * ctx.time_left(), 0.0, 0.0)
+            first = first_planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
         paths = lattice_paths(planner, first) if first.solved else None
         diag["initial_status"] = first.status.value
+        if first.solved:
+            diag["first_sum_of_costs"] = first.metrics.sum_of_costs
+            diag["initial_first_solution_s"] = first.diagnostics.get("first_solution_s")
+        if first.solved and paths is None and has_first_solution_mode(first_planner) and ctx.time_left() > 0:
+            # Off the lattice (lacam's 8-connected disc mode: its step is res·√2 / v_min): LNS cannot edit it,
+            # so the initial method gets the rest of the time for its own anytime refinement (seeded: the same
+            # first solution, then improvements; its first plan if the rerun ends without one).
+            sub = _sub_context(ctx, ctx.time_left(), 0.0, 1.0)
+            again = first_planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub, anytime=True)
+            first = again if again.solved else first
+            diag["initial_mode"] = "first, then anytime (off the lattice)"
         if first.solved and paths is None:  # a valid plan LNS cannot edit: better than risking a timeout
             out = first.with_diagnostics(**diag, lns="the initial plan is off the space-time lattice: not refined")
             return replace(out, method=METHOD, note=f"lns returned the plan of {initial} unrefined (off the lattice)")

@@ -10,7 +10,17 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
-from planner import PlanResult, Status, Trajectory, lns, load_movingai_scenario, solve, validate_plan
+from planner import (
+    PlanResult,
+    Status,
+    Trajectory,
+    lacam,
+    lns,
+    load_movingai_scenario,
+    prioritized,
+    solve,
+    validate_plan,
+)
 from planner import _lns_core as lcore
 from planner.errors import NoPathError
 from planner.grid import padded_cell
@@ -138,7 +148,13 @@ def test_lns_never_worse_than_its_initial_plan_and_seeded():
     s = load_movingai_scenario(SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen", 48)
     init = solve(s, method="prioritized", time_limit_s=10.0)
     runs = [
-        solve(s, method="lns", time_limit_s=30.0, seed=3, registry=_registry(objective="soc", max_iterations=60))
+        solve(
+            s,
+            method="lns",
+            time_limit_s=30.0,
+            seed=3,
+            registry=_registry(objective="soc", max_iterations=60, initial="prioritized"),
+        )
         for _ in range(2)
     ]
     assert all(r.solved for r in runs)
@@ -215,3 +231,73 @@ def test_an_off_lattice_initial_plan_is_returned_unrefined():
     assert plan.solved and plan.method == "lns"
     assert "off the space-time lattice" in plan.diagnostics["lns"]
     assert plan.metrics.makespan == pytest.approx(5.5)
+
+
+# ------------------------------------------------------------------------------- lacam's first solution
+def _same_paths(p, a, b):
+    pa, pb = lns.lattice_paths(p, a), lns.lattice_paths(p, b)
+    assert pa is not None and pb is not None
+    return all(
+        x.nodes.tolist() == y.nodes.tolist() and x.steps.tolist() == y.steps.tolist()
+        for x, y in zip(pa, pb, strict=True)
+    )
+
+
+def test_lacam_is_asked_for_its_first_solution_only():
+    assert lns.has_first_solution_mode(lacam.solve)
+    assert lns.has_first_solution_mode(functools.partial(lacam.solve, seed=1))
+    assert not lns.has_first_solution_mode(prioritized.solve)
+
+
+def test_lns_starts_from_lacams_first_solution_then_never_worse():
+    s = load_movingai_scenario(SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen", 64)
+    p = PrioritizedPlanner(s)
+    first = solve(s, method="lacam", time_limit_s=30.0, seed=2, registry=_lacam_registry(anytime=False))
+    assert first.solved
+    assert first.diagnostics["first_sum_of_costs"] == first.metrics.sum_of_costs  # it stopped at the first
+    start = solve(s, method="lns", time_limit_s=30.0, seed=2, registry=_registry(objective="soc", max_iterations=0))
+    assert start.solved and start.diagnostics["initial_mode"] == "first"
+    assert _same_paths(p, start, first)  # exactly lacam's first solution
+    assert start.diagnostics["initial_objective"] == first.metrics.sum_of_costs
+    socs = []
+    for n in (20, 120):
+        r = solve(s, method="lns", time_limit_s=60.0, seed=2, registry=_registry(objective="soc", max_iterations=n))
+        assert r.solved and r.diagnostics["iterations"] == n
+        socs.append(r.metrics.sum_of_costs)
+    assert socs[1] <= socs[0] <= first.metrics.sum_of_costs
+    assert socs[1] < first.metrics.sum_of_costs  # 120 iterations improve a first LaCAM plan of 64 agents
+
+
+def test_lacams_four_connected_disc_plans_are_refined():
+    s = scenario(
+        ["........", "........", "...@@...", "........"],
+        [("a", (0, 0), (7, 3)), ("b", (7, 0), (0, 3)), ("c", (0, 3), (7, 0))],
+        safety_margin=0.05,
+        connectivity=4,
+    )
+    first = solve(s, method="lacam", time_limit_s=10.0, seed=0, registry=_lacam_registry(anytime=False))
+    p = PrioritizedPlanner(s)
+    assert p.collision_model == "disc" and lns.lattice_paths(p, first) is not None
+    r = solve(s, method="lns", time_limit_s=10.0, seed=0, registry=_registry(max_iterations=0))
+    assert r.solved and r.diagnostics["start"] == "initial method" and _same_paths(p, r, first)
+
+
+def test_lacams_eight_connected_disc_plans_are_off_the_lattice():
+    s = scenario(
+        ["........", "........", "...@@...", "........"],
+        [("a", (0, 0), (7, 3)), ("b", (7, 0), (0, 3))],
+        safety_margin=0.05,
+        connectivity=8,
+    )
+    first = solve(s, method="lacam", time_limit_s=10.0, seed=0)
+    assert first.solved and lns.lattice_paths(PrioritizedPlanner(s), first) is None  # steps of res·√2 / v
+    r = solve(s, method="lns", time_limit_s=2.0, seed=0)
+    assert r.solved and r.method == "lns" and "off the space-time lattice" in r.diagnostics["lns"]
+    assert r.diagnostics["initial_mode"] == "first, then anytime (off the lattice)"
+    assert r.metrics.sum_of_costs <= r.diagnostics["first_sum_of_costs"] + 1e-9
+
+
+def _lacam_registry(**kw):
+    reg = Registry()
+    reg.add(MethodInfo("lacam", functools.partial(lacam.solve, **kw), "lacam, fixed parameters"))
+    return reg
