@@ -1,7 +1,7 @@
 """Compiled core of space-time prioritized planning: A* on the time-expanded grid against private obstacles.
 
 Private: use :mod:`planner.prioritized`. Everything lives in arrays owned by the caller (no jitclass, so
-that ``cache=True`` works).
+that ``cache=True`` works). The entry points release the GIL (``nogil``): ``auto`` runs its members in threads.
 
 Graph. Nodes are the padded cells of a robot's inflated :class:`~planner.costgrid.CostGrid` (the conventions
 of :mod:`planner.grid`: padded index, cell codes, no corner cutting; ``wp`` the padded width, ``ncp`` the
@@ -12,6 +12,15 @@ takes ``msteps[d]`` (straight or diagonal, never faster than the robot's speed),
 centre→goal take ``start_steps`` and ``goal_steps``. A state is (node, k); its cost is k, the time, so A* minimises the
 arrival step (Hart, Nilsson & Raphael 1968; the time-expanded formulation of Silver 2005, "Cooperative
 pathfinding", with private obstacles as in Erdmann & Lozano-Pérez 1987).
+
+Terrain and turns (:func:`astar_cost`). When the slope or turn weights of f_pp are active, a state's cost is
+instead the path-planning cost in seconds: a wait costs its time, a grid move in direction d entered with
+heading h costs ``len_d / v + scale · edge_cost(a1=0)`` — the travel time at cruise speed plus the α2-weighted
+slope and α3-weighted turn terms of the very edge cost D* Lite uses (:func:`planner._dstar_core.edge_cost`),
+``scale = 1 / (α1 · v)`` converting f_pp's metres into seconds. So with nobody in the way a robot's path
+minimises f_pp exactly as D* Lite's does. The exact start → centre and centre → goal pieces cost their time
+(they are in every path). With α3 > 0 the state carries the heading of the last move (9 values, "none" at the
+start; waits keep it). MAPF mode and plans without those weights keep the unit-cost time search.
 
 Reservations (the higher-priority robots' trajectories) are stored as positions at every lattice step
 ``tpos[toff[j] + k]`` for k = 0..K_j (K_j its arrival step; it rests at its goal afterwards, forever).
@@ -37,7 +46,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .grid import FREE, cuts_corner, jit_cell_centre, jit_padded_cell, neighbour
+from ._dstar_core import edge_cost
+from .grid import FREE, NO_HEADING, cuts_corner, jit_cell_centre, jit_padded_cell, neighbour
 
 INF_STEPS = np.int64(1) << np.int64(40)
 EMPTY = np.int64(-1)
@@ -58,7 +68,7 @@ def _slot(key, mask):
     return np.int64(h & np.uint64(mask))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hget(keys, vals, key):
     """Value stored under ``key`` (>= 0) in an open-addressing table, or -1."""
     mask = keys.size - 1
@@ -72,7 +82,7 @@ def hget(keys, vals, key):
         i = (i + 1) & mask
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hput(keys, vals, key, val):
     """Store ``val`` under ``key``; returns 1 when the key is new (the caller keeps the load below 1/2)."""
     mask = keys.size - 1
@@ -89,7 +99,7 @@ def hput(keys, vals, key, val):
         i = (i + 1) & mask
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hrehash(keys, vals, capacity):
     """The same table in ``capacity`` (a power of two) slots."""
     nk = np.full(capacity, EMPTY, dtype=np.int64)
@@ -140,7 +150,7 @@ def _too_close(ax0, ay0, ax1, ay1, bx0, by0, bx1, by1, dist):
 
 
 # ---------------------------------------------------------------------------------------------- reservations
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def register_mapf(j, cells, hkeys, hvals, rest_head, rest_robot, rest_next, n_rest, nb):
     """Mode 0: robot ``j`` is at padded cell ``cells[k]`` at step k = 0..K, then rests at ``cells[K]``.
     Returns the number of new hash keys."""
@@ -165,7 +175,7 @@ def _bucket(x, y, bo_x, bo_y, bs, nbx, nby):
     return _cell_of(y, bo_y, bs, nby) * nbx + _cell_of(x, bo_x, bs, nbx)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def register_disc(
     j, pos, hkeys, hvals, ent_robot, ent_next, n_ent, rest_head, rest_robot, rest_next, n_rest,
     nb, nbx, nby, bs, bo_x, bo_y,
@@ -188,7 +198,7 @@ def register_disc(
     return added
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _vertex_free(v, t, hkeys, hvals, rest_head, rest_robot, rest_next, tK, nb, t_static):
     """Mode 0: nobody reserved padded cell ``v`` at step ``t`` (including robots resting there)."""
     if t <= t_static and hget(hkeys, hvals, t * nb + v) >= 0:
@@ -201,7 +211,7 @@ def _vertex_free(v, t, hkeys, hvals, rest_head, rest_robot, rest_next, tK, nb, t
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _no_swap(u, v, k, hkeys, hvals, nb, t_static):
     """Mode 0: nobody moves from ``v`` to ``u`` during step k → k+1."""
     if k + 1 > t_static:
@@ -212,7 +222,7 @@ def _no_swap(u, v, k, hkeys, hvals, nb, t_static):
     return hget(hkeys, hvals, (k + 1) * nb + u) != a
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def piece_free(x0, y0, x1, y1, k, ri, res_arrays, res_params):
     """Mode 1: the disc of radius ``ri`` moving linearly from (x0, y0) to (x1, y1) during step k → k+1 keeps
     r_i + r_j + margin from every reserved robot j (moving or resting)."""
@@ -250,7 +260,7 @@ def piece_free(x0, y0, x1, y1, k, ri, res_arrays, res_params):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def goal_free_from(mode, goal_node, gx, gy, ri, res_arrays, res_params):
     """The first step from which a robot resting at its goal for good meets nobody; INF_STEPS when a
     resting robot is in the way forever."""
@@ -272,7 +282,7 @@ def goal_free_from(mode, goal_node, gx, gy, ri, res_arrays, res_params):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _action_free(mode, u, v, ux, uy, vx, vy, k, m, ri, res_arrays, res_params):
     """The action u → v (a wait when u == v) over steps k .. k+m collides with no reserved robot."""
     if mode == MODE_MAPF:
@@ -304,7 +314,7 @@ def _before(k1, s1, k2, s2):
     return k1 < k2 or (k1 == k2 and s1 < s2)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _heap_push(keys, subs, vals, n, key, sub, val):
     """Binary heap ordered by (key, sub); distinct (key, sub) pairs make the pop order independent of the
     heap's history, so pruning entries never changes which of equal-cost paths is found."""
@@ -323,7 +333,7 @@ def _heap_push(keys, subs, vals, n, key, sub, val):
     return n + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _heap_pop(keys, subs, vals, n):
     top = vals[0]
     n -= 1
@@ -356,7 +366,7 @@ def _key(f, k):
     return (f << _TIE_BITS) + (_TIE_MAX - min(k, _TIE_MAX))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _grow(a, n):
     b = np.empty(n, dtype=a.dtype)
     b[: a.size] = a
@@ -374,7 +384,7 @@ def _move_allowed(kind, wp, u, d):
 
 
 # ---------------------------------------------------------------------------------------------- heuristic
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def backward_steps(kind, wp, dirs, msteps, goal_cell, goal_steps):
     """``(ncp,)`` int64 exact number of steps from every padded cell to the goal (INF_STEPS: unreachable),
     with moves of ``msteps[d]`` steps and ``goal_steps`` steps from the goal cell's centre to the exact goal."""
@@ -401,8 +411,45 @@ def backward_steps(kind, wp, dirs, msteps, goal_cell, goal_steps):
     return dist
 
 
+@njit(cache=True, nogil=True)
+def backward_cost(kind, slope, wp, dirs, res, a2, inv_speed, scale, goal_cell, goal_cost):
+    """``(ncp,)`` float64 least cost (s, see :func:`astar_cost`) from every padded cell to the goal without turn
+    costs (INF: unreachable): an admissible, consistent heuristic of the terrain-weighted search. The slope
+    term is symmetric in u and v, so the backward search prices every move as the forward one."""
+    n = kind.size
+    dist = np.full(n, np.inf)
+    keys = np.empty(n * 8 + 1, dtype=np.float64)
+    subs = np.empty(n * 8 + 1, dtype=np.int64)
+    vals = np.empty(n * 8 + 1, dtype=np.int64)
+    dist[goal_cell] = goal_cost
+    size = _heap_push(keys, subs, vals, 0, goal_cost, goal_cell, goal_cell)
+    while size > 0:
+        du = keys[0]
+        u, size = _heap_pop(keys, subs, vals, size)
+        if du > dist[u]:
+            continue
+        for d in dirs:
+            v = _move_allowed(kind, wp, u, d)
+            if v < 0:
+                continue
+            nd = du + _move_cost(kind, slope, wp, u, d, NO_HEADING, res, a2, 0.0, inv_speed, scale)
+            if nd < dist[v]:
+                dist[v] = nd
+                size = _heap_push(keys, subs, vals, size, nd, v, v)
+    return dist
+
+
+@njit(cache=True, inline="always")
+def _move_cost(kind, slope, wp, u, d, h, res, a2, a3, inv_speed, scale):
+    """Cost (s) of the grid move from ``u`` in direction ``d`` entered with heading ``h``: the travel time at
+    cruise speed plus ``scale`` times f_pp's slope and turn terms of the same edge."""
+    length = res * (1.4142135623730951 if d & 1 else 1.0)
+    extra = edge_cost(kind, slope, wp, u, d, h, res, 1.0, 0.0, a2, a3)  # ρ: never added, u→v is allowed
+    return length * inv_speed + scale * extra
+
+
 # ---------------------------------------------------------------------------------------------- search
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def astar(
     kind, wp, dirs, msteps, ox, oy, res,
     start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
@@ -416,38 +463,80 @@ def astar(
     on FOUND, ``nodes`` and ``steps`` (int64) are the action end points from (start, 0) to (goal, arrival)
     and ``length`` the metres driven.
     """
+    status, nodes, steps, expansions, length, _ = astar_cost(
+        kind, wp, dirs, msteps, ox, oy, res,
+        start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
+        mode, res_arrays, res_params, max_expansions, max_arrival, k0,
+        False, _NO_SLOPE, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, _NO_COST,
+    )  # fmt: skip
+    return status, nodes, steps, expansions, length
+
+
+_NO_SLOPE = np.zeros(1)
+_NO_COST = np.zeros(1)
+
+
+@njit(cache=True, nogil=True)
+def astar_cost(
+    kind, wp, dirs, msteps, ox, oy, res,
+    start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
+    mode, res_arrays, res_params, max_expansions, max_arrival, k0,
+    weighted, slope, a2, a3, inv_speed, scale, tau, step_cost, hc,
+):  # fmt: skip
+    """:func:`astar`, and with ``weighted`` the terrain- and turn-weighted search of the module docstring:
+    the least-cost path (s) arriving by step ``max_arrival``.
+
+    Weighted arguments: ``slope`` ``(ncp,)`` the padded per-cell slope; ``a2``, ``a3`` f_pp's slope and turn
+    weights; ``inv_speed`` 1/v; ``scale`` 1/(α1·v); ``tau`` the step (s), the cost of a wait step and of a
+    lattice step of the virtual start/goal moves; ``step_cost`` a lower bound of the cost of any action per
+    lattice step (s); ``hc`` ``(ncp + 2,)`` the admissible cost-to-go of :func:`backward_cost`. ``h`` (steps)
+    stays the bound's time heuristic.
+
+    Returns ``(status, nodes, steps, expansions, length, cost)``: as :func:`astar`, and the path's cost (its
+    arrival step, or its weighted cost in s).
+    """
     ncp = kind.size
     nn = ncp + 2
+    nh = 9 if weighted and a3 != 0.0 else 1
     t_static = res_params[8]
     empty = np.zeros(0, dtype=np.int64)
     g_from = goal_free_from(mode, goal_node, gx, gy, ri, res_arrays, res_params)
     if g_from >= INF_STEPS:
-        return GOAL_NEVER_FREE, empty, empty, 0, 0.0
+        return GOAL_NEVER_FREE, empty, empty, 0, 0.0, 0.0
     if k0 > 0:
         x0, y0 = node_xy(start_node, ncp, wp, ox, oy, res, sx, sy, gx, gy)
         for s in range(k0):  # one step at a time: the MAPF test checks one step
             if not _action_free(mode, start_node, start_node, x0, y0, x0, y0, s, 1, ri, res_arrays, res_params):
-                return NO_PATH, empty, empty, 0, 0.0
+                return NO_PATH, empty, empty, 0, 0.0, 0.0
     cap = 1024
     nd_node = np.empty(cap, dtype=np.int64)
     nd_k = np.empty(cap, dtype=np.int64)
+    nd_g = np.empty(cap, dtype=np.float64)  # the cost: k (time search) or seconds (weighted)
+    nd_head = np.empty(cap, dtype=np.int64)  # heading of the last move (weighted, with turn costs)
     nd_par = np.empty(cap, dtype=np.int64)
     nd_moved = np.empty(cap, dtype=np.int64)  # steps spent moving: among equal arrivals, prefer waiting
     nd_closed = np.zeros(cap, dtype=np.uint8)
     skeys = np.full(2 * cap, EMPTY, dtype=np.int64)
     svals = np.empty(2 * cap, dtype=np.int64)
-    hkeys = np.empty(cap, dtype=np.int64)
+    hkeys = np.empty(cap, dtype=np.float64)  # exact for the time search's integer keys (f < 2^29 steps)
     hsubs = np.empty(cap, dtype=np.int64)
     hvals = np.empty(cap, dtype=np.int64)
     succ = np.empty(10, dtype=np.int64)
     succ_m = np.empty(10, dtype=np.int64)
+    succ_d = np.empty(10, dtype=np.int64)  # the grid direction of a move, -1 for a wait or a virtual move
     n_nodes = 1
     nd_node[0] = start_node
     nd_k[0] = k0
+    nd_g[0] = k0 * tau if weighted else np.float64(k0)  # an initial wait costs its time
+    nd_head[0] = NO_HEADING
     nd_par[0] = -1
     nd_moved[0] = 0
-    hput(skeys, svals, min(k0, t_static) * nn + start_node, 0)
-    hsize = _heap_push(hkeys, hsubs, hvals, 0, _key(k0 + max(h[start_node], g_from - k0), k0), start_node, 0)
+    hput(skeys, svals, (min(k0, t_static) * nn + start_node) * nh + (NO_HEADING if nh > 1 else 0), 0)
+    if weighted:
+        key0 = nd_g[0] + max(hc[start_node], (g_from - k0) * step_cost)
+    else:
+        key0 = np.float64(_key(k0 + max(h[start_node], g_from - k0), k0))
+    hsize = _heap_push(hkeys, hsubs, hvals, 0, key0, start_node, 0)
     expansions = 0
     while hsize > 0:
         x, hsize = _heap_pop(hkeys, hsubs, hvals, hsize)
@@ -455,7 +544,8 @@ def astar(
             continue
         u = nd_node[x]
         k = nd_k[x]
-        if hget(skeys, svals, min(k, t_static) * nn + u) != x:
+        hu = nd_head[x] if nh > 1 else 0
+        if hget(skeys, svals, (min(k, t_static) * nn + u) * nh + hu) != x:
             continue
         nd_closed[x] = 1
         if u == goal_node and k >= g_from:
@@ -481,19 +571,21 @@ def astar(
                 qx, qy = node_xy(nodes[i], ncp, wp, ox, oy, res, sx, sy, gx, gy)
                 length += math.sqrt((qx - px) ** 2 + (qy - py) ** 2)
                 px, py = qx, qy
-            return FOUND, nodes, steps, expansions, length
+            return FOUND, nodes, steps, expansions, length, nd_g[x]
         if expansions >= max_expansions:
-            return LIMIT, empty, empty, expansions, 0.0
+            return LIMIT, empty, empty, expansions, 0.0, 0.0
         expansions += 1
         # Successors: wait, then the moves.
         ns = 0
         if u != ncp + 1:
             succ[ns] = u
             succ_m[ns] = 1
+            succ_d[ns] = -1
             ns += 1
         if u == ncp:
             succ[ns] = start_cell
             succ_m[ns] = start_steps
+            succ_d[ns] = -1
             ns += 1
         elif u < ncp:
             for d in dirs:
@@ -501,10 +593,12 @@ def astar(
                 if v >= 0:
                     succ[ns] = v
                     succ_m[ns] = msteps[d]
+                    succ_d[ns] = d
                     ns += 1
             if u == goal_cell and goal_node == ncp + 1 and k + goal_steps >= g_from:
                 succ[ns] = ncp + 1
                 succ_m[ns] = goal_steps
+                succ_d[ns] = -1
                 ns += 1
         ux, uy = node_xy(u, ncp, wp, ox, oy, res, sx, sy, gx, gy)
         for a in range(ns):
@@ -515,10 +609,23 @@ def astar(
             f = k2 + max(h[v], g_from - k2)  # it cannot finish before its goal is free: still consistent
             if f > max_arrival:
                 continue
-            key = min(k2, t_static) * nn + v
+            d = succ_d[a]
+            if weighted:
+                if d >= 0:
+                    g2 = nd_g[x] + _move_cost(kind, slope, wp, u, d, nd_head[x], res, a2, a3, inv_speed, scale)
+                    head2 = d
+                else:
+                    g2 = nd_g[x] + succ_m[a] * tau
+                    head2 = nd_head[x]
+                fkey = g2 + max(hc[v], (g_from - k2) * step_cost)
+            else:
+                g2 = np.float64(k2)
+                head2 = NO_HEADING
+                fkey = np.float64(_key(f, k2))
+            key = (min(k2, t_static) * nn + v) * nh + (head2 if nh > 1 else 0)
             old = hget(skeys, svals, key)
             moved = nd_moved[x] + (0 if v == u else succ_m[a])
-            if old >= 0 and (nd_k[old] < k2 or (nd_k[old] == k2 and (nd_moved[old] <= moved or nd_closed[old]))):
+            if old >= 0 and (nd_g[old] < g2 or (nd_g[old] == g2 and (nd_moved[old] <= moved or nd_closed[old]))):
                 continue
             vx, vy = node_xy(v, ncp, wp, ox, oy, res, sx, sy, gx, gy)
             if not _action_free(mode, u, v, ux, uy, vx, vy, k, succ_m[a], ri, res_arrays, res_params):
@@ -527,6 +634,8 @@ def astar(
                 cap *= 2
                 nd_node = _grow(nd_node, cap)
                 nd_k = _grow(nd_k, cap)
+                nd_g = _grow(nd_g, cap)
+                nd_head = _grow(nd_head, cap)
                 nd_par = _grow(nd_par, cap)
                 nd_moved = _grow(nd_moved, cap)
                 nd_closed = _grow(nd_closed, cap)
@@ -539,15 +648,17 @@ def astar(
             n_nodes += 1
             nd_node[y] = v
             nd_k[y] = k2
+            nd_g[y] = g2
+            nd_head[y] = head2
             nd_par[y] = x
             nd_moved[y] = moved
             hput(skeys, svals, key, y)
             # then fewer steps spent moving (among equal arrivals, prefer waiting), then the node: a total order
-            hsize = _heap_push(hkeys, hsubs, hvals, hsize, _key(f, k2), moved * nn + v, y)
-    return NO_PATH, empty, empty, expansions, 0.0
+            hsize = _heap_push(hkeys, hsubs, hvals, hsize, fkey, moved * nn + v, y)
+    return NO_PATH, empty, empty, expansions, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def expand_path(nodes, steps, ncp, wp, ox, oy, res, sx, sy, gx, gy):
     """Positions ``(K+1, 2)`` and nodes ``(K+1,)`` at every lattice step of a path of action end points."""
     K = steps[steps.size - 1]

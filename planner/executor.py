@@ -15,7 +15,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, Protocol, TypeVar, runtime_checkable
 
-__all__ = ["Executor", "ProcessExecutor", "SerialExecutor", "default_workers"]
+__all__ = ["Executor", "ProcessExecutor", "SerialExecutor", "default_workers", "is_warm"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -33,6 +33,12 @@ class Executor(Protocol):
 
     @property
     def workers(self) -> int: ...
+
+
+def is_warm(executor: Executor) -> bool:
+    """Whether the executor's workers have the compiled planners loaded (``warm`` attribute; default False), so
+    that shipping a whole planning run there costs no loading (``auto``'s members)."""
+    return bool(getattr(executor, "warm", False))
 
 
 class SerialExecutor:
@@ -68,6 +74,15 @@ class ProcessExecutor:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self._ctx = mp.get_context(start_method)
         self._pool: cf.ProcessPoolExecutor | None = None
+        #: the workers have the compiled planners loaded (:func:`planner.warmup.warm_executor` sets it)
+        self.warm = False
+
+    def run_in_every_worker(self, fn: Callable[[int], Any]) -> None:
+        """Call ``fn(k)`` once in each worker (in this process with one worker): e.g. to load compiled code."""
+        if self._workers > 1:
+            list(self._ensure_pool().map(fn, range(self._workers)))
+        else:
+            fn(0)
 
     @property
     def workers(self) -> int:
@@ -105,6 +120,7 @@ class ProcessExecutor:
         if self._pool is not None:
             self._pool.shutdown(wait=wait, cancel_futures=True)
             self._pool = None
+            self.warm = False
 
     def __enter__(self) -> ProcessExecutor:
         return self

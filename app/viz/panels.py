@@ -23,6 +23,7 @@ import numpy as np
 import viser
 
 from planner import FleetplanError, Scenario, ScenarioError, Weights
+from planner.auto import AutoDiagnostics
 
 from .layers import ADDED_RGB, CONFLICT_RGB, CURVE_RGB, DISCOVERED_RGB, HIDDEN_RGB, OBSTACLE_RGB, StateColors
 from .library import Entry, ScenarioLibrary
@@ -435,8 +436,8 @@ class Panels:
                     f"t = {seg.t0 + m.makespan:.2f} s); *Replan from t = 0* for the whole run"
                 )
             auto = r.diagnostics.get("auto") if r.diagnostics else None
-            if isinstance(auto, dict) and auto.get("why"):
-                text += f"  \n*auto chose {auto.get('ran', r.method)}: {_escape(str(auto['why']))}*"
+            if isinstance(auto, AutoDiagnostics):
+                text += f"  \n*auto chose {auto.ran or r.method}: {_escape(auto.why)}*"
         else:
             text = f"**{r.method}**: {r.status.value}  \n{_escape(r.reason or '')}"
         self.metrics.content = text

@@ -219,7 +219,7 @@ def test_timeout_when_the_deadline_has_passed():
     ctx = SolveContext()
     ctx.started, ctx.deadline = time.monotonic(), time.monotonic() - 1.0
     r = prioritized_solve(s, time_limit_s=1.0, seed=0, context=ctx)
-    assert r.status is Status.TIMEOUT and "0 of 2 robots" in r.reason
+    assert r.status is Status.TIMEOUT and r.reason.startswith("time limit reached before the first robot was planned")
 
 
 # ---------------------------------------------------------------------------------------------- properties
