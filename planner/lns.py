@@ -262,7 +262,7 @@ class LNSSearch:
     def _set(self, i: int, path: LatticePath) -> None:
         self.paths[i] = path
         pos, at = self.p._expand(i, path)
-        r = self.p._robots[i]
+        r = self.p._lattice_robot(i)
         at = at.copy()
         at[at == self.p._ncp] = r.start_cell
         at[at == self.p._ncp + 1] = r.goal_cell
@@ -293,7 +293,7 @@ class LNSSearch:
         return np.flatnonzero(mask).astype(np.int64)
 
     def _search_args(self, i: int) -> tuple:
-        p, r = self.p, self.p._robots[i]
+        p, r = self.p, self.p._lattice_robot(i)
         ox, oy, res = p._origin
         return (
             p._kind(r.clearance), p._wp, p._dirs, r.msteps, ox, oy, res, r.start_node, r.start_cell, r.start_steps,
@@ -368,17 +368,18 @@ class LNSSearch:
         return self._fill([a], self._robots_at(self.store.cells[o : o + K + 1]))
 
     def _intersection_cells(self) -> npt.NDArray[np.int64]:
-        if self._intersections is None:
-            kind = self.p._kind(self.p._robots[0].clearance)
+        cells = self._intersections
+        if cells is None:
+            kind = self.p._kind(self.p._lattice_robot(0).clearance)
             free = np.flatnonzero(kind == FREE)
             wp = self.p._wp
             deg = sum((kind[free + d] == FREE).astype(int) for d in (1, -1, wp, -wp))
-            self._intersections = free[deg >= 3] if (deg >= 3).any() else free
-        return self._intersections
+            cells = self._intersections = free[deg >= 3] if (deg >= 3).any() else free
+        return cells
 
     def _intersection_based(self) -> list[int]:
         cells = self._intersection_cells()
-        kind = self.p._kind(self.p._robots[0].clearance)
+        kind = self.p._kind(self.p._lattice_robot(0).clearance)
         wp = self.p._wp
         start = int(cells[int(self.rng.integers(len(cells)))])
         ptr, rob = self._visit_index()
@@ -493,7 +494,7 @@ class LNSSearch:
         st = self.store
         o, K = int(st.toff[i]), int(st.tK[i])
         pos = st.tpos[o : o + K + 1]
-        hits = lcore.robot_hits(mode, i, pos, self.p._robots[i].radius, self.soft.arrays(st), self.soft.params())
+        hits = lcore.robot_hits(mode, i, pos, self.p._lattice_robot(i).radius, self.soft.arrays(st), self.soft.params())
         return {int(j) for j in np.unique(hits)}
 
     def _graph(self) -> dict[int, set[int]]:
@@ -610,7 +611,7 @@ def lattice_paths(planner: PrioritizedPlanner, plan: PlanResult) -> list[Lattice
         rc = g.world_to_cell(xy)
         nodes = padded_index(rc[:, 0], rc[:, 1], planner._wp)
         off = np.hypot(*(xy - g.cell_center(rc)).T)
-        r = planner._robots[i]
+        r = planner._lattice_robot(i)
         for k in np.flatnonzero(off > 1e-6 * g.resolution):
             if r.start_node == planner._ncp and np.allclose(xy[k], r.start, atol=1e-9):
                 nodes[k] = planner._ncp
@@ -762,7 +763,7 @@ def solve(
             first = first_planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
         paths = lattice_paths(planner, first) if first.solved else None
         diag["initial_status"] = first.status.value
-        if first.solved:
+        if first.solved and first.metrics is not None:
             diag["first_sum_of_costs"] = first.metrics.sum_of_costs
             diag["initial_first_solution_s"] = first.diagnostics.get("first_solution_s")
         if first.solved and paths is None and has_first_solution_mode(first_planner) and ctx.time_left() > 0:
