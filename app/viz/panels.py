@@ -460,7 +460,7 @@ class Panels:
         traj = None
         if seg.result is not None and seg.result.solved:
             traj = next((tr for tr in seg.result.trajectories if tr.robot_id == rid), None)
-        if traj is not None:
+        if traj is not None and seg.result is not None:
             xy = traj.xy
             length = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
             idle = max(0.0, traj.arrival_time - length / robot.speed)
