@@ -51,8 +51,9 @@ def test_an_app_without_a_service_starts_and_stops_its_own(settings):
     app = create_app(settings.model_copy(update={"workers": 1}))
     with TestClient(app) as client:
         assert client.get("/api/health").json()["workers"] == 1
-        assert client.post("/api/plan", json=TINY_SCENARIO).json()["status"] == "solved"
         service = app.state.service
+        assert service.wait_ready(timeout=300)  # the worker loads every compiled planner first (503 until then)
+        assert client.post("/api/plan", json=TINY_SCENARIO).json()["status"] == "solved"
     assert service.load["workers"] == 0  # stopped: its pool is closed
 
 
