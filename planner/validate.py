@@ -18,7 +18,6 @@ from collections.abc import Collection, Sequence
 
 import numpy as np
 
-from . import _validate_core as core
 from .errors import PlanViolation
 from .geometry import closest_approach, segment_clearance, segment_lengths
 from .result import PlanResult, Trajectory
@@ -230,6 +229,9 @@ def _check_pairs(scenario: Scenario, trajs: list[Trajectory], mask: np.ndarray |
     return out
 
 
+_SMALL_FLEET = 48  # robots up to which the broad phase tests every pair in numpy
+
+
 def _window_boxes(pos: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per window of :data:`_WINDOW` intervals and robot, the low and high corners ``(W, N, 2)`` of a box
     holding its disc over the whole window (a robot moves linearly between samples)."""
@@ -247,7 +249,19 @@ def _window_boxes(pos: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.nd
 
 def _candidates(lo: np.ndarray, hi: np.ndarray, active: np.ndarray) -> np.ndarray:
     """``(C, 3)`` candidate (i, j, window) rows, i < j, sorted; a pair whose boxes do not overlap in a window
-    cannot touch in it."""
+    cannot touch in it. Small fleets test every pair in numpy (so ``fleetplan validate`` of a small plan loads no
+    compiled code); larger ones sort and sweep in :mod:`planner._validate_core`."""
+    n = lo.shape[1]
+    if n <= _SMALL_FLEET:
+        ii, jj = np.triu_indices(n, k=1)
+        keep = active[ii] | active[jj]
+        ii, jj = ii[keep], jj[keep]
+        touch = np.all((lo[:, jj] <= hi[:, ii]) & (lo[:, ii] <= hi[:, jj]), axis=-1)  # (W, P)
+        w, p = np.nonzero(touch)
+        cand = np.stack([ii[p], jj[p], w], axis=1).astype(np.int64)
+        return cand[np.lexsort((cand[:, 2], cand[:, 1], cand[:, 0]))]
+    from . import _validate_core as core
+
     buf = np.empty((max(1024, 8 * lo.shape[0] * lo.shape[1]), 3), dtype=np.int64)
     c = core.candidate_windows(lo, hi, active, buf)
     if c > len(buf):
