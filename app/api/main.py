@@ -119,6 +119,8 @@ def create_app(
             {"name": "methods", "description": "the planning methods"},
             {"name": "health", "description": "liveness and load"},
         ],
+        # the body cap answers any route before the route runs (app/api/limits.py)
+        responses={413: {"description": "the request body is larger than the server's max_body_bytes"}},
     )
     install_handlers(app)
     for module in (health, methods, maps, plan, plans, repairs, scenarios):

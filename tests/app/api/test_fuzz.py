@@ -20,7 +20,14 @@ from app.api import create_app
 from .conftest import idle, live_server
 
 CASES = 600
-CONFIG = {"checks": {"positive_data_acceptance": {"enabled": False}}}
+# an invalid request may also be refused by the body cap (413) before it is parsed: a rejection too
+REJECTED = [400, 401, 403, 404, 405, 406, 409, 413, 415, 422, 428, 429]
+CONFIG = {
+    "checks": {
+        "positive_data_acceptance": {"enabled": False},
+        "negative_data_rejection": {"expected-statuses": REJECTED},
+    }
+}
 
 
 def test_fuzzing_the_openapi_schema_finds_no_server_error(settings, service):
