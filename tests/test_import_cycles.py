@@ -26,11 +26,16 @@ def module_names(package: str) -> dict[str, Path]:
 
 
 def imports_of(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
-    """The modules of ``modules`` that ``name`` imports. ``from pkg import sub`` depends on ``pkg.sub`` only
-    (importing a package's submodule runs the package's ``__init__`` anyway, that is no circle)."""
+    """The modules of ``modules`` that ``name`` imports at run time (not under ``if TYPE_CHECKING:``).
+    ``from pkg import sub`` depends on ``pkg.sub`` only (importing a package's submodule runs the package's
+    ``__init__`` anyway, that is no circle)."""
     package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
     deps: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for block in list(ast.walk(tree)):  # imports for type checkers only never run: no circle at import time
+        if isinstance(block, ast.If) and ast.unparse(block.test) in {"TYPE_CHECKING", "typing.TYPE_CHECKING"}:
+            block.body = []
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             deps.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
