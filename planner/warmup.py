@@ -58,7 +58,29 @@ def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None =
         prioritized.warm_up()
     if "coordination" in names or "auto" in names:
         search.warm_up()
+    if registry is None and methods is None:
+        _warm_repair_and_validation()
     return time.perf_counter() - t0
+
+
+def repair_case() -> Scenario:
+    """A corridor with one bay: prioritized planning fails in both orders, so ``lns`` from ``prioritized``
+    runs its collision-tolerant repair (the soft space-time search a fleet-scale repair uses)."""
+    grid = grid_from_rows(["@@@@@@@", "@@@.@@@", "@.....@", "@@@@@@@"])
+    robots = (Robot("a", (1.5, 2.5), (4.5, 2.5), 0.35), Robot("b", (5.5, 2.5), (2.5, 2.5), 0.35))
+    return Scenario("warm-up-repair", grid, robots, safety_margin=0.0, connectivity=4)
+
+
+def _warm_repair_and_validation() -> None:
+    """The kernels no tiny plan reaches: LNS2's soft search (a repair) and the validator's compiled broad phase
+    (more than ``validate._SMALL_FLEET`` robots)."""
+    import numpy as np
+
+    from . import _validate_core, lns
+
+    lns.solve(repair_case(), time_limit_s=5.0, seed=0, initial="prioritized")
+    lo = np.zeros((1, 2, 2))
+    _validate_core.candidate_windows(lo, lo + 1.0, np.ones(2, dtype=np.bool_), np.empty((4, 3), dtype=np.int64))
 
 
 def _warm_worker(_: int) -> None:

@@ -20,3 +20,56 @@ def test_the_warm_up_cases_make_every_method_search():
 
 def test_warm_up_reports_its_time_and_takes_a_method_list():
     assert warm_up(methods=["independent"]) >= 0.0
+
+
+_PROBE = """
+import importlib, json, pkgutil, sys
+import numpy as np
+import planner
+from numba.core.registry import CPUDispatcher
+
+def loaded():
+    out = set()
+    for m in pkgutil.walk_packages(planner.__path__, "planner."):
+        for name, obj in vars(importlib.import_module(m.name)).items():
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == m.name and obj.signatures:
+                out.add(m.name + "." + name)
+    return out
+
+from planner.warmup import warm_up
+warm_up()
+before = loaded()
+from planner import lns, load_scenario, solve, validate_plan
+from planner.events import BlockCells
+from planner.replan import repair
+from planner.warmup import repair_case
+
+lns.solve(repair_case(), time_limit_s=10.0, seed=1, initial="prioritized")
+s = load_scenario(sys.argv[1])
+for method in ("lacam", "lns", "prioritized"):
+    p = solve(s, method=method, time_limit_s=4.0)
+    if p.solved:
+        validate_plan(s, p)
+        far = max(p.trajectories, key=lambda tr: tr.arrival_time)  # block a cell on its way, far from all
+        x, y = far.xy[len(far.xy) * 3 // 4]
+        cell = s.grid.world_to_cell(np.array([x, y]))
+        repair(s, p, 1.0, [BlockCells((tuple(int(c) for c in cell),))], time_limit_s=10.0)
+print(json.dumps(sorted(loaded() - before)))
+"""
+
+
+def test_after_the_warm_up_real_work_loads_no_other_kernel():
+    """A kernel the warm-up misses compiles inside the first real plan's time limit on a fresh install (a
+    repair from prioritized once timed out so in CI). A fresh process: kernels loaded by earlier tests hide
+    nothing. Kernels reached only through other compiled code load with their caller, so entry points count."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run(
+        [sys.executable, "-c", _PROBE, str(root / "static_maps" / "warehouse-fleet.json")],
+        cwd=root, capture_output=True, text=True, timeout=600, check=True,
+    )  # fmt: skip
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
