@@ -13,8 +13,9 @@ to a successor configuration. Because every combination of constraints is eventu
 successor of every explored configuration is eventually generated: when the stack empties without reaching
 the goal configuration, none is reachable (a proof of infeasibility). LaCAM* keeps searching after the first
 solution: known configurations are linked as neighbours, their costs g (sum over steps of agents not resting
-at their goals) are relaxed Dijkstra-style on every rediscovery, and nodes with g + h >= the incumbent's cost
-are pruned; the search is then eventually optimal for that cost.
+at their goals, or on terrain of their moves' weighted costs, :func:`step_cost`) are relaxed Dijkstra-style
+on every rediscovery, and nodes with g + h >= the incumbent's cost are pruned; the search is then eventually
+optimal for that cost.
 
 PIBT here has LaCAM3's swap emulation (a pusher that must pass a puller in a corridor pulls it instead), and
 PIBT_NUM randomised runs per low-level node keep the successor of least g + h.
@@ -137,22 +138,45 @@ def rehash(tab_size, hhash, n_nodes):
     return tab
 
 
+@njit(cache=True, inline="always")
+def step_cost(u, v, goal, nbr, deg, wt):
+    """The cost of one agent's step u → v: 0 resting at its goal; else 1 (the time search: ``wt`` None), or on
+    terrain (``wt`` = (cost-to-go ``(N, V)``, ``wcost`` ``(V, D)`` per move, ``wait``)) the move's ``wcost``, or
+    ``wait`` for staying. ``wt is None`` is decided when numba compiles: the time search pays nothing for it."""
+    if u == goal and v == goal:
+        return np.int64(0)
+    if wt is None:
+        return np.int64(1)
+    wcost, wait = wt[1], wt[2]
+    if u == v:
+        return np.int64(wait)
+    for k in range(deg[u]):
+        if nbr[u, k] == v:
+            return np.int64(wcost[u, k])
+    return np.int64(wait)  # pragma: no cover - configurations only link neighbours
+
+
 @njit(cache=True)
-def edge_cost(hC, a, N, q, goals):
-    """Agents not resting at their goals on the step from node ``a`` to configuration ``q``."""
-    c = 0
+def edge_cost(hC, a, N, q, goals, nbr, deg, wt):
+    """The cost g of the step from node ``a`` to configuration ``q``: its agents' :func:`step_cost`."""
+    c = np.int64(0)
     base = a * N
     for i in range(N):
-        if hC[base + i] != goals[i] or q[i] != goals[i]:
-            c += 1
+        c += step_cost(hC[base + i], q[i], goals[i], nbr, deg, wt)
     return c
 
 
 @njit(cache=True)
-def heuristic(dist, q):
-    h = 0
-    for i in range(q.size):
-        h += dist[i, q[i]]
+def heuristic(dist, wt, q):
+    """h: the agents' distances (time search) or weighted costs-to-go, summed."""
+    h = np.int64(0)
+    if wt is None:
+        for i in range(q.size):
+            h += dist[i, q[i]]
+    else:
+        cost = wt[0]
+        for i in range(q.size):
+            h += cost[i, q[i]]
     return h
 
 
@@ -214,7 +238,7 @@ def _add_edge(a, b, hnb, eto, enext, cnt):
 
 
 # ---------------------------------------------------------------------------------------------- PIBT
-# gr = (nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap): the problem
+# gr = (nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt): the problem
 # ws = (qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark)
 # The hot functions take these arrays one by one: unpacking a tuple in every call costs more than the work.
 BMAX = 16  # unassigned robots one disc move may have to push away
@@ -284,23 +308,46 @@ def _swap_agent(i, nbr, deg, dist, goals, qf, qto, occ_now, cand):
     return NIL
 
 
+@njit(cache=True)
+def _weighted_candidates(i, v, base, m, nbr, deg, wt, cand, keys, rng):
+    """Agent i's candidates at v and their keys on terrain (see :func:`_init_agent`), staying last; returns
+    the index of staying. Not inlined: the time search's PIBT stays as lean as without terrain."""
+    cost, wcost, wait = wt
+    n = 0
+    for k in range(deg[v]):
+        if (m >> k) & 1:
+            u = nbr[v, k]
+            cand[base + n] = u
+            keys[n] = wcost[v, k] + cost[i, u] + _rand(rng)
+            n += 1
+    cand[base + n] = v
+    keys[n] = wait + cost[i, v] + _rand(rng)
+    return n
+
+
 @njit(cache=True, inline="always")
-def _init_agent(i, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng, flg_swap):
+def _init_agent(
+    i, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng, flg_swap
+):
     """Agent i's candidate next vertices: the neighbours it may enter and its own, nearest to its goal first
-    (ties at random); reversed when a swap must be emulated."""
+    (ties at random); reversed when a swap must be emulated. Weighted (``wt``, see :func:`step_cost`): a move's
+    key is its cost plus the cost-to-go from where it leads, staying's the wait cost plus the cost-to-go."""
     D1 = nbr.shape[1] + 1
     v = qf[i]
     base = i * D1
     n = 0
     m = emask[group[i], v]
-    for k in range(deg[v]):
-        if (m >> k) & 1:
-            u = nbr[v, k]
-            cand[base + n] = u
-            keys[n] = dist[i, u] + _rand(rng)
-            n += 1
-    cand[base + n] = v
-    keys[n] = dist[i, v] + _rand(rng)
+    if wt is not None:  # a compile-time branch: None compiles the time search alone
+        n = _weighted_candidates(i, v, base, m, nbr, deg, wt, cand, keys, rng)
+    else:
+        for k in range(deg[v]):
+            if (m >> k) & 1:
+                u = nbr[v, k]
+                cand[base + n] = u
+                keys[n] = dist[i, u] + _rand(rng)
+                n += 1
+        cand[base + n] = v
+        keys[n] = dist[i, v] + _rand(rng)
     n += 1
     for a in range(1, n):  # insertion sort, n <= 9
         kv, cv = keys[a], cand[base + a]
@@ -342,8 +389,8 @@ def _reserve(u, i, occ_next, touched, nt):
 
 
 @njit(cache=True)
-def _pibt_mapf(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt, cand, ncand, kidx,
-               swp, stack, keys, rng, flg_swap):  # fmt: skip
+def _pibt_mapf(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt, cand, ncand,
+               kidx, swp, stack, keys, rng, flg_swap):  # fmt: skip
     """PIBT (priority inheritance with backtracking) under vertex and swap conflicts for every agent not yet in
     ``qto``, in ``order``, without recursion (an explicit stack). Returns (success, number of touched vertices).
     One function for the whole loop: a call per agent with this many arrays would cost more than its work."""
@@ -352,7 +399,7 @@ def _pibt_mapf(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ
         i0 = order[k0]
         if qto[i0] != NIL:
             continue
-        _init_agent(i0, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng,
+        _init_agent(i0, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng,
                     flg_swap)  # fmt: skip
         sp = 1
         stack[0] = i0
@@ -377,8 +424,8 @@ def _pibt_mapf(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ
                     nt = _reserve(u, i, occ_next, touched, nt)
                     qto[i] = u
                     if j != NIL and u != qf[i] and qto[j] == NIL:
-                        _init_agent(j, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp,
-                                    keys, rng, flg_swap)  # fmt: skip
+                        _init_agent(j, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx,
+                                    swp, keys, rng, flg_swap)  # fmt: skip
                         stack[sp] = j
                         sp += 1
                         pushed = True
@@ -443,8 +490,8 @@ def _disc_check(i, u, qf, qto, occ_now, blk, vx, vy, rad, woff, margin):
 
 
 @njit(cache=True)
-def _pibt_disc(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack, keys, rng,
-               blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, trail, mark):  # fmt: skip
+def _pibt_disc(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack, keys,
+               rng, blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, trail, mark):  # fmt: skip
     """PIBT for disc robots (every agent not yet in ``qto``, in ``order``): a move is checked against every
     assigned robot's move by exact geometry, and every unassigned robot that could not stay put beside it
     inherits the priority, in turn. A move may push several robots, so a candidate whose pushed robots cannot
@@ -457,7 +504,7 @@ def _pibt_disc(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, can
         i0 = order[k0]
         if qto[i0] != NIL:
             continue
-        _init_agent(i0, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng,
+        _init_agent(i0, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng,
                     flg_swap)  # fmt: skip
         sp = 1
         stack[0] = i0
@@ -499,7 +546,7 @@ def _pibt_disc(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, can
                 if qto[j] != NIL:  # planned meanwhile, against this move
                     bcur[i] += 1
                     continue
-                _init_agent(j, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys,
+                _init_agent(j, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys,
                             rng, flg_swap)  # fmt: skip
                 stack[sp] = j
                 sp += 1
@@ -543,16 +590,16 @@ def _valid(mode, qf, qto, occ_now, occ_next, vx, vy, rad, woff, margin):
 
 
 @njit(cache=True)
-def _configure(order, mode, flg_swap, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt,
+def _configure(order, mode, flg_swap, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt,
                cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, mark):  # fmt: skip
     """PIBT for every agent not yet in ``qto``, in ``order``, then the independent check; occ_next is cleared.
     Returns 0 when qto is a collision-free successor of qf, 1 when PIBT failed, 2 when its result was not
     collision-free (a bug the check caught)."""
     if mode == 0:
-        ok, nt = _pibt_mapf(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt, cand,
-                            ncand, kidx, swp, stack, keys, rng, flg_swap)  # fmt: skip
+        ok, nt = _pibt_mapf(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt,
+                            cand, ncand, kidx, swp, stack, keys, rng, flg_swap)  # fmt: skip
     else:
-        ok = _pibt_disc(order, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack,
+        ok = _pibt_disc(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack,
                         keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, touched, mark)  # fmt: skip
     code = 1
     if ok:
@@ -566,7 +613,7 @@ def _configure(order, mode, flg_swap, nbr, deg, dist, goals, emask, group, qf, q
 def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
     """Successor configuration of node H under the constraints of low-level node L: the best (least
     edge cost + h) of ``pibt_num`` randomised PIBT runs, written to ``best``. False when every run failed."""
-    nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap = gr
+    nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt = gr
     qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark = ws
     N = goals.size
     base = H * N
@@ -595,9 +642,9 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
             qto[a] = w
             ln = lpar[ln]
         if ok:
-            code = _configure(order, mode, flg_swap, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next,
-                              touched, nt, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff,
-                              margin, mark)  # fmt: skip
+            code = _configure(order, mode, flg_swap, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now,
+                              occ_next, touched, nt, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy,
+                              rad, woff, margin, mark)  # fmt: skip
             ok = code == 0
             if code == 2:
                 cnt[C_INVALID] += 1
@@ -605,11 +652,14 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
             for k in range(nt):
                 occ_next[touched[k]] = NIL
         if ok:
-            f = np.int64(0)
-            for i in range(N):
-                if qf[i] != goals[i] or qto[i] != goals[i]:
-                    f += 1
-                f += dist[i, qto[i]]
+            if wt is not None:
+                f = edge_cost(qf, 0, N, qto, goals, nbr, deg, wt) + heuristic(dist, wt, qto)
+            else:  # the time search, fused
+                f = np.int64(0)
+                for i in range(N):
+                    if qf[i] != goals[i] or qto[i] != goals[i]:
+                        f += 1
+                    f += dist[i, qto[i]]
             if best_f < 0 or f < best_f:
                 best_f = f
                 best[:] = qto
@@ -621,7 +671,7 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
 # ---------------------------------------------------------------------------------------------- search
 # tree = (hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, eto, enext, lpar, lag, lvx, ldep, lnext, tab, opn, rq, inq)
 @njit(cache=True)
-def _rewrite(a, b, hC, hpar, hg, hh, hnb, eto, enext, opn, rq, inq, goals, cnt):
+def _rewrite(a, b, hC, hpar, hg, hh, hnb, eto, enext, opn, rq, inq, goals, cnt, nbr, deg, wt):
     """Link a → b and relax the costs g from a (Dijkstra with a FIFO, label-correcting); nodes that may now
     beat the incumbent go back on the stack."""
     N = goals.size
@@ -640,10 +690,9 @@ def _rewrite(a, b, hC, hpar, hg, hh, hnb, eto, enext, opn, rq, inq, goals, cnt):
         while e != NIL:
             y = eto[e]
             e = enext[e]
-            c = 0
+            c = np.int64(0)
             for i in range(N):
-                if hC[x * N + i] != goals[i] or hC[y * N + i] != goals[i]:
-                    c += 1
+                c += step_cost(hC[x * N + i], hC[y * N + i], goals[i], nbr, deg, wt)
             gv = hg[x] + c
             if gv < hg[y]:
                 hg[y] = gv
@@ -700,7 +749,7 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
     EXHAUSTED (the stack is empty: with a solution it is optimal for the cost g, without one there is none,
     unless ``cnt[C_SKIPPED]`` > 0 says configurations were dropped for lack of memory)."""
     hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, eto, enext, lpar, lag, lvx, ldep, lnext, tab, opn, rq, inq = tree
-    nbr, deg, dist, goals, emask, group = gr[0], gr[1], gr[2], gr[3], gr[4], gr[5]
+    nbr, deg, dist, goals, emask, group, wt = gr[0], gr[1], gr[2], gr[3], gr[4], gr[5], gr[13]
     best, stack = ws[2], ws[10]
     N = goals.size
     D1 = nbr.shape[1] + 1
@@ -745,7 +794,7 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
         h = config_hash(best)
         found, slot = _find(tab, hhash, hC, N, best, h)
         if found != NIL:
-            _rewrite(H, found, hC, hpar, hg, hh, hnb, eto, enext, opn, rq, inq, goals, cnt)
+            _rewrite(H, found, hC, hpar, hg, hh, hnb, eto, enext, opn, rq, inq, goals, cnt, nbr, deg, wt)
             if cnt[C_NOPEN] < opn.size:
                 opn[cnt[C_NOPEN]] = found if _rand(rng) >= p_restart else 0
                 cnt[C_NOPEN] += 1
@@ -753,9 +802,9 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
             if cnt[C_NH] >= hcap:  # the table is at its memory bound: the search is no longer complete
                 cnt[C_SKIPPED] += 1
                 continue
-            g = hg[H] + edge_cost(hC, H, N, best, goals)
-            n = new_node(best, H, g, heuristic(dist, best), hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, lag, lvx,
-                         ldep, lnext, cnt, dist)  # fmt: skip
+            g = hg[H] + edge_cost(hC, H, N, best, goals, nbr, deg, wt)
+            n = new_node(best, H, g, heuristic(dist, wt, best), hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, lag,
+                         lvx, ldep, lnext, cnt, dist)  # fmt: skip
             tab[slot] = n
             _add_edge(H, n, hnb, eto, enext, cnt)
             opn[cnt[C_NOPEN]] = n
@@ -767,14 +816,14 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
 def pibt_step(q, order, gr, ws, rng):
     """One step of PIBT alone (no search) from configuration ``q`` in agent ``order``; the next
     configuration is left in ``ws[1]``. False when PIBT fails or its result is not collision-free."""
-    nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap = gr
+    nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt = gr
     qf, qto, _, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark = ws
     N = q.size
     for i in range(N):
         qf[i] = q[i]
         occ_now[q[i]] = i
     qto[:] = NIL
-    code = _configure(order, mode, flg_swap, nbr, deg, dist, goals, emask, group, qf, qto, occ_now, occ_next,
+    code = _configure(order, mode, flg_swap, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, occ_next,
                       touched, 0, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff,
                       margin, mark)  # fmt: skip
     for i in range(N):

@@ -18,6 +18,12 @@ Two collision models, chosen like the space-time planner's (:func:`planner.prior
   goals off their cell centres are reached by one synchronous step at the beginning and end, checked the same
   way. Exhausting this search proves only that no synchronous plan exists (``unsolved``). See docs/lacam.md.
 
+Terrain (α2 > 0 on a map with slopes): the cost g prices each robot's move like the space-time planner's
+weighted search, f_pp of the edge (α1·d + α2·s, no turn term: a configuration has no headings) over α1·v_min,
+in seconds, and a wait one step's time; h is the exact weighted cost-to-go (Dijkstra on the same moves) and
+PIBT tries the moves of least cost plus cost-to-go first. A lone robot then drives D* Lite's path (f_pp
+without α3); Γ stays the time objective. Elsewhere g counts the agent-steps not resting at their goals.
+
 Memory: the explored-configuration table is the memory; :attr:`LaCAM.bytes_per_config` measures it and the
 table stops growing at ``memory_bytes`` (then the search is no longer complete, and says so).
 """
@@ -37,11 +43,12 @@ import numpy.typing as npt
 from . import _lacam_core as core
 from ._spacetime_core import _too_close
 from .base import SolveContext
-from .grid import DC, DR
+from .costgrid import CostGrid
+from .grid import DC, DR, padded_index
 from .maps import obstacle_distance
 from .prioritized import CollisionModel, pair_margin, vertex_swap_exact
 from .result import PlanResult, Status, Trajectory
-from .scenario import Scenario
+from .scenario import Scenario, Weights
 
 __all__ = ["MEMORY_BYTES", "METHOD", "LaCAM", "Outcome", "solve"]
 
@@ -67,7 +74,8 @@ class Outcome:
         exhausted: the search space was exhausted (with a solution: optimal for LaCAM's cost; without: none).
         complete: no configuration was dropped for lack of memory.
         first_solution_s: seconds from the start to the first solution (None without one).
-        first_cost: LaCAM's cost g of the first solution (agent-steps not resting at the goal).
+        first_cost: LaCAM's cost g of the first solution (agent-steps not resting at the goal; on terrain in
+            :attr:`LaCAM.cost_unit` seconds).
         first_soc: the first solution's sum over robots of the step of its last arrival.
         cost: g of the best solution.
         stats: counters (nodes, iterations, PIBT runs, ...).
@@ -140,6 +148,17 @@ class LaCAM:
         self.dist = np.empty((self.n, self.n_vertices), dtype=np.int32)
         core.bfs_all(self.nbr, self.deg, self.emask, self.free, self.group, self.goals, self.dist)
         self.start_distance = self.dist[np.arange(self.n), self.starts]
+        self.cost_unit = 1.0  # seconds per unit of g on terrain (time search: g counts agent-steps)
+        self.wt = self._terrain_costs()
+
+    @property
+    def _cost_bytes(self) -> int:
+        return 0 if self.wt is None else int(self.wt[0].nbytes)
+
+    @property
+    def weighted(self) -> bool:
+        """Whether g and h price f_pp's slope term (α2 > 0 on a map with slopes), see the module docstring."""
+        return self.wt is not None
 
     # ------------------------------------------------------------------ set-up
     def _build_graph(self) -> None:
@@ -216,6 +235,49 @@ class LaCAM:
         v_min = min(r.speed for r in s.robots)
         self.time_step = res * move / v_min if self.mode == DISC else res / v_min
         self.rad = np.array([r.radius for r in s.robots], dtype=np.float64)
+
+    def _terrain_costs(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], np.int64] | None:
+        """The core's ``wt``: the weighted cost-to-go ``(N, V)``, each move's cost ``(V, D)`` and the wait's, in
+        integer units of :attr:`cost_unit` (2⁻³² of a step: exact sums, rounding far below any real difference);
+        None for the time search."""
+        s = self.scenario
+        a1, a2, _ = s.weights.alpha
+        if not (a2 > 0 and np.any(s.grid.slope() > 0)):
+            return None
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        v_min = min(r.speed for r in s.robots)
+        per_fpp = 1.0 / (a1 * v_min) if a1 > 0 else 1e6 / v_min  # f_pp metres → seconds (prioritized's scale)
+        cg = CostGrid(s.grid, 0.0, Weights(rho=s.weights.rho, alpha=(a1, a2, 0.0)), connectivity=s.connectivity)
+        graph = cg.to_csgraph()
+        V, D = self.nbr.shape
+        u = np.repeat(np.arange(V), D)
+        k = np.tile(np.arange(D), V)
+        u, k = u[k < self.deg[u]], k[k < self.deg[u]]
+        w = self.nbr[u, k]
+
+        def cg_index(v: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+            return padded_index(v // self.wp - self.pad, v % self.wp - self.pad, cg.padded_width)
+
+        seconds = np.asarray(graph[cg_index(u), cg_index(w)]).ravel() * per_fpp
+        unit = self.time_step * 2.0**-32
+        bound = float(self.free.any(axis=0).sum()) * max(float(seconds.max()), self.time_step) / unit
+        if bound > 2.0**50:  # keep every sum of costs exact in int64 and float64
+            unit *= bound / 2.0**50
+        self.cost_unit = unit
+        wcost = np.zeros((V, D), dtype=np.int64)
+        wcost[u, k] = np.maximum(1, np.rint(seconds / unit)).astype(np.int64)
+        cost = np.full((self.n, V), 1 << 60, dtype=np.int64)
+        for grp in range(self.free.shape[0]):
+            agents = np.flatnonzero(self.group == grp)
+            if agents.size == 0:
+                continue
+            ok = ((self.emask[grp, u] >> k.astype(np.uint16)) & 1).astype(bool)
+            moves = csr_matrix((wcost[u[ok], k[ok]].astype(np.float64), (w[ok], u[ok])), shape=(V, V))  # reversed
+            togo = dijkstra(moves, indices=self.goals[agents])
+            cost[agents] = np.where(np.isfinite(togo), togo, 1 << 60).astype(np.int64)
+        return cost, wcost, np.int64(max(1, round(self.time_step / unit)))
 
     def _vertex(self, p: tuple[float, float]) -> int:
         g = self.scenario.grid
@@ -334,9 +396,9 @@ class LaCAM:
         rng = _rng(seed)
         tup = lambda: tuple(tree.values())  # noqa: E731
         core.new_node(
-            self.starts, core.NIL, 0, core.heuristic(self.dist, self.starts), tree["hC"], tree["hP"], tree["hO"],
-            tree["hpar"], tree["hg"], tree["hh"], tree["hhash"], tree["hlq"], tree["hnb"], tree["lpar"], tree["lag"],
-            tree["lvx"], tree["ldep"], tree["lnext"], cnt, self.dist,
+            self.starts, core.NIL, 0, core.heuristic(self.dist, self.wt, self.starts), tree["hC"], tree["hP"],
+            tree["hO"], tree["hpar"], tree["hg"], tree["hh"], tree["hhash"], tree["hlq"], tree["hnb"], tree["lpar"],
+            tree["lag"], tree["lvx"], tree["ldep"], tree["lnext"], cnt, self.dist,
         )  # fmt: skip
         tree["tab"] = core.rehash(tree["tab"].size, tree["hhash"], 1)
         tree["opn"][0] = 0
@@ -379,7 +441,7 @@ class LaCAM:
             "dropped_configs": int(cnt[core.C_SKIPPED]),
             "bytes_per_config": self.bytes_per_config,
             "table_bytes": int(sum(a.nbytes for a in tree.values())),
-            "distance_table_bytes": int(self.dist.nbytes),
+            "distance_table_bytes": int(self.dist.nbytes + self._cost_bytes),
         }
         return Outcome(
             configs,
@@ -417,7 +479,7 @@ class LaCAM:
     def _problem(self) -> tuple:
         return (
             self.nbr, self.deg, self.dist, self.goals, self.emask, self.group, self.vx, self.vy, self.rad,
-            self.woff, float(self.margin), 0 if self.mode == MAPF else 1, self.swap,
+            self.woff, float(self.margin), 0 if self.mode == MAPF else 1, self.swap, self.wt,
         )  # fmt: skip
 
     def pibt_rollout(self, steps: int, *, seed: int = 0) -> tuple[npt.NDArray[np.int32], bool]:
@@ -442,7 +504,7 @@ class LaCAM:
     def _grow(self, tree: dict[str, np.ndarray], cnt: np.ndarray, N: int, D1: int, max_nodes: int) -> None:
         """Double the arrays that are out of room, within :attr:`memory_bytes` (counting the distance tables
         and the copy made while growing); past it, set the core's flags so that it drops work instead."""
-        used = sum(a.nbytes for a in tree.values()) + self.dist.nbytes
+        used = sum(a.nbytes for a in tree.values()) + self.dist.nbytes + self._cost_bytes
 
         def fits(extra: int) -> bool:
             return used + 2 * extra <= self.memory_bytes  # the old arrays live until the copy is made
@@ -524,13 +586,20 @@ class LaCAM:
             "time_step_s": self.time_step,
             "pair_margin": self.margin,
             "first_solution_s": outcome.first_solution_s,
-            "first_cost": outcome.first_cost,
+            "cost_model": "f_pp" if self.weighted else "steps",
+            "first_cost": self._cost(outcome.first_cost),
             "first_sum_of_costs": None if outcome.first_soc is None else outcome.first_soc * self.time_step,
-            "cost": outcome.cost,
+            "cost": self._cost(outcome.cost),
             "optimal": bool(outcome.exhausted and outcome.configs is not None and outcome.complete),
             "lower_bound_sum_of_costs": float(self.start_distance.sum() * self.time_step),
             **outcome.stats,
         }
+
+    def _cost(self, g: int | None) -> float | int | None:
+        """g as reported: agent-steps (time search) or seconds (terrain)."""
+        if g is None or not self.weighted:
+            return g
+        return g * self.cost_unit
 
 
 def warm_up() -> None:

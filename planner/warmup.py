@@ -13,6 +13,9 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
 
 from .errors import FleetplanError
 from .executor import ProcessExecutor
@@ -31,10 +34,14 @@ def tiny_cases() -> list[Scenario]:
     grid = grid_from_rows(["......", "......", "......"])
     # their own paths meet at (1.5, 1.5) at t = 1: coordination has to search (no independent shortcut)
     robots = (Robot("a", (0.5, 1.5), (5.5, 1.5), 0.35), Robot("b", (1.5, 0.5), (1.5, 2.5), 0.35))
+    heights = np.zeros(grid.shape)
+    heights[1, 2:4] = 1.0  # a ridge: slopes for the terrain-weighted searches
+    hill = replace(grid, heightmap=heights)
     return [
         Scenario("warm-up", grid, robots, safety_margin=0.05, connectivity=8),
         Scenario("warm-up-mapf", grid, robots, safety_margin=0.0, connectivity=4),
         Scenario("warm-up-turns", grid, robots, weights=Weights(alpha=(1.0, 1.0, 1.0))),
+        Scenario("warm-up-terrain", hill, robots, weights=Weights(alpha=(1.0, 2.0, 0.0))),
     ]
 
 
@@ -74,8 +81,6 @@ def repair_case() -> Scenario:
 def _warm_repair_and_validation() -> None:
     """The kernels no tiny plan reaches: LNS2's soft search (a repair) and the validator's compiled broad phase
     (more than ``validate._SMALL_FLEET`` robots)."""
-    import numpy as np
-
     from . import _validate_core, lns
 
     lns.solve(repair_case(), time_limit_s=5.0, seed=0, initial="prioritized")

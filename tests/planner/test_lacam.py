@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from planner import Status, solve
+from planner import Status, load_scenario, solve
 from planner.lacam import DISC, MAPF, LaCAM
+from planner.paths import plan_paths
 from planner.scenario import load_movingai_scenario
 from planner.validate import validate_plan
 
@@ -131,3 +133,43 @@ def test_mixed_radii_and_speeds_disc_mode_is_valid():
     for t in plan.trajectories:  # never faster than the robot's speed
         seg = np.hypot(*np.diff(t.xy, axis=0).T) / np.diff(t.times)
         assert np.all(seg <= t.speed * (1 + 1e-9))
+
+
+HILLS = Path(__file__).resolve().parents[2] / "static_maps" / "hills.json"
+
+
+def test_terrain_cost_to_go_is_dstars_fpp_in_seconds():
+    """On terrain h is the weighted cost-to-go: for each robot alone, its start's value is D* Lite's f_pp of the
+    best path over α1·v (exact up to the integer unit, 2⁻³² of a step)."""
+    hills = load_scenario(HILLS)
+    for robot in hills.robots:
+        one = hills.replace(robots=(robot,))
+        lc = LaCAM(one)
+        assert lc.weighted
+        a1 = one.weights.alpha[0]
+        want = plan_paths(one)[0].grid_path.cost / (a1 * robot.speed)
+        got = lc.wt[0][0, lc.starts[0]] * lc.cost_unit
+        assert got == pytest.approx(want, rel=1e-8)
+        assert lc.wt[2] * lc.cost_unit == pytest.approx(lc.time_step)  # a wait costs one step's time
+
+
+def test_terrain_fleet_is_solved_safely_and_priced_in_seconds():
+    hills = load_scenario(HILLS)
+    plan = solve(hills, method="lacam", time_limit_s=20.0)  # solve() validates it
+    assert plan.solved
+    d = plan.diagnostics
+    lone = sum(
+        plan_paths(hills)[i].grid_path.cost / (hills.weights.alpha[0] * r.speed) for i, r in enumerate(hills.robots)
+    )
+    assert d["cost_model"] == "f_pp"
+    assert lone * (1 - 1e-9) <= d["cost"] <= d["first_cost"]  # h's bound below, the anytime search improves
+
+
+def test_flat_maps_keep_the_time_search():
+    s = scenario(
+        ["......", "......"], [("a", (0, 0), (5, 0)), ("b", (5, 1), (0, 1))], connectivity=4, safety_margin=0.0
+    )
+    lc = LaCAM(s)
+    assert not lc.weighted and lc.wt is None
+    plan = solve(s, method="lacam", time_limit_s=5.0)
+    assert plan.diagnostics["cost_model"] == "steps" and plan.diagnostics["cost"] == 10  # agent-steps

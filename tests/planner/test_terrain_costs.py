@@ -37,10 +37,7 @@ def _dstar_fpp(s: Scenario) -> float:
 
 #: methods whose search does not price f_pp's slope and turn terms yet (each an exact expectation, xfail-strict:
 #: it turns into a failure the day the method honours them)
-TERRAIN_GAPS = {
-    "lacam": "LaCAM*'s compiled search prices a synchronous step, not f_pp's terrain terms",
-    "lns": "it starts from lacam's plan and replaces a path only when Γ (time) improves",
-}
+TERRAIN_GAPS: dict[str, str] = {}
 METHODS = [
     pytest.param(m, marks=pytest.mark.xfail(strict=True, reason=TERRAIN_GAPS[m])) if m in TERRAIN_GAPS else m
     for m in default_registry().names()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from planner import Status, solve
+from planner.lacam import LaCAM
 from planner.prioritized import PrioritizedPlanner
 from planner.warmup import tiny_cases, warm_up
 
@@ -16,6 +17,7 @@ def test_the_warm_up_cases_make_every_method_search():
         assert r.solved and not r.diagnostics["coordination"].independent, s.name
     assert {s.connectivity for s in cases} == {4, 8}
     assert any(PrioritizedPlanner(s).terrain_weighted for s in cases)  # the weighted space-time search too
+    assert any(LaCAM(s).weighted for s in cases)  # and LaCAM*'s terrain costs
 
 
 def test_warm_up_reports_its_time_and_takes_a_method_list():
@@ -45,6 +47,8 @@ from planner.replan import repair
 from planner.warmup import repair_case
 
 lns.solve(repair_case(), time_limit_s=10.0, seed=1, initial="prioritized")
+hills = load_scenario(sys.argv[2])
+solve(hills, method="lacam", time_limit_s=4.0)
 s = load_scenario(sys.argv[1])
 for method in ("lacam", "lns", "prioritized"):
     p = solve(s, method=method, time_limit_s=4.0)
@@ -68,8 +72,9 @@ def test_after_the_warm_up_real_work_loads_no_other_kernel():
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2]
+    maps = root / "static_maps"
     out = subprocess.run(
-        [sys.executable, "-c", _PROBE, str(root / "static_maps" / "warehouse-fleet.json")],
+        [sys.executable, "-c", _PROBE, str(maps / "warehouse-fleet.json"), str(maps / "hills.json")],
         cwd=root, capture_output=True, text=True, timeout=600, check=True,
     )  # fmt: skip
     assert json.loads(out.stdout.strip().splitlines()[-1]) == []
