@@ -47,6 +47,7 @@ from .grid import FREE, padded_index
 from .prioritized import CollisionModel, LatticePath, Objective, OrderResult, PrioritizedPlanner
 from .result import PlanResult, Status
 from .scenario import Scenario
+from .sipp import SafeIntervalTable
 
 __all__ = ["HEURISTICS", "LNSSearch", "lattice_paths", "refine", "solve"]
 
@@ -211,6 +212,8 @@ class LNSSearch:
         context: deadline, progress and cancel.
         neighborhood_size: robots replanned per iteration.
         max_iterations: stop after this many refinement iterations (None: at the time limit).
+        sipp: replan with SIPP in MAPF mode (:mod:`planner.sipp`; False: the space-time A*, as in disc mode;
+            both find the earliest arrival, benchmarks compare their speed).
     """
 
     def __init__(
@@ -222,6 +225,7 @@ class LNSSearch:
         context: SolveContext | None = None,
         neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
         max_iterations: int | None = None,
+        sipp: bool = True,
     ) -> None:
         for name, v, lo in (("neighborhood_size", neighborhood_size, 1), ("max_iterations", max_iterations, 0)):
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
@@ -246,6 +250,8 @@ class LNSSearch:
             self.soft = _Table(True, (w, h, res, ox, oy), h * w, 0.0, planner.margin, radii)
         else:
             self.soft = self.hard
+        #: MAPF mode: every robot's reservation, kept in step with the store during refinement (SIPP)
+        self.sipp = SafeIntervalTable(planner._ncp, planner._wp) if sipp and not disc else None
         self.speeds = np.array([r.speed for r in planner.scenario.robots])
         self.lengths = np.zeros(n)
         self.weights = {h: 1.0 for h in HEURISTICS}
@@ -301,7 +307,18 @@ class LNSSearch:
         )  # fmt: skip
 
     def _hard(self, i: int, max_arrival: int) -> LatticePath | None:
-        """Robot ``i``'s earliest collision-free path against the hard table, arriving by ``max_arrival``."""
+        """Robot ``i``'s earliest collision-free path against the hard table (SIPP's table in MAPF mode),
+        arriving by ``max_arrival``."""
+        if self.sipp is not None:
+            r = self.p._lattice_robot(i)
+            found = self.sipp.search(
+                self.p._kind(r.clearance), self.p._dirs, r.start_cell, r.goal_cell, self.p._heuristic(i),
+                max_expansions=self.p.max_expansions, max_arrival=max_arrival,
+            )  # fmt: skip
+            if found is None:
+                return None
+            nodes, steps = found
+            return LatticePath(nodes, steps, float(np.count_nonzero(np.diff(nodes))) * self.p._origin[2])
         mode = self.p.mode.kernel_mode
         status, nodes, steps, _, length = core.astar(
             *self._search_args(i), mode, self.hard.arrays(self.store), self.hard.params(), self.p.max_expansions,
@@ -420,11 +437,21 @@ class LNSSearch:
         weights[h] = max((1 - REACTION) * weights[h] + REACTION * max(gain, 0.0), _MIN_WEIGHT)
 
     # ------------------------------------------------------------------ refinement
+    def _cells(self, i: int) -> npt.NDArray[np.int64]:
+        o, K = int(self.store.toff[i]), int(self.store.tK[i])
+        return self.store.cells[o : o + K + 1]
+
     def _replan(self, nbhd: npt.NDArray[np.int64], old_value: float) -> bool:
         """Replan ``nbhd`` against the others; keep the new paths if the objective improves."""
         old = [self.paths[i] for i in nbhd]
         visits = self._visits
-        self.hard.build(self.store, self._others(nbhd))
+        sipp = self.sipp
+        if sipp is not None:
+            for i in nbhd:
+                sipp.vacate(int(i), self._cells(int(i)))
+        else:
+            self.hard.build(self.store, self._others(nbhd))
+        replanned = []
         order = self.rng.permutation(nbhd)
         lb = self.p.lower_bounds
         soc = self.objective is Objective.SOC
@@ -441,11 +468,21 @@ class LNSSearch:
                 ok = False
                 break
             self._set(i, path)
-            self.hard.add(self.store, i)
+            replanned.append(i)
+            if sipp is not None:
+                sipp.occupy(i, self._cells(i))
+            else:
+                self.hard.add(self.store, i)
             used += path.arrival
         if ok and self.value() < old_value - _EPS:
             return True
+        if sipp is not None:
+            for i in replanned:
+                sipp.vacate(i, self._cells(i))
         self._restore(nbhd, old, visits)
+        if sipp is not None:
+            for i in nbhd:
+                sipp.occupy(int(i), self._cells(int(i)))
         return False
 
     def _restore(self, nbhd: npt.NDArray[np.int64], old: list[LatticePath | None], visits) -> None:
@@ -459,6 +496,10 @@ class LNSSearch:
         """Improve the current (collision-free) trajectories until the deadline or ``max_iterations``."""
         best = self.value()
         done = 0
+        if self.sipp is not None:  # the store may have changed since (load, repair): reserve it afresh
+            st = self.store
+            self.sipp = SafeIntervalTable(self.p._ncp, self.p._wp, int(st.tK.max()) + 1)
+            self.sipp.occupy_all(st.cells, st.toff, st.tK, np.arange(self.n, dtype=np.int64))
         while self.max_iterations is None or done < self.max_iterations:
             self.ctx.check_cancel()
             if self.ctx.expired() or not (self.store.tK - self.p.lower_bounds).any():
