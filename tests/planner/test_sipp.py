@@ -1,0 +1,195 @@
+"""SIPP in MAPF mode: the earliest arrival around reservations, goal holding, the swap rule, the same answer as
+the space-time A*, and LNS refining with it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from planner import _spacetime_core as core
+from planner import lacam, lns, load_movingai_scenario, validate_plan
+from planner.errors import NoPathError
+from planner.grid import padded_cell, padded_index
+from planner.prioritized import OrderResult, PrioritizedPlanner, warm_up
+from planner.sipp import SafeIntervalTable
+
+from .helpers import scenario
+from .test_lns import SHARED, _bad_plan
+from .test_prioritized import MAPF
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _compiled():
+    warm_up()
+
+
+def _setup(rows, start, goal):
+    """The planner of one robot from ``start`` to ``goal`` ((col, row)) and an empty table."""
+    s = scenario(rows, [("me", start, goal)], **MAPF)
+    p = PrioritizedPlanner(s)
+    return p, SafeIntervalTable(p._ncp, p._wp)
+
+
+def _cells(p, timed):
+    """Padded cells of (col, row) positions, one per step."""
+    return np.array([padded_index(r, c, p._wp) for c, r in timed], dtype=np.int64)
+
+
+def _search(p, table, max_arrival=int(core.INF_STEPS)):
+    r = p._lattice_robot(0)
+    return table.search(
+        p._kind(r.clearance), p._dirs, r.start_cell, r.goal_cell, p._heuristic(0),
+        max_expansions=p.max_expansions, max_arrival=max_arrival,
+    )  # fmt: skip
+
+
+def _timed(p, found):
+    """(step, (col, row)) at every step of a found path."""
+    nodes, steps = found
+    out = []
+    for a in range(len(nodes)):
+        r, c = padded_cell(int(nodes[a]), p._wp)
+        end = int(steps[a + 1]) if a + 1 < len(nodes) else int(steps[a]) + 1
+        out += [(k, (int(c), int(r))) for k in range(int(steps[a]), end)]
+    return out
+
+
+def test_alone_it_drives_its_shortest_path():
+    p, t = _setup(["....."], (0, 0), (4, 0))
+    nodes, steps = _search(p, t)
+    assert list(steps) == [0, 1, 2, 3, 4] and nodes[-1] == padded_index(0, 4, p._wp)
+
+
+def test_it_waits_exactly_as_long_as_a_crossing_robot_needs():
+    # A corridor with a crossing column at col 2: j drives down the column through (2, 1) at steps 0..4;
+    # the robot (row 1, col 0 -> col 4) must not enter (2, 1) while j is there nor meet it.
+    rows = ["@@.@@", ".....", "@@.@@", "@@.@@"]
+    p, t = _setup(rows, (0, 1), (4, 1))
+    t.occupy(1, _cells(p, [(2, 0), (2, 0), (2, 1), (2, 2), (2, 3)]))  # in the corridor at step 2 only
+    found = _search(p, t)
+    # Earliest: (2, 1) at step 2 is held, at step 3 free (j is at (2, 2)); the swap (2,1)<->(2,2) never arises.
+    assert found is not None and int(found[1][-1]) == 5
+    timed = dict(_timed(p, found))
+    assert timed[2] != (2, 1) and timed[3] == (2, 1)
+    assert _search(p, t, max_arrival=4) is None  # the bound is exact
+    assert _search(p, t, max_arrival=5) is not None
+
+
+def test_goal_holding_it_finishes_only_after_the_last_robot_passes_its_goal():
+    p, t = _setup(["......"], (0, 0), (2, 0))
+    # j passes through our goal (2, 0) at step 6 coming from the right, going back right (a U-turn there).
+    t.occupy(1, _cells(p, [(5, 0), (5, 0), (5, 0), (5, 0), (4, 0), (3, 0), (2, 0), (3, 0), (4, 0), (5, 0)]))
+    found = _search(p, t)
+    assert found is not None
+    assert int(found[1][-1]) == 7  # alone 2, but j passes at step 6: it follows j out of the goal at step 7
+    assert (6, (2, 0)) not in _timed(p, found)
+    # Somebody resting at the goal for good: never.
+    t.occupy(2, _cells(p, [(2, 0)]))
+    assert _search(p, t) is None
+
+
+def test_the_swap_rule_forbids_exchanging_cells():
+    # j moves (1, 0) -> (0, 0) during step 0 -> 1 and rests there; we start at (0, 0) for (2, 0). The direct move
+    # (0, 0) -> (1, 0) at step 0 -> 1 is a swap (no vertex conflict): we must dodge through the lower row.
+    p, t = _setup(["...", "..."], (0, 0), (2, 0))
+    t.occupy(1, _cells(p, [(1, 0), (0, 0)]))
+    found = _search(p, t)
+    assert found is not None and int(found[1][-1]) == 4
+    assert _timed(p, found)[1][1] == (0, 1)
+    t.vacate(1, _cells(p, [(1, 0), (0, 0)]))  # vacate is exact: alone again
+    assert int(_search(p, t)[1][-1]) == 2
+
+
+@st.composite
+def crowded(draw):
+    """A small map with 4-9 robots: each robot's earliest arrival against the others' prioritized paths."""
+    h, w = draw(st.integers(3, 6)), draw(st.integers(4, 8))
+    rng = np.random.default_rng(draw(st.integers(0, 2**31 - 1)))
+    occ = rng.random((h, w)) < draw(st.sampled_from([0.0, 0.1, 0.2]))
+    free = [(c, r) for r in range(h) for c in range(w) if not occ[r, c]]
+    n = min(draw(st.integers(4, 9)), len(free) // 2)
+    cells = [free[i] for i in rng.permutation(len(free))[: 2 * n]]
+    rows = ["".join("@" if occ[r, c] else "." for c in range(w)) for r in range(h)]
+    return scenario(rows, [(f"r{i}", cells[2 * i], cells[2 * i + 1]) for i in range(n)], **MAPF)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(crowded())
+def test_property_sipp_finds_the_same_earliest_arrival_as_the_space_time_astar(s):
+    try:
+        p = PrioritizedPlanner(s)
+    except NoPathError:
+        p = None
+    assume(p is not None and s.n_robots >= 2)
+    res = p.plan_order(p.longest_first())
+    assume(res.feasible)
+    search = lns.LNSSearch(p, seed=0, sipp=False)
+    search.load(list(res.paths))
+    st_ = search.store
+    for i in range(s.n_robots):
+        others = search._others(np.array([i]))
+        search.hard.build(st_, others)
+        astar = search._hard(i, int(core.INF_STEPS))
+        table = SafeIntervalTable(p._ncp, p._wp, int(st_.tK.max()) + 1)
+        table.occupy_all(st_.cells, st_.toff, st_.tK, others)
+        search.sipp = table
+        found = search._hard(i, int(core.INF_STEPS))
+        search.sipp = None
+        assert (astar is None) == (found is None)
+        if found is None:
+            continue
+        assert found.arrival == astar.arrival <= res.paths[i].arrival
+        search.sipp = table
+        assert search._hard(i, found.arrival - 1) is None  # exact: nothing earlier
+        search.sipp = None
+        # and the path it found collides with nobody: the others keep theirs, robot i drives it
+        trial = list(res.paths)
+        trial[i] = found
+        validate_plan(s, p.to_plan(OrderResult(res.order, tuple(trial), (), 0), "prioritized"))
+
+
+def test_lns_refines_with_sipp_in_mapf_mode_and_strictly_improves_a_bad_plan():
+    s = scenario(["......", "......", "......"], [("a", (0, 0), (5, 0)), ("b", (0, 2), (5, 2))], **MAPF)
+    p, bad = _bad_plan(s, waits=4)
+    assert lns.LNSSearch(p).sipp is not None  # MAPF mode replans with SIPP
+    out = lns.refine(s, bad, time_limit_s=10.0, seed=0, objective="soc", max_iterations=20)
+    validate_plan(s, out)
+    d = out.diagnostics["lns"]
+    assert d["best_objective"] == 10.0 < d["initial_objective"] == 14.0 and d["accepted_moves"] >= 1
+
+
+def test_lns_with_sipp_on_a_movingai_instance_is_valid_and_reproducible():
+    s = load_movingai_scenario(SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen", 96)
+    first = lacam.solve(s, time_limit_s=20.0, seed=0, anytime=False)  # its first plan, then 150 iterations
+    runs = [lns.refine(s, first, time_limit_s=60.0, seed=3, objective="soc", max_iterations=150) for _ in range(2)]
+    for r in runs:
+        validate_plan(s, r)
+    a, b = (r.diagnostics["lns"] for r in runs)
+    assert a["best_objective"] == b["best_objective"] <= a["initial_objective"]
+    assert [t.samples.tolist() for t in runs[0].trajectories] == [t.samples.tolist() for t in runs[1].trajectories]
+
+
+@pytest.mark.parametrize(
+    ("name", "scen", "k"), [("random-32-32-10", "random-1", 256), ("room-32-32-4", "random-1", 128)]
+)
+def test_sipp_equals_the_space_time_astar_on_a_crowded_movingai_plan(name, scen, k):
+    """Every robot against everybody else's paths in LaCAM's first plan (long waits under goal holding)."""
+    s = load_movingai_scenario(SHARED / f"{name}.map", SHARED / f"{name}-{scen}.scen", k)
+    p = PrioritizedPlanner(s)
+    first = lacam.solve(s, time_limit_s=30.0, seed=0, anytime=False)
+    search = lns.LNSSearch(p, seed=0, sipp=False)
+    search.load(lns.lattice_paths(p, first))
+    st_ = search.store
+    table = SafeIntervalTable(p._ncp, p._wp, int(st_.tK.max()) + 1)
+    table.occupy_all(st_.cells, st_.toff, st_.tK, np.arange(k, dtype=np.int64))
+    for i in range(k):
+        search.hard.build(st_, search._others(np.array([i])))
+        table.vacate(i, search._cells(i))
+        astar = search._hard(i, int(core.INF_STEPS))
+        search.sipp = table
+        found = search._hard(i, int(core.INF_STEPS))
+        search.sipp = None
+        table.occupy(i, search._cells(i))
+        assert (found is None) == (astar is None) and (found is None or found.arrival == astar.arrival), i
