@@ -30,17 +30,17 @@ from ._spacetime_core import (
     MODE_MAPF,
     NO_PATH,
     _bucket,
-    _cell_of,
     _grow,
     _heap_pop,
     _heap_push,
     _key,
     _move_allowed,
-    _too_close,
+    disc_hits,
     hget,
     hput,
     lerp,
     node_xy,
+    record,
     register_disc,
     register_mapf,
 )
@@ -108,82 +108,42 @@ def visits(at_all, toff, tK, n_robots, n_cells):
 
 
 # ---------------------------------------------------------------------------------------------- counting
-@njit(cache=True, inline="always")
-def _record(rec, n_rec, j):
-    if n_rec == rec.size:
-        rec = _grow(rec, 2 * rec.size)
-    rec[n_rec] = j
-    return rec, n_rec + 1
-
-
 @njit(cache=True)
 def piece_hits(mode, x0, y0, x1, y1, k, ri, skip, A, P, rec, n_rec):
     """Collisions of the piece (x0, y0) → (x1, y1) during step k → k+1 with the table's robots other than
     ``skip``; their ids are appended to ``rec``. Returns ``(count, rec, n_rec)``."""
-    hkeys, hvals, ent_robot, ent_next, rest_head, rest_robot, rest_next, tpos, toff, tK, trad = A
-    nb, nbx, nby, bs, bo_x, bo_y, reach, margin, t_static = P
+    if mode != MODE_MAPF:
+        return disc_hits(x0, y0, x1, y1, k, ri, skip, A, P, rec, n_rec)
+    hkeys, hvals, ent_robot, ent_next, rest_head, rest_robot, rest_next, tpos, toff, tK, _ = A
+    nb, nbx, nby, bs, bo_x, bo_y, _, _, t_static = P
     c = 0
-    if mode == MODE_MAPF:
-        bv = _bucket(x1, y1, bo_x, bo_y, bs, nbx, nby)
-        if k + 1 < t_static:  # robots at the same cell at step k+1, still moving
-            e = hget(hkeys, hvals, (k + 1) * nb + bv)
-            while e >= 0:
-                j = ent_robot[e]
-                if j != skip:
-                    c += 1
-                    rec, n_rec = _record(rec, n_rec, j)
-                e = ent_next[e]
-        e = rest_head[bv]
+    bv = _bucket(x1, y1, bo_x, bo_y, bs, nbx, nby)
+    if k + 1 < t_static:  # robots at the same cell at step k+1, still moving
+        e = hget(hkeys, hvals, (k + 1) * nb + bv)
         while e >= 0:
-            j = rest_robot[e]
-            if j != skip and tK[j] <= k + 1:
+            j = ent_robot[e]
+            if j != skip:
                 c += 1
-                rec, n_rec = _record(rec, n_rec, j)
-            e = rest_next[e]
-        bu = _bucket(x0, y0, bo_x, bo_y, bs, nbx, nby)
-        if bu != bv and k < t_static:  # robots moving from our end cell to our start cell: a swap
-            e = hget(hkeys, hvals, k * nb + bv)
-            while e >= 0:
-                j = ent_robot[e]
-                if j != skip:
-                    q = toff[j] + min(k + 1, tK[j])
-                    if _bucket(tpos[q, 0], tpos[q, 1], bo_x, bo_y, bs, nbx, nby) == bu:
-                        c += 1
-                        rec, n_rec = _record(rec, n_rec, j)
-                e = ent_next[e]
-        return c, rec, n_rec
-    bx0 = _cell_of(min(x0, x1) - reach, bo_x, bs, nbx)
-    bx1 = _cell_of(max(x0, x1) + reach, bo_x, bs, nbx)
-    by0 = _cell_of(min(y0, y1) - reach, bo_y, bs, nby)
-    by1 = _cell_of(max(y0, y1) + reach, bo_y, bs, nby)
-    for by in range(by0, by1 + 1):
-        for bx in range(bx0, bx1 + 1):
-            b = by * nbx + bx
-            if k < t_static:
-                e = hget(hkeys, hvals, k * nb + b)
-                while e >= 0:
-                    j = ent_robot[e]
-                    if j != skip:
-                        o = toff[j]
-                        k1 = min(k + 1, tK[j])
-                        if _too_close(
-                            x0, y0, x1, y1, tpos[o + k, 0], tpos[o + k, 1], tpos[o + k1, 0], tpos[o + k1, 1],
-                            ri + trad[j] + margin,
-                        ):  # fmt: skip
-                            c += 1
-                            rec, n_rec = _record(rec, n_rec, j)
-                    e = ent_next[e]
-            e = rest_head[b]
-            while e >= 0:
-                j = rest_robot[e]
-                if j != skip and tK[j] <= k:
-                    g = toff[j] + tK[j]
-                    if _too_close(
-                        x0, y0, x1, y1, tpos[g, 0], tpos[g, 1], tpos[g, 0], tpos[g, 1], ri + trad[j] + margin
-                    ):
-                        c += 1
-                        rec, n_rec = _record(rec, n_rec, j)
-                e = rest_next[e]
+                rec, n_rec = record(rec, n_rec, j)
+            e = ent_next[e]
+    e = rest_head[bv]
+    while e >= 0:
+        j = rest_robot[e]
+        if j != skip and tK[j] <= k + 1:
+            c += 1
+            rec, n_rec = record(rec, n_rec, j)
+        e = rest_next[e]
+    bu = _bucket(x0, y0, bo_x, bo_y, bs, nbx, nby)
+    if bu != bv and k < t_static:  # robots moving from our end cell to our start cell: a swap
+        e = hget(hkeys, hvals, k * nb + bv)
+        while e >= 0:
+            j = ent_robot[e]
+            if j != skip:
+                q = toff[j] + min(k + 1, tK[j])
+                if _bucket(tpos[q, 0], tpos[q, 1], bo_x, bo_y, bs, nbx, nby) == bu:
+                    c += 1
+                    rec, n_rec = record(rec, n_rec, j)
+            e = ent_next[e]
     return c, rec, n_rec
 
 

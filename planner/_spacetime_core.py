@@ -222,12 +222,26 @@ def _no_swap(u, v, k, hkeys, hvals, nb, t_static):
     return hget(hkeys, hvals, (k + 1) * nb + u) != a
 
 
-@njit(cache=True, nogil=True)
-def piece_free(x0, y0, x1, y1, k, ri, res_arrays, res_params):
-    """Mode 1: the disc of radius ``ri`` moving linearly from (x0, y0) to (x1, y1) during step k → k+1 keeps
-    r_i + r_j + margin from every reserved robot j (moving or resting)."""
+@njit(cache=True, inline="always")
+def record(rec, n_rec, j):
+    """Append robot ``j`` to the growing id buffer ``rec`` holding ``n_rec`` ids; returns ``(rec, n_rec)``."""
+    if n_rec == rec.size:
+        rec = _grow(rec, 2 * rec.size)
+    rec[n_rec] = j
+    return rec, n_rec + 1
+
+
+@njit(cache=True, inline="always")
+def disc_hits(x0, y0, x1, y1, k, ri, skip, res_arrays, res_params, rec, n_rec):
+    """Mode 1: the reserved robots other than ``skip`` (moving or resting) that the disc of radius ``ri`` moving
+    linearly from (x0, y0) to (x1, y1) during step k → k+1 comes closer to than r_i + r_j + margin: the one scan
+    of the (step, bucket) lists and the resting lists. With ``rec`` None it stops at the first such robot (a
+    test: numba prunes the recording); otherwise it appends every one to ``rec``. Returns ``(count, rec,
+    n_rec)``."""
     hkeys, hvals, ent_robot, ent_next, rest_head, rest_robot, rest_next, tpos, toff, tK, trad = res_arrays
     nb, nbx, nby, bs, bo_x, bo_y, reach, margin, t_static = res_params
+    c = 0
+    out = rec  # ``rec`` itself is never rebound, so that numba can prune the recording when it is None
     bx0 = _cell_of(min(x0, x1) - reach, bo_x, bs, nbx)
     bx1 = _cell_of(max(x0, x1) + reach, bo_x, bs, nbx)
     by0 = _cell_of(min(y0, y1) - reach, bo_y, bs, nby)
@@ -239,25 +253,39 @@ def piece_free(x0, y0, x1, y1, k, ri, res_arrays, res_params):
                 e = hget(hkeys, hvals, k * nb + b)
                 while e >= 0:
                     j = ent_robot[e]
-                    o = toff[j]
-                    k1 = min(k + 1, tK[j])
-                    if _too_close(
-                        x0, y0, x1, y1, tpos[o + k, 0], tpos[o + k, 1], tpos[o + k1, 0], tpos[o + k1, 1],
-                        ri + trad[j] + margin,
-                    ):  # fmt: skip
-                        return False
+                    if j != skip:
+                        o = toff[j]
+                        k1 = min(k + 1, tK[j])
+                        if _too_close(
+                            x0, y0, x1, y1, tpos[o + k, 0], tpos[o + k, 1], tpos[o + k1, 0], tpos[o + k1, 1],
+                            ri + trad[j] + margin,
+                        ):  # fmt: skip
+                            c += 1
+                            if rec is None:
+                                return c, out, n_rec
+                            out, n_rec = record(out, n_rec, j)
                     e = ent_next[e]
             e = rest_head[b]
             while e >= 0:
                 j = rest_robot[e]
-                if tK[j] <= k:
+                if j != skip and tK[j] <= k:
                     g = toff[j] + tK[j]
-                    gx = tpos[g, 0]
-                    gy = tpos[g, 1]
-                    if _too_close(x0, y0, x1, y1, gx, gy, gx, gy, ri + trad[j] + margin):
-                        return False
+                    if _too_close(
+                        x0, y0, x1, y1, tpos[g, 0], tpos[g, 1], tpos[g, 0], tpos[g, 1], ri + trad[j] + margin
+                    ):
+                        c += 1
+                        if rec is None:
+                            return c, out, n_rec
+                        out, n_rec = record(out, n_rec, j)
                 e = rest_next[e]
-    return True
+    return c, out, n_rec
+
+
+@njit(cache=True, nogil=True)
+def piece_free(x0, y0, x1, y1, k, ri, res_arrays, res_params):
+    """Mode 1: the disc of radius ``ri`` moving linearly from (x0, y0) to (x1, y1) during step k → k+1 keeps
+    r_i + r_j + margin from every reserved robot j (moving or resting)."""
+    return disc_hits(x0, y0, x1, y1, k, ri, -1, res_arrays, res_params, None, 0)[0] == 0
 
 
 @njit(cache=True, nogil=True)

@@ -13,8 +13,9 @@ import numpy.typing as npt
 
 from . import _sipp_core as core
 from ._spacetime_core import FOUND, INF_STEPS
+from .grid import FREE, OUTSIDE, directions
 
-__all__ = ["SafeIntervalTable"]
+__all__ = ["SafeIntervalTable", "warm_up"]
 
 _WORD = 64
 
@@ -85,3 +86,18 @@ class SafeIntervalTable:
             kind, self.wp, dirs, start, goal, h, self.code, self.bits, self.rest_from, max_expansions, max_arrival
         )
         return (nodes, steps) if status == FOUND else None
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the table's and the search's kernels: a robot dodging another on a
+    free 3×3 grid (padded to 5×5)."""
+    kind = np.full((5, 5), OUTSIDE, dtype=np.uint8)
+    kind[1:4, 1:4] = FREE
+    kind = kind.ravel()
+    path = np.array([8, 7, 6], dtype=np.int64)  # the other robot: row 1, from column 3 to column 1
+    table = SafeIntervalTable(kind.size, 5)
+    table.occupy_all(path, np.zeros(1, dtype=np.int64), np.array([2], dtype=np.int64), np.zeros(1, dtype=np.int64))
+    h = np.array([abs(c % 5 - 3) + abs(c // 5 - 2) for c in range(kind.size)], dtype=np.int64)
+    table.search(kind, directions(4), 11, 13, h, max_expansions=100)
+    table.vacate(0, path)
+    table.occupy(0, path)

@@ -48,7 +48,7 @@ def tiny_cases() -> list[Scenario]:
 def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None = None) -> float:
     """Plan tiny scenarios with ``methods`` (default: every method of ``registry``, itself by default the shipped
     planners); returns the seconds it took. ``auto`` warms its members."""
-    from . import prioritized
+    from . import prioritized, sipp
     from .coordination import search
     from .methods import default_registry
 
@@ -65,6 +65,8 @@ def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None =
         prioritized.warm_up()
     if "coordination" in names or "auto" in names:
         search.warm_up()
+    if "lns" in names or "auto" in names:
+        sipp.warm_up()  # LNS's MAPF-mode replanner (a tiny plan may be optimal at once: no replan)
     if registry is None and methods is None:
         _warm_repair_and_validation()
     return time.perf_counter() - t0
