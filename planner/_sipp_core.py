@@ -46,7 +46,7 @@ from .grid import neighbour
 
 WAIT_CODE = 9  # code of a holder that waits (1 + a direction index for a move, 0 for a free slot)
 _ONE = np.uint64(1)
-_B = np.int64(20)  # heap key: f, then the distance left (less first), then later arrivals first (< 2^20 each)
+_B = np.int64(20)  # heap key: f, then the largest t + h first, then the least h (< 2^20 each)
 _BMAX = (np.int64(1) << _B) - np.int64(1)
 _ALL = np.uint64(0xFFFFFFFFFFFFFFFF)
 
@@ -181,8 +181,10 @@ def _interval(bits, rest_from, c, t):
 @njit(cache=True, inline="always")
 def _order(f, h, t):
     """Heap key: f; among equal f (a plateau of goal holding: the robot must not finish before the last
-    robot passes its goal) nearer the goal first, then later steps first."""
-    return (f << np.int64(2 * _B)) + (min(h, _BMAX) << _B) + (_BMAX - min(t, _BMAX))
+    robot passes its goal, so every state with t + h <= g_from has f = g_from) the least slack left to burn
+    first (the largest t + h: measured fewer expansions than later steps or nearer the goal first), then
+    nearer the goal."""
+    return (f << np.int64(2 * _B)) + ((_BMAX - min(t + h, _BMAX)) << _B) + min(h, _BMAX)
 
 
 @njit(cache=True, inline="always")
@@ -246,6 +248,11 @@ def sipp(kind, wp, dirs, start, goal, h, code, bits, rest_from, max_expansions, 
     arriving by step ``max_arrival`` (states whose admissible f exceeds it are not generated: exact), then
     resting at the goal for good. ``h`` ``(>= ncp,)`` is the exact step distance to the goal.
 
+    A move from a state into a neighbour's safe intervals generates the first interval it can reach and a
+    *continuation* entry whose key bounds the later ones from below (their arrival is at least its step); the
+    continuation generates the next interval only when it is popped. A crowded cell has many intervals, and
+    an unbounded interval at the robot's cell reaches all of them: most are never needed.
+
     Returns ``(status, nodes, steps, expansions)``: FOUND / NO_PATH / GOAL_NEVER_FREE / LIMIT; on FOUND the
     action end points from (start, 0) to (goal, arrival), a wait of several steps being one action.
     """
@@ -254,29 +261,33 @@ def sipp(kind, wp, dirs, start, goal, h, code, bits, rest_from, max_expansions, 
         return GOAL_NEVER_FREE, empty, empty, 0
     g_from = _last_held(bits, goal) + 1  # goal holding: finish only after the last robot passing there
     lo0, hi0 = _interval(bits, rest_from, start, 0)
-    if lo0 != 0 or h[start] >= INF_STEPS:
+    f0 = max(h[start], g_from)
+    if lo0 != 0 or h[start] >= INF_STEPS or f0 > max_arrival:
         return NO_PATH, empty, empty, 0
     nn = kind.size
     cap = 1024
+    # A node is a state (cell, interval) reached at step nd_t (the earliest found), its interval ending at
+    # nd_hi; or a continuation (nd_cont): the move from state nd_par into cell nd_cell's intervals from step
+    # nd_t on, arriving by step nd_hi.
     nd_cell = np.empty(cap, dtype=np.int64)
-    nd_t = np.empty(cap, dtype=np.int64)  # arrival step (the earliest found in the interval)
-    nd_hi = np.empty(cap, dtype=np.int64)  # last step of the interval
+    nd_t = np.empty(cap, dtype=np.int64)
+    nd_hi = np.empty(cap, dtype=np.int64)
     nd_par = np.empty(cap, dtype=np.int64)
+    nd_cont = np.zeros(cap, dtype=np.uint8)
     nd_closed = np.zeros(cap, dtype=np.uint8)
-    skeys = np.full(2 * cap, EMPTY, dtype=np.int64)  # (interval start, cell) -> node
+    skeys = np.full(2 * cap, EMPTY, dtype=np.int64)  # (interval start, cell) -> state node
     svals = np.empty(2 * cap, dtype=np.int64)
     hkeys = np.empty(cap, dtype=np.int64)
     hsubs = np.empty(cap, dtype=np.int64)
     hvals = np.empty(cap, dtype=np.int64)
+    task_v = np.empty(8, dtype=np.int64)
+    task_a = np.empty(8, dtype=np.int64)
     nd_cell[0] = start
     nd_t[0] = 0
     nd_hi[0] = hi0
     nd_par[0] = -1
     n_nodes = 1
     hput(skeys, svals, start, 0)
-    f0 = max(h[start], g_from)
-    if f0 > max_arrival:
-        return NO_PATH, empty, empty, 0
     hsize = _heap_push(hkeys, hsubs, hvals, 0, _order(f0, h[start], 0), start, 0)
     expansions = 0
     while hsize > 0:
@@ -284,63 +295,88 @@ def sipp(kind, wp, dirs, start, goal, h, code, bits, rest_from, max_expansions, 
         if nd_closed[x]:
             continue
         nd_closed[x] = 1
-        u = nd_cell[x]
-        t = nd_t[x]
-        hi_u = nd_hi[x]
-        if u == goal and hi_u >= INF_STEPS:  # the goal's last interval: it starts at g_from or later
-            nodes, steps = _path(nd_cell, nd_t, nd_par, x)
-            return FOUND, nodes, steps, expansions
-        if expansions >= max_expansions:
-            return LIMIT, empty, empty, expansions
-        expansions += 1
-        latest = hi_u + 1 if hi_u < INF_STEPS else INF_STEPS  # the last arrival at a neighbour
-        for d in dirs:
-            v = _move_allowed(kind, wp, u, d)
-            if v < 0 or h[v] >= INF_STEPS:
+        n_tasks = 0
+        if nd_cont[x]:
+            task_v[0] = nd_cell[x]
+            task_a[0] = nd_t[x]
+            n_tasks = 1
+            latest = nd_hi[x]
+            x = nd_par[x]  # the state the move leaves
+            u = nd_cell[x]
+        else:
+            u = nd_cell[x]
+            t = nd_t[x]
+            hi_u = nd_hi[x]
+            if u == goal and hi_u >= INF_STEPS:  # the goal's last interval: it starts at g_from or later
+                nodes, steps = _path(nd_cell, nd_t, nd_par, x)
+                return FOUND, nodes, steps, expansions
+            if expansions >= max_expansions:
+                return LIMIT, empty, empty, expansions
+            expansions += 1
+            latest = hi_u + 1 if hi_u < INF_STEPS else INF_STEPS  # the last arrival at a neighbour
+            for d in dirs:
+                v = _move_allowed(kind, wp, u, d)
+                if v >= 0 and h[v] < INF_STEPS:
+                    task_v[n_tasks] = v
+                    task_a[n_tasks] = t + 1
+                    n_tasks += 1
+        for q in range(n_tasks):
+            v = task_v[q]
+            a = task_a[q]
+            lo, hi = _interval(bits, rest_from, v, a)
+            if lo > latest:
                 continue
-            a = t + 1
-            while a <= latest:
-                lo, hi = _interval(bits, rest_from, v, a)
-                if lo > latest:
-                    break
-                arr = max(a, lo)
-                last = min(hi, latest)
-                while arr <= last and _swap(code, wp, u, v, arr - 1):
-                    arr += 1
-                if arr <= last:
-                    f = max(arr + h[v], g_from)  # arr + max(h, g_from - arr): it cannot finish before g_from
-                    if f > max_arrival:
-                        break  # later intervals arrive later still
-                    key = lo * nn + v
-                    old = hget(skeys, svals, key)
-                    # an earlier arrival in an interval may come after a later one was expanded (f ties
-                    # under goal holding, broken towards later steps): it reopens the state, keeping it exact
-                    if old < 0 or nd_t[old] > arr:
-                        if n_nodes == cap:
-                            cap *= 2
-                            nd_cell = _grow(nd_cell, cap)
-                            nd_t = _grow(nd_t, cap)
-                            nd_hi = _grow(nd_hi, cap)
-                            nd_par = _grow(nd_par, cap)
-                            nd_closed = _grow(nd_closed, cap)
-                            nd_closed[n_nodes:] = 0
-                            hkeys = _grow(hkeys, cap)
-                            hsubs = _grow(hsubs, cap)
-                            hvals = _grow(hvals, cap)
-                            skeys, svals = hrehash(skeys, svals, 2 * cap)
-                        y = n_nodes
-                        n_nodes += 1
-                        nd_cell[y] = v
-                        nd_t[y] = arr
-                        nd_hi[y] = hi
-                        nd_par[y] = x
-                        hput(skeys, svals, key, y)
-                        if old >= 0:
-                            nd_closed[old] = 1  # superseded by the earlier arrival: never expand it again
-                        hsize = _heap_push(hkeys, hsubs, hvals, hsize, _order(f, h[v], arr), key, y)
-                if hi >= INF_STEPS:
-                    break
-                a = hi + 2  # hi + 1 is held
+            arr = max(a, lo)
+            last = min(hi, latest)
+            while arr <= last and _swap(code, wp, u, v, arr - 1):
+                arr += 1
+            if n_nodes + 2 > cap:
+                cap *= 2
+                nd_cell = _grow(nd_cell, cap)
+                nd_t = _grow(nd_t, cap)
+                nd_hi = _grow(nd_hi, cap)
+                nd_par = _grow(nd_par, cap)
+                nd_cont = _grow(nd_cont, cap)
+                nd_closed = _grow(nd_closed, cap)
+                nd_cont[n_nodes:] = 0
+                nd_closed[n_nodes:] = 0
+                hkeys = _grow(hkeys, cap)
+                hsubs = _grow(hsubs, cap)
+                hvals = _grow(hvals, cap)
+                skeys, svals = hrehash(skeys, svals, 2 * cap)
+            if arr <= last:
+                f = max(arr + h[v], g_from)  # arr + max(h, g_from - arr): it cannot finish before g_from
+                if f > max_arrival:
+                    continue  # later intervals arrive later still
+                key = lo * nn + v
+                old = hget(skeys, svals, key)
+                # an earlier arrival in an interval may come after a later one was expanded (f ties under
+                # goal holding, broken towards later steps): it reopens the state, keeping it exact
+                if old < 0 or nd_t[old] > arr:
+                    y = n_nodes
+                    n_nodes += 1
+                    nd_cell[y] = v
+                    nd_t[y] = arr
+                    nd_hi[y] = hi
+                    nd_par[y] = x
+                    hput(skeys, svals, key, y)
+                    if old >= 0:
+                        nd_closed[old] = 1  # superseded by the earlier arrival: never expand it again
+                    hsize = _heap_push(hkeys, hsubs, hvals, hsize, _order(f, h[v], arr), key, y)
+            if hi >= INF_STEPS or hi + 2 > latest:
+                continue
+            a2 = hi + 2  # hi + 1 is held: the next interval starts at hi + 2 or later
+            f2 = max(a2 + h[v], g_from)
+            if f2 > max_arrival:
+                continue
+            y = n_nodes
+            n_nodes += 1
+            nd_cell[y] = v
+            nd_t[y] = a2
+            nd_hi[y] = latest
+            nd_par[y] = x
+            nd_cont[y] = 1
+            hsize = _heap_push(hkeys, hsubs, hvals, hsize, _order(f2, h[v], a2), -1 - y, y)
     return NO_PATH, empty, empty, expansions
 
 

@@ -66,6 +66,11 @@ _LEXI_EXPANSIONS = 20_000
 _DELAY_PROB = 0.5  # repair: chance that one robot of the neighbourhood leaves its start late
 _MAX_DELAY = 8
 _MIN_WEIGHT = 1e-3
+#: SIPP expansions per refinement replan (~3 µs each). A robot whose goal another robot passes late has a
+#: plateau of equal f (every state that could still reach the goal in time), which an exact search exhausts
+#: when that arrival turns out impossible: up to ~10^6 states, seconds, on warehouse-20-40-10-2-1 with 1000
+#: agents. Cut off, the neighbourhood is rejected like any other that does not improve (docs/lns.md).
+_SIPP_EXPANSIONS = 20_000
 _EPS = 1e-9
 
 
@@ -313,7 +318,7 @@ class LNSSearch:
             r = self.p._lattice_robot(i)
             found = self.sipp.search(
                 self.p._kind(r.clearance), self.p._dirs, r.start_cell, r.goal_cell, self.p._heuristic(i),
-                max_expansions=self.p.max_expansions, max_arrival=max_arrival,
+                max_expansions=min(self.p.max_expansions, _SIPP_EXPANSIONS), max_arrival=max_arrival,
             )  # fmt: skip
             if found is None:
                 return None
