@@ -100,7 +100,7 @@ def run_one(name: str, k: int, method: str, time_limit: float, seed: int) -> dic
     warm_up(only)  # numba's cache loaded before the clock starts, as in a long-running service
     s = load_movingai_scenario(str(MOVINGAI / f"{name}.map"), str(scen_file(name)), k)
     t0 = time.perf_counter()
-    r = solve(s, method=method, time_limit_s=time_limit, seed=seed)
+    r = solve(s, method=method, time_limit_s=time_limit, seed=seed, registry=only)  # lns: objective soc
     wall = time.perf_counter() - t0
     d = r.diagnostics
     row = {
