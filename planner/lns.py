@@ -367,24 +367,27 @@ class LNSSearch:
         """``chosen`` plus robots drawn from ``pool`` and then from everyone, up to ``k`` (default: the
         neighbourhood size)."""
         k = self.size if k is None else k
-        have = set(chosen)
+        have = np.zeros(self.n, dtype=bool)  # vectorised: a Python loop over 1000 robots cost ~0.3 ms
+        have[np.asarray(chosen, dtype=np.int64)] = True
         for src in (np.asarray(pool, dtype=np.int64), np.arange(self.n)):
-            rest = [int(j) for j in src if int(j) not in have]
-            if len(chosen) >= k or not rest:
+            rest = src[~have[src]]  # in src's order (pools hold no repeats)
+            if len(chosen) >= k or not rest.size:
                 continue
-            take = self.rng.choice(len(rest), size=min(k - len(chosen), len(rest)), replace=False)
+            take = self.rng.choice(rest.size, size=min(k - len(chosen), rest.size), replace=False)
             for t in np.sort(take):
-                chosen.append(rest[int(t)])
-                have.add(rest[int(t)])
+                chosen.append(int(rest[int(t)]))
+                have[rest[int(t)]] = True
         return chosen[:k]
 
     def _agent_based(self) -> list[int]:
         delays = self.store.tK - self.p.lower_bounds
-        cand = [int(j) for j in np.argsort(-delays, kind="stable") if delays[j] > 0 and int(j) not in self._tabu]
-        if not cand:
+        by_delay = np.argsort(-delays, kind="stable")
+        ok = (delays[by_delay] > 0) & ~np.isin(by_delay, np.asarray(self._tabu, dtype=np.int64))
+        cand = by_delay[ok]
+        if not cand.size:
             self._tabu = []
             return self._fill([], [])
-        a = cand[0]
+        a = int(cand[0])
         self._tabu = ([*self._tabu, a])[-min(_TABU, max(1, self.n // 2)) :]
         o, K = int(self.store.toff[a]), int(self.store.tK[a])
         return self._fill([a], self._robots_at(self.store.cells[o : o + K + 1]))
