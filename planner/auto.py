@@ -193,7 +193,8 @@ class Portfolio:
             rest = members[k:]
             share = m.share / sum(x.share for x in rest)
             lo = k / len(members)
-            sub = _sub_context(ctx, share * ctx.time_left(), lo, (k + 1) / len(members), best)
+            offer = best.offer if ctx.incumbent is not None else None
+            sub = ctx.sub(share * ctx.time_left(), lo, (k + 1) / len(members), incumbent=offer)
             out.append(best.done(run_method(self.registry.get(m.name), scenario, seed=seed, context=sub)))
         return out
 
@@ -209,13 +210,9 @@ class Portfolio:
                     ctx.report(sum(fractions) / len(fractions), None)
 
             # one core each: a member's own worker processes would starve the other threads
-            sub = SolveContext(
-                progress=progress, should_stop=ctx.should_stop, executor=SerialExecutor(), paths=ctx.paths,
-                incumbent=best.offer if ctx.incumbent is not None else None,
-            )  # fmt: skip
-            now = time.monotonic()
-            sub.started, sub.deadline = now, now + min(1.0, members[k].share) * (ctx.deadline - now)
-            return sub
+            offer = best.offer if ctx.incumbent is not None else None
+            share = min(1.0, members[k].share) * ctx.time_left()
+            return ctx.sub(share, progress=progress, executor=SerialExecutor(), incumbent=offer)
 
         def run(k: int) -> PlanResult:
             return best.done(
@@ -266,19 +263,6 @@ class _Incumbents:
         if result.solved:  # validated by run_method
             self.offer(result)
         return result
-
-
-def _sub_context(ctx: SolveContext, seconds: float, lo: float, hi: float, best: _Incumbents) -> SolveContext:
-    """A context with its own deadline whose progress maps to [lo, hi] of the caller's."""
-
-    def progress(fraction: float, value: float | None) -> None:
-        ctx.report(lo + (hi - lo) * fraction, value)
-
-    sub = SolveContext(
-        progress=progress, should_stop=ctx.should_stop, executor=ctx.executor, paths=ctx.paths,
-        incumbent=best.offer if ctx.incumbent is not None else None,
-    )  # fmt: skip
-    return sub.start(max(seconds, 0.0))
 
 
 def _value(res: PlanResult, objective: Objective) -> float:

@@ -77,6 +77,30 @@ class SolveContext:
         if self.progress is not None:
             self.progress(min(1.0, max(0.0, float(fraction))), best)
 
+    def sub(
+        self,
+        seconds: float,
+        lo: float = 0.0,
+        hi: float = 1.0,
+        *,
+        progress: ProgressFn | None = None,
+        executor: Executor | None = None,
+        incumbent: IncumbentFn | None = None,
+    ) -> SolveContext:
+        """A started child context for a part of the work (a portfolio member, an initial method): its own
+        deadline ``seconds`` from now, this context's cancellation and path hints, ``executor`` (default: this
+        context's) and ``incumbent`` listener (default: none). Its progress maps to [lo, hi] of this context's
+        unless ``progress`` replaces it."""
+
+        def scaled(fraction: float, best: float | None) -> None:
+            self.report(lo + (hi - lo) * fraction, best)
+
+        child = SolveContext(
+            progress=progress or scaled, should_stop=self.should_stop,
+            executor=self.executor if executor is None else executor, paths=self.paths, incumbent=incumbent,
+        )  # fmt: skip
+        return child.start(max(seconds, 0.0))
+
     def offer(self, make: Callable[[], PlanResult]) -> None:
         """Hand a better complete plan to the :attr:`incumbent` listener; ``make()`` builds it only if one
         listens (building trajectories costs time)."""

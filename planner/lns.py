@@ -630,14 +630,6 @@ def lattice_paths(planner: PrioritizedPlanner, plan: PlanResult) -> list[Lattice
     return out
 
 
-def _sub_context(ctx: SolveContext, seconds: float, lo: float, hi: float) -> SolveContext:
-    def progress(fraction: float, best: float | None) -> None:
-        ctx.report(lo + (hi - lo) * fraction, best)
-
-    sub = SolveContext(progress=progress, should_stop=ctx.should_stop, executor=ctx.executor, paths=ctx.paths)
-    return sub.start(max(seconds, 0.0))
-
-
 #: The methods whose first plan ``lns`` refines, by name (imported directly, as ``auto`` does: the registry
 #: lists ``lns`` itself, so asking it would make an import circle).
 INITIAL_METHODS: dict[str, Planner] = {
@@ -755,11 +747,11 @@ def solve(
     if initial != PRIORITIZED:
         if has_first_solution_mode(first_planner):
             anytime = initial_refine_share > 0
-            sub = _sub_context(ctx, (initial_refine_share if anytime else 1.0) * ctx.time_left(), 0.0, 0.0)
+            sub = ctx.sub((initial_refine_share if anytime else 1.0) * ctx.time_left(), 0.0, 0.0)
             first = first_planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub, anytime=anytime)
             diag["initial_mode"] = f"anytime for {initial_refine_share:.0%} of the limit" if anytime else "first"
         else:
-            sub = _sub_context(ctx, initial_share * ctx.time_left(), 0.0, 0.0)
+            sub = ctx.sub(initial_share * ctx.time_left(), 0.0, 0.0)
             first = first_planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
         paths = lattice_paths(planner, first) if first.solved else None
         diag["initial_status"] = first.status.value
@@ -770,7 +762,7 @@ def solve(
             # Off the lattice (lacam's 8-connected disc mode: its step is res·√2 / v_min): LNS cannot edit it,
             # so the initial method gets the rest of the time for its own anytime refinement (seeded: the same
             # first solution, then improvements; its first plan if the rerun ends without one).
-            sub = _sub_context(ctx, ctx.time_left(), 0.0, 1.0)
+            sub = ctx.sub(ctx.time_left(), 0.0, 1.0)
             again = first_planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub, anytime=True)
             first = again if again.solved else first
             diag["initial_mode"] = "first, then anytime (off the lattice)"
