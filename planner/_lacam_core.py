@@ -244,20 +244,29 @@ def _add_edge(a, b, hnb, eto, enext, cnt):
 BMAX = 16  # unassigned robots one disc move may have to push away
 
 
+@njit(cache=True, inline="always")
+def _way_on(vp, vl, nbr, deg, occ_now, goals):
+    """Walking a corridor from vp into vl: the number of ways on from vl (not back to vp, not into a dead end
+    where an agent rests at its goal) and the last of them (NIL when none)."""
+    n = deg[vl]
+    tmp = NIL
+    for k in range(deg[vl]):
+        u = nbr[vl, k]
+        a = occ_now[u]
+        if u == vp or (deg[u] == 1 and a != NIL and goals[a] == u):
+            n -= 1
+        else:
+            tmp = u
+    return n, tmp
+
+
 @njit(cache=True)
 def _swap_required(pusher, puller, vp0, vl0, nbr, deg, dist, occ_now, goals):
-    vp, vl, tmp = vp0, vl0, NIL
+    vp, vl = vp0, vl0
     guard = deg.size
     while dist[pusher, vl] < dist[pusher, vp] and guard > 0:
         guard -= 1
-        n = deg[vl]
-        for k in range(deg[vl]):
-            u = nbr[vl, k]
-            a = occ_now[u]
-            if u == vp or (deg[u] == 1 and a != NIL and goals[a] == u):
-                n -= 1
-            else:
-                tmp = u
+        n, tmp = _way_on(vp, vl, nbr, deg, occ_now, goals)
         if n >= 2:
             return False
         if n <= 0:
@@ -268,18 +277,11 @@ def _swap_required(pusher, puller, vp0, vl0, nbr, deg, dist, occ_now, goals):
 
 @njit(cache=True)
 def _swap_possible(vp0, vl0, nbr, deg, occ_now, goals):
-    vp, vl, tmp = vp0, vl0, NIL
+    vp, vl = vp0, vl0
     guard = deg.size
     while vl != vp0 and guard > 0:
         guard -= 1
-        n = deg[vl]
-        for k in range(deg[vl]):
-            u = nbr[vl, k]
-            a = occ_now[u]
-            if u == vp or (deg[u] == 1 and a != NIL and goals[a] == u):
-                n -= 1
-            else:
-                tmp = u
+        n, tmp = _way_on(vp, vl, nbr, deg, occ_now, goals)
         if n >= 2:
             return True
         if n <= 0:
