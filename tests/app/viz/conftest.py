@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import pytest
 
 from app.service import PlanningService
@@ -39,3 +42,12 @@ def three():
     rows = ["." * 12] * 12
     robots = [("a", (0, 2), (10, 2)), ("b", (5, 11), (5, 0)), ("c", (0, 10), (11, 7))]
     return scenario(rows, robots, name="three", method="fake-coordination")
+
+
+@pytest.fixture(scope="module")
+def shots(tmp_path_factory):
+    """Where a module's screenshots go: ``FLEETPLAN_SCREENSHOTS`` if set (to keep them), else a temporary folder."""
+    keep = os.environ.get("FLEETPLAN_SCREENSHOTS")
+    d = Path(keep) if keep else tmp_path_factory.mktemp("shots")
+    d.mkdir(parents=True, exist_ok=True)
+    return d

@@ -8,7 +8,6 @@ in add-obstacle mode adds an obstacle that the new paths avoid. Screenshots are 
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -19,35 +18,14 @@ from PIL import Image
 from app.settings import Settings
 from app.viz import start_scene
 from app.viz.geometry import PALETTE
-from app.viz.headless import CHROMIUM, CHROMIUM_ARGS
 from tests.planner.helpers import scenario
 
-VIEWPORT = {"width": 1280, "height": 800}
+from .chromium import BROWSER_MARKS, VIEWPORT, scene_page, wait_for
+
 PAGE_LOAD_S = 90.0  # a page's GUI to appear (software WebGL on a shared, loaded machine)
 UPDATE_S = 30.0  # a panel change to reach a page
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium at /usr/bin/chromium (make chromium)"),
-]
-
-
-def _wait(cond, timeout=20.0, every=0.1, what="condition"):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        value = cond()
-        if value:
-            return value
-        time.sleep(every)
-    raise AssertionError(f"timed out waiting for {what}")
-
-
-@pytest.fixture(scope="module")
-def shots(tmp_path_factory):
-    keep = os.environ.get("FLEETPLAN_SCREENSHOTS")
-    d = Path(keep) if keep else tmp_path_factory.mktemp("shots")
-    d.mkdir(parents=True, exist_ok=True)
-    return d
+pytestmark = BROWSER_MARKS
 
 
 @pytest.fixture(scope="module")
@@ -64,27 +42,15 @@ def scene(service, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(scene):
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        ctx = p.chromium.launch_persistent_context(
-            str(Path(scene.session.service.settings.db_path).parent / "chromium"),
-            executable_path=str(CHROMIUM),
-            headless=True,
-            args=CHROMIUM_ARGS,
-            viewport=VIEWPORT,
-        )
-        pg = ctx.new_page()
-        pg.goto(scene.url)
-        pg.get_by_role("button", name="Replan", exact=True).wait_for(timeout=PAGE_LOAD_S * 1e3)
+    profile = Path(scene.session.service.settings.db_path).parent / "chromium"
+    with scene_page(profile, scene.url, ready_s=PAGE_LOAD_S) as pg:
         yield pg
-        ctx.close()
 
 
 def _client(scene):
-    clients = _wait(lambda: list(scene.server.get_clients().values()), what="a browser client")
+    clients = wait_for(lambda: list(scene.server.get_clients().values()), what="a browser client")
     client = clients[0]
-    _wait(lambda: client.camera.update_timestamp > 0, what="the client's camera")
+    wait_for(lambda: client.camera.update_timestamp > 0, what="the client's camera")
     return client
 
 
@@ -105,7 +71,7 @@ def _look_down(scene, client, centre, height):
         seen.append(np.array(cam.position, dtype=float))
         return len(seen) >= 3 and np.allclose(seen[-1], target, atol=1e-2) and np.allclose(seen[-1], seen[-3])
 
-    _wait(steady, every=0.25, what="the browser's camera to settle")
+    wait_for(steady, every=0.25, what="the browser's camera to settle")
     time.sleep(1.0)  # a couple of software-rendered frames
 
 
@@ -158,7 +124,7 @@ def test_the_page_loads_and_renders_map_paths_robots_and_panels(scene, page, sho
 def test_clicking_replan_produces_a_new_plan(scene, page):
     before = scene.session.plans_installed
     page.get_by_role("button", name="Replan", exact=True).click()
-    _wait(lambda: scene.session.plans_installed > before, what="a new plan")
+    wait_for(lambda: scene.session.plans_installed > before, what="a new plan")
     assert scene.session.state().timeline.current.result.solved
 
 
@@ -178,7 +144,7 @@ def test_dragging_a_goal_changes_that_robots_path(scene, page, shots):
         page.mouse.move(grab[0] + (drop[0] - grab[0]) * k / 10, grab[1] + (drop[1] - grab[1]) * k / 10)
         time.sleep(0.05)
     page.mouse.up()
-    _wait(lambda: scene.session.plans_installed > before, what="the replan after the drag")
+    wait_for(lambda: scene.session.plans_installed > before, what="the replan after the drag")
     st = scene.session.state()
     np.testing.assert_allclose(st.goals[1], [8.5, 5.5])
     path_b = st.timeline.current.paths["b"]
@@ -192,12 +158,12 @@ def test_a_click_in_add_obstacle_mode_adds_an_obstacle_the_new_paths_avoid(scene
     client = _client(scene)
     _look_down(scene, client, (6.0, 3.5), 11.0)
     page.get_by_label("Add obstacle mode").check()
-    _wait(lambda: scene.view.panels.obstacle_mode.value, what="obstacle mode")
+    wait_for(lambda: scene.view.panels.obstacle_mode.value, what="obstacle mode")
     time.sleep(0.5)
     before = scene.session.plans_installed
     target = (6, 1)  # (col, row) on robot a's lane
     page.mouse.click(*_pixel(page, client, (target[0] + 0.5, target[1] + 0.5, 0.0)))
-    _wait(lambda: scene.session.plans_installed > before, what="the replan after the click")
+    wait_for(lambda: scene.session.plans_installed > before, what="the replan after the click")
     st = scene.session.state()
     assert st.added == {(1, 6)}
     cells = st.scenario.grid.world_to_cell(st.timeline.current.paths["a"])
@@ -212,7 +178,7 @@ def test_a_second_client_sees_the_same_scene(scene, page, shots):
     audience.goto(scene.url)
     # the handshake first (the guard accepts a second page of the same origin), then its panels: a second
     # software-rendered page beside the first loads slowly on a busy machine, hence the generous waits
-    _wait(lambda: len(scene.server.get_clients()) == 2, timeout=PAGE_LOAD_S, what="the second client")
+    wait_for(lambda: len(scene.server.get_clients()) == 2, timeout=PAGE_LOAD_S, what="the second client")
     audience.get_by_role("button", name="Replan", exact=True).wait_for(timeout=PAGE_LOAD_S * 1e3)
     m = scene.session.state().timeline.current.result.metrics
     audience.get_by_text(f"makespan {m.makespan:.2f} s").wait_for(timeout=UPDATE_S * 1e3)  # the same plan

@@ -8,7 +8,6 @@ msgpack window of messages), so "no stale label" is checked on the client's side
 from __future__ import annotations
 
 import contextlib
-import os
 import threading
 import time
 from pathlib import Path
@@ -23,25 +22,11 @@ from PIL import Image
 
 from app.api import create_app
 from app.viz import start_scene
-from app.viz.headless import CHROMIUM, CHROMIUM_ARGS
 from planner import load_scenario, scenario_to_dict
 
-VIEWPORT = {"width": 1280, "height": 800}
+from .chromium import BROWSER_MARKS, scene_page, wait_for
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium at /usr/bin/chromium (make chromium)"),
-]
-
-
-def _wait(cond, timeout=30.0, every=0.1, what="condition"):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        value = cond()
-        if value:
-            return value
-        time.sleep(every)
-    raise AssertionError(f"timed out waiting for {what}")
+pytestmark = BROWSER_MARKS
 
 
 def _wait_wire(page, cond, timeout=60.0, what="condition"):
@@ -91,14 +76,6 @@ class WireLog:
 
 
 @pytest.fixture(scope="module")
-def shots(tmp_path_factory):
-    keep = os.environ.get("FLEETPLAN_SCREENSHOTS")
-    d = Path(keep) if keep else tmp_path_factory.mktemp("shots")
-    d.mkdir(parents=True, exist_ok=True)
-    return d
-
-
-@pytest.fixture(scope="module")
 def app(service, tmp_path_factory):
     """The REST app on the shared service, the scene started in its lifespan on a free port (crossing)."""
     tmp = tmp_path_factory.mktemp("presenter")
@@ -118,31 +95,22 @@ def app(service, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser(app):
-    from playwright.sync_api import sync_playwright
-
     _, scene = app
     wire = WireLog()
-    with sync_playwright() as p:
-        ctx = p.chromium.launch_persistent_context(
-            str(Path(scene.view.recordings).parent / "chromium"),
-            executable_path=str(CHROMIUM),
-            headless=True,
-            args=CHROMIUM_ARGS,
-            viewport=VIEWPORT,
-        )
-        pg = ctx.new_page()
+    profile = Path(scene.view.recordings).parent / "chromium"
+
+    def listen(pg) -> None:
         pg.on("websocket", lambda ws: ws.on("framereceived", wire.on_frame))
-        pg.goto(scene.url)
-        pg.get_by_role("button", name="Replan", exact=True).wait_for(timeout=30_000)
-        _wait(lambda: scene.server.get_clients(), what="the browser client")
+
+    with scene_page(profile, scene.url, ready_s=30.0, on_page=listen) as pg:
+        wait_for(lambda: scene.server.get_clients(), what="the browser client")
         client = next(iter(scene.server.get_clients().values()))
-        _wait(lambda: client.camera.image_height > 0, what="the browser's camera")
+        wait_for(lambda: client.camera.image_height > 0, what="the browser's camera")
         time.sleep(3)
         for button in pg.locator(".mantine-Notification-root button").all():
             with contextlib.suppress(Exception):  # the "software WebGL rendering" notice; it may close itself
                 button.click(timeout=2_000)
         yield pg, wire, client
-        ctx.close()
 
 
 def _click(locator):
@@ -174,7 +142,7 @@ def test_switching_scenario_leaves_no_stale_label(app, browser, shots):
 
     _wait_wire(page, crossing_labels, what="crossing's labels and its 3D diagram's")
     _pick(page, scene.view.panels.scenario, "corridor-bay")
-    _wait(lambda: scene.session.state().scenario.name == "corridor-bay", what="the switch")
+    wait_for(lambda: scene.session.state().scenario.name == "corridor-bay", what="the switch")
     assert scene.session.wait_idle(60)
     want = {"/markers/labels/west", "/markers/labels/east", "/robots/labels/west", "/robots/labels/east"}
     try:
@@ -191,7 +159,7 @@ def test_the_picker_lists_a_scenario_saved_through_the_api(app, browser):
     doc = scenario_to_dict(load_scenario("static_maps/arena.json").replace(name="from-the-api"))
     r = client.post("/api/scenarios", json=doc)
     assert r.status_code in (200, 201), r.text
-    _wait(lambda: "saved: from-the-api" in scene.view.panels.scenario.options, what="the picker to refresh")
+    wait_for(lambda: "saved: from-the-api" in scene.view.panels.scenario.options, what="the picker to refresh")
     _click(page.locator(f"[id='{scene.view.panels.scenario._impl.uuid}']"))
     page.get_by_role("option", name="saved: from-the-api").wait_for(timeout=10_000)
     page.keyboard.press("Escape")
@@ -204,19 +172,19 @@ def test_reset_step_and_replan_from_t0(app, browser):
     session.play(False)
     session.seek(4.0)
     _click(page.get_by_role("button", name="Reset t = 0"))
-    _wait(lambda: session.state().playback.t == 0.0, what="the reset")
+    wait_for(lambda: session.state().playback.t == 0.0, what="the reset")
     _click(page.get_by_role("button", name="▶ step"))
-    _wait(lambda: session.state().playback.t == pytest.approx(0.5), what="a step forward")
+    wait_for(lambda: session.state().playback.t == pytest.approx(0.5), what="a step forward")
     page.mouse.click(200, 700)  # focus the scene, not a text field
     page.keyboard.press("ArrowRight")  # the hotkey
-    _wait(lambda: session.state().playback.t == pytest.approx(1.0), what="the → hotkey")
+    wait_for(lambda: session.state().playback.t == pytest.approx(1.0), what="the → hotkey")
     page.keyboard.press("r")
-    _wait(lambda: session.state().playback.t == 0.0, what="the r hotkey")
+    wait_for(lambda: session.state().playback.t == 0.0, what="the r hotkey")
     session.seek(3.0)
     session.set_method("independent")
     before = session.plans_installed
     _click(page.get_by_role("button", name="Replan from t = 0"))
-    _wait(lambda: session.plans_installed > before, what="the replan")
+    wait_for(lambda: session.plans_installed > before, what="the replan")
     st = session.state()
     assert len(st.timeline.segments) == 1 and st.timeline.current.t0 == 0.0
     assert st.timeline.current.result.method == "independent" and st.playback.t == 0.0
@@ -238,7 +206,7 @@ def test_camera_presets_change_the_view(app, browser, shots):
         d = pos - look
         return np.degrees(np.arcsin(d[2] / np.linalg.norm(d))) > 88.0
 
-    _wait(top_down, what="a top-down camera reported by the browser")
+    wait_for(top_down, what="a top-down camera reported by the browser")
     time.sleep(3)
     page.screenshot(path=str(shots / "top-down.png"))
     t_set = time.time()
@@ -251,7 +219,7 @@ def test_camera_presets_change_the_view(app, browser, shots):
         d = pos - look
         return 60.0 < np.degrees(np.arcsin(d[2] / np.linalg.norm(d))) < 80.0  # corridor-bay: 72° above
 
-    _wait(fitted, what="the fitted camera")
+    wait_for(fitted, what="the fitted camera")
     time.sleep(3)
     page.screenshot(path=str(shots / "fitted.png"))
     a = np.asarray(Image.open(shots / "top-down.png").convert("L"), dtype=float)[:, :900]
@@ -275,7 +243,7 @@ def test_record_writes_a_playable_file_of_several_frames(app, browser, fmt):
     scene.session.seek(1e9)  # at the end of the run, Record starts from t = 0
     before = scene.view.last_recording
     _click(page.get_by_role("button", name="Record", exact=True))
-    out = _wait(
+    out = wait_for(
         lambda: scene.view.last_recording if scene.view.last_recording != before else None,
         timeout=180,
         what="the recording",
@@ -293,6 +261,6 @@ def test_a_png_snapshot_is_written(app, browser):
     folder = Path(scene.view.recordings)
     before = set(folder.glob("snapshot-*.png")) if folder.exists() else set()
     _click(page.get_by_role("button", name="PNG snapshot"))
-    new = _wait(lambda: set(folder.glob("snapshot-*.png")) - before, timeout=60, what="the snapshot")
+    new = wait_for(lambda: set(folder.glob("snapshot-*.png")) - before, timeout=60, what="the snapshot")
     img = iio.imread(next(iter(new)))
     assert img.shape[0] > 100 and len(np.unique(img.reshape(-1, img.shape[-1]), axis=0)) > 50
