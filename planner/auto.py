@@ -24,7 +24,7 @@ import math
 import os
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -49,11 +49,23 @@ class Member:
     members run one after another; at most that fraction of the limit, up to all of it, when they run at once in
     threads: coordination's anytime search then leaves the cores to the others for the second half), and whether its
     ``infeasible`` is a proof for the whole problem (coordination's covers its fixed paths only, hill
-    climbing's one order)."""
+    climbing's one order). ``repeats``: another member's name and a test that says why this member would only
+    repeat that one's work on a scenario (or None); where it does, and that member runs, this one is skipped
+    and leaves its core to the others."""
 
     name: str
     share: float = 1.0
     proves_infeasible: bool = False
+    repeats: tuple[str, Callable[[Scenario], str | None]] | None = None
+
+
+def _lns_repeats_lacam(scenario: Scenario) -> str | None:
+    """lns refines lacam's first plan on the space-time lattice; on an 8-connected grid lacam plans in disc mode
+    with synchronous steps of res·√2/v_min, off that lattice, and lns then only reruns lacam's own anytime
+    search (:func:`planner.lns.solve`)."""
+    if scenario.connectivity == 8:
+        return "lacam's 8-connected disc-mode plan is off lns's lattice, so lns would rerun lacam's search"
+    return None
 
 
 #: The members, in the order they run (and win ties). Names that are not registered are skipped, so a new
@@ -62,7 +74,7 @@ PORTFOLIO: tuple[Member, ...] = (
     Member("coordination", share=0.5),
     Member("hill-climbing"),
     Member("lacam", proves_infeasible=True),  # infeasible only when its search is exhausted in MAPF mode
-    Member("lns"),
+    Member("lns", repeats=("lacam", _lns_repeats_lacam)),
 )
 
 #: parallel members only when every one gets at least this long (shipping a scenario and a result to a warm
@@ -158,6 +170,12 @@ class Portfolio:
                 skipped.append(f"{m.name} takes at most {limit} robots, not {scenario.n_robots}")
             else:
                 ok.append(m)
+        names = {m.name for m in ok}
+        for m in list(ok):
+            why = m.repeats[1](scenario) if m.repeats is not None and m.repeats[0] in names else None
+            if why is not None:
+                ok.remove(m)
+                skipped.append(f"{m.name} skipped: {why}")
         return ok, skipped
 
     def __call__(

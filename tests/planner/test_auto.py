@@ -38,7 +38,7 @@ def test_the_corridor_swap_with_a_side_bay(corridor_bay):
     r = solve(corridor_bay, method="auto", time_limit_s=10)
     assert r.method == "hill-climbing"
     auto = r.diagnostics["auto"]
-    assert auto.ran == "hill-climbing" and [c.method for c in auto.candidates] == MEMBERS
+    assert auto.ran == "hill-climbing" and [c.method for c in auto.candidates] == MEMBERS[:3]  # 8-connected
     coord_c, hc_c = auto.candidates[:2]
     assert coord_c.status is Status.UNSOLVED and "deadlock" in coord_c.reason and coord_c.performance_index is None
     assert hc_c.status is Status.SOLVED and hc_c.performance_index == pytest.approx(r.metrics.performance_index)
@@ -79,8 +79,20 @@ def test_auto_goes_without_coordination_beyond_its_limit():
     r = solve(s, time_limit_s=10)
     assert r.solved and r.method == "hill-climbing"
     assert f"coordination takes at most {MAX_ROBOTS} robots, not {MAX_ROBOTS + 2}" in r.note
-    assert [c.method for c in r.diagnostics["auto"].candidates] == MEMBERS[1:]
+    assert [c.method for c in r.diagnostics["auto"].candidates] == ["hill-climbing", "lacam"]  # 8-connected
     validate_plan(s, r)
+
+
+def test_lns_leaves_its_core_to_the_others_where_it_would_only_rerun_lacam():
+    """On an 8-connected map lacam's disc-mode plan is off lns's lattice (lns would rerun lacam's own search):
+    auto skips lns and says why. On a 4-connected MAPF map lns refines lacam's plan, and runs."""
+    eight = scenario(["......", "......", "......"], [("a", (0, 1), (5, 1)), ("b", (2, 0), (2, 2))])
+    r = solve(eight, method="auto", time_limit_s=3.0)
+    assert [c.method for c in r.diagnostics["auto"].candidates] == MEMBERS[:3]
+    assert "lns skipped: lacam's 8-connected disc-mode plan is off lns's lattice" in r.note
+    four = eight.replace(connectivity=4, safety_margin=0.0)
+    r = solve(four, method="auto", time_limit_s=3.0)
+    assert [c.method for c in r.diagnostics["auto"].candidates] == MEMBERS and "lns skipped" not in (r.note or "")
 
 
 def test_auto_portfolio_is_built_over_the_registry():
