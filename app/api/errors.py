@@ -15,6 +15,7 @@ Every error answer is made safe before it is encoded (:func:`safe_json`): echoed
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import re
@@ -33,7 +34,7 @@ from planner import InputError, ScenarioError
 from ..errors import NotFound
 from ..service import QueueFull, ServiceUnavailable
 
-__all__ = ["MAX_ECHO", "field_loc", "install_handlers", "safe_json", "short"]
+__all__ = ["MAX_ECHO", "field_loc", "install_handlers", "safe_json", "send_detail", "short"]
 
 log = logging.getLogger(__name__)
 
@@ -169,3 +170,12 @@ def install_handlers(app: FastAPI) -> None:
     app.add_exception_handler(QueueFull, _busy)
     app.add_exception_handler(ServiceUnavailable, _busy)
     app.add_exception_handler(Exception, _bug)
+
+
+async def send_detail(send: Any, status: int, detail: str, headers: tuple[tuple[bytes, bytes], ...] = ()) -> None:
+    """Answer from ASGI middleware (before FastAPI's handlers run) in the API's error shape, ``{"detail": ...}``,
+    with ``headers`` besides the content type and length."""
+    body = json.dumps({"detail": detail}).encode()
+    head = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()), *headers]
+    await send({"type": "http.response.start", "status": status, "headers": head})
+    await send({"type": "http.response.body", "body": body})

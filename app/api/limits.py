@@ -9,8 +9,9 @@ then parsed by FastAPI as usual; the text, map and robot limits are checked next
 
 from __future__ import annotations
 
-import json
 from typing import Any
+
+from .errors import send_detail
 
 __all__ = ["BodyLimit"]
 
@@ -62,16 +63,8 @@ class BodyLimit:
         await self.app(scope, counted_receive, guarded_send)
 
     async def _refuse(self, send: Any) -> None:
-        body = json.dumps(
-            {"detail": f"the request body is larger than {self.max_bytes} bytes (the server's max_body_bytes)"}
-        ).encode()
-        headers = [
-            (b"content-type", b"application/json"),
-            (b"content-length", str(len(body)).encode()),
-            (b"connection", b"close"),
-        ]
-        await send({"type": "http.response.start", "status": 413, "headers": headers})
-        await send({"type": "http.response.body", "body": body})
+        why = f"the request body is larger than {self.max_bytes} bytes (the server's max_body_bytes)"
+        await send_detail(send, 413, why, ((b"connection", b"close"),))
 
 
 def _content_length(scope: Scope) -> int | None:

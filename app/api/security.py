@@ -12,10 +12,10 @@
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 from ..auth import token_matches
+from .errors import send_detail
 
 __all__ = ["OPEN_PATHS", "SecurityHeaders", "TokenAuth", "bearer_token", "token_matches"]
 
@@ -58,14 +58,8 @@ class TokenAuth:
         if token_matches(bearer_token(scope.get("headers", ())), self.token):
             await self.app(scope, receive, send)
             return
-        body = json.dumps({"detail": "missing or wrong API token: send Authorization: Bearer <token>"}).encode()
-        headers = [
-            (b"content-type", b"application/json"),
-            (b"content-length", str(len(body)).encode()),
-            (b"www-authenticate", b'Bearer realm="fleetplan"'),
-        ]
-        await send({"type": "http.response.start", "status": 401, "headers": headers})
-        await send({"type": "http.response.body", "body": body})
+        why = "missing or wrong API token: send Authorization: Bearer <token>"
+        await send_detail(send, 401, why, ((b"www-authenticate", b'Bearer realm="fleetplan"'),))
 
 
 def _protected(path: str, method: str) -> bool:
