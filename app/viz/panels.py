@@ -461,9 +461,8 @@ class Panels:
         if seg.result is not None and seg.result.solved:
             traj = next((tr for tr in seg.result.trajectories if tr.robot_id == rid), None)
         if traj is not None and seg.result is not None:
-            xy = traj.xy
-            length = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
-            idle = max(0.0, traj.arrival_time - length / robot.speed)
+            length = traj.length
+            idle = traj.idle_time
             lines.append(
                 f"arrives at t = {seg.t0 + traj.arrival_time:.2f} s · path {length:.1f} m · idle {idle:.2f} s · "
                 f"plan by **{seg.result.method}**"
