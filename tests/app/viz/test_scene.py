@@ -231,6 +231,23 @@ def test_switching_scenarios_leaves_nothing_of_the_old_one(server, view_of, thre
     assert sorted(view.markers.handles) == ["a", "b"]
 
 
+def test_save_as_follows_a_switch_but_keeps_a_typed_name_through_edits(server, view_of, three, lanes):
+    view, session = view_of(three)
+    view.step()
+    assert view.panels.save_name.value == "three-edited"
+    session.load(lanes)
+    assert session.wait_idle(30)
+    view.step()
+    assert view.panels.save_name.value == "lanes-edited"  # another scenario: its own name
+    view.panels.save_name.value = "my-lanes"
+    view.set_obstacle_mode(True)
+    view._on_click(SimpleNamespace(ray_origin=(6.5, 1.5, 20.0), ray_direction=(0.0, 0.0, -1.0)))
+    assert session.wait_idle(30)
+    view.step()
+    assert view.panels.save_name.value == "my-lanes"  # an edit of the same scenario keeps what the user typed
+    view.set_obstacle_mode(False)
+
+
 def test_large_fleets_get_no_gizmos_and_thin_paths_and_handles_do_not_carry_over(server, view_of, lanes):
     rows = ["." * 20] * 16
     robots = tuple(Robot(f"r{i}", (0.5, i + 0.5), (19.5, i + 0.5), 0.35) for i in range(0, 16, 2))
