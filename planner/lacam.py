@@ -41,6 +41,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _lacam_core as core
+from ._pibt_core import BMAX
 from ._spacetime_core import _too_close
 from .base import SolveContext
 from .costgrid import CostGrid
@@ -469,7 +470,7 @@ class LaCAM:
             np.empty(N, np.int32),  # candidate being tried
             np.empty(N, np.int32),  # swap partner
             np.empty(max(N, D1), np.int32),  # PIBT's stack
-            np.empty(N * core.BMAX, np.int32),  # robots a disc move pushes
+            np.empty(N * BMAX, np.int32),  # robots a disc move pushes
             np.empty(N, np.int32),  # their number
             np.empty(N, np.int32),  # the one being pushed
             np.empty(D1, np.float64),  # sort keys of one agent's candidates
