@@ -212,12 +212,17 @@ class Portfolio:
             share = m.share / sum(x.share for x in rest)
             lo = k / len(members)
             offer = best.offer if ctx.incumbent is not None else None
-            sub = ctx.sub(share * ctx.time_left(), lo, (k + 1) / len(members), incumbent=offer)
+            earlier = any(r.solved for r in out)  # one after another: the earlier members are done
+            sub = ctx.sub(
+                share * ctx.time_left(), lo, (k + 1) / len(members), incumbent=offer,
+                rival_solved=lambda done=earlier: done,
+            )  # fmt: skip
             out.append(best.done(run_method(self.registry.get(m.name), scenario, seed=seed, context=sub)))
         return out
 
     def _threads(self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]) -> list[PlanResult]:
         fractions = [0.0] * len(members)
+        solved = [False] * len(members)  # a member reported a best value (it has a plan), or returned one
         lock = threading.Lock()
         best = _Incumbents(ctx, scenario.options.objective or Objective.GAMMA)
 
@@ -225,17 +230,23 @@ class Portfolio:
             def progress(fraction: float, best: float | None) -> None:
                 with lock:  # the caller sees the members' mean progress, never going back
                     fractions[k] = max(fractions[k], fraction)
+                    solved[k] = solved[k] or best is not None
                     ctx.report(sum(fractions) / len(fractions), None)
+
+            def rival_solved() -> bool:
+                return any(v for j, v in enumerate(solved) if j != k)
 
             # one core each: a member's own worker processes would starve the other threads
             offer = best.offer if ctx.incumbent is not None else None
             share = min(1.0, members[k].share) * ctx.time_left()
-            return ctx.sub(share, progress=progress, executor=SerialExecutor(), incumbent=offer)
+            return ctx.sub(
+                share, progress=progress, executor=SerialExecutor(), incumbent=offer, rival_solved=rival_solved
+            )
 
         def run(k: int) -> PlanResult:
-            return best.done(
-                run_method(self.registry.get(members[k].name), scenario, seed=seed, context=member_context(k))
-            )
+            res = run_method(self.registry.get(members[k].name), scenario, seed=seed, context=member_context(k))
+            solved[k] = solved[k] or res.solved
+            return best.done(res)
 
         with cf.ThreadPoolExecutor(max_workers=len(members), thread_name_prefix="fleetplan-auto") as pool:
             return list(pool.map(run, range(len(members))))

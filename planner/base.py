@@ -48,6 +48,9 @@ class SolveContext:
             visualiser's incrementally repaired D* Lite paths); planners that keep fixed paths use them
             instead of planning from scratch (see :func:`planner.paths.plan_paths`).
         incumbent: optional callback, see :data:`IncumbentFn`; planners call :meth:`offer`.
+        rival_solved: optional callable: whether another planner of the same portfolio already has a complete
+            plan (``auto`` sets it). A complete method whose anytime refinement is the portfolio's safety net
+            (``lacam``) then stops at its first solution and leaves the cores to the others.
     """
 
     progress: ProgressFn | None = None
@@ -57,6 +60,7 @@ class SolveContext:
     deadline: float = float("inf")
     started: float = 0.0
     incumbent: IncumbentFn | None = None
+    rival_solved: Callable[[], bool] | None = None
 
     def start(self, time_limit_s: float) -> SolveContext:
         self.started = time.monotonic()
@@ -86,11 +90,12 @@ class SolveContext:
         progress: ProgressFn | None = None,
         executor: Executor | None = None,
         incumbent: IncumbentFn | None = None,
+        rival_solved: Callable[[], bool] | None = None,
     ) -> SolveContext:
         """A started child context for a part of the work (a portfolio member, an initial method): its own
         deadline ``seconds`` from now, this context's cancellation and path hints, ``executor`` (default: this
-        context's) and ``incumbent`` listener (default: none). Its progress maps to [lo, hi] of this context's
-        unless ``progress`` replaces it."""
+        context's), ``incumbent`` listener and ``rival_solved`` (default: none). Its progress maps to [lo, hi]
+        of this context's unless ``progress`` replaces it."""
 
         def scaled(fraction: float, best: float | None) -> None:
             self.report(lo + (hi - lo) * fraction, best)
@@ -98,6 +103,7 @@ class SolveContext:
         child = SolveContext(
             progress=progress or scaled, should_stop=self.should_stop,
             executor=self.executor if executor is None else executor, paths=self.paths, incumbent=incumbent,
+            rival_solved=rival_solved,
         )  # fmt: skip
         return child.start(max(seconds, 0.0))
 

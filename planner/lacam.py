@@ -360,9 +360,11 @@ class LaCAM:
         check_cancel: Callable[[], None] | None = None,
         progress: Callable[[float, int | None], None] | None = None,
         started: float | None = None,
+        stop_refining: Callable[[], bool] | None = None,
     ) -> Outcome:
         """Search until ``deadline`` (``time.monotonic()``), the optimum (``anytime``) or the first solution.
-        ``started``: the ``time.monotonic()`` the first-solution time counts from (default: now)."""
+        ``started``: the ``time.monotonic()`` the first-solution time counts from (default: now);
+        ``stop_refining``: polled between chunks once a solution exists, True ends the refinement there."""
         t0 = time.monotonic() if started is None else started
         N = self.n
         D1 = self.nbr.shape[1] + 1
@@ -406,7 +408,7 @@ class LaCAM:
         cnt[core.C_NOPEN] = 1
         chunk = max(1, 100_000 // max(1, N * self.pibt_num))
         first_s = first_cost = first_soc = None
-        exhausted = False
+        exhausted = stopped = False
         while True:
             status = core.search(chunk, tup(), gr, ws, rng, cnt, self.pibt_num, P_RESTART, P_RANDOM)
             if status == core.GROW:
@@ -418,6 +420,9 @@ class LaCAM:
                 first_soc = sum_of_steps(core.backtrack(int(cnt[core.C_GOAL]), tree["hpar"], tree["hC"], N))
                 log.info("lacam: first solution after %.3f s, cost %d", first_s, first_cost)
                 if not anytime:
+                    break
+                if stop_refining is not None and stop_refining():
+                    stopped = True
                     break
                 continue
             if status == core.EXHAUSTED:
@@ -431,6 +436,9 @@ class LaCAM:
                 progress((now - t0) / max(deadline - t0, 1e-9), int(tree["hg"][goal]) if goal >= 0 else None)
             if now >= deadline:
                 break
+            if stop_refining is not None and cnt[core.C_GOAL] >= 0 and stop_refining():
+                stopped = True
+                break
         goal = int(cnt[core.C_GOAL])
         configs = core.backtrack(goal, tree["hpar"], tree["hC"], N) if goal >= 0 else None
         stats = {
@@ -443,6 +451,7 @@ class LaCAM:
             "bytes_per_config": self.bytes_per_config,
             "table_bytes": int(sum(a.nbytes for a in tree.values())),
             "distance_table_bytes": int(self.dist.nbytes + self._cost_bytes),
+            "refinement_stopped": "another portfolio member had a plan" if stopped else None,
         }
         return Outcome(
             configs,
@@ -627,7 +636,9 @@ def solve(
     anytime: bool = True,
 ) -> PlanResult:
     """Method ``lacam``: LaCAM* until the time limit (or until it proves its solution optimal); with
-    ``anytime=False`` it stops at its first solution (``lns`` starts from it)."""
+    ``anytime=False`` it stops at its first solution (``lns`` starts from it). In a portfolio it stops refining
+    once another member has a plan (``context.rival_solved``): it is then the complete fallback, and the
+    others refine."""
     ctx = context or SolveContext().start(time_limit_s)
     lacam = LaCAM(scenario)
     bad = lacam.unreachable()
@@ -646,6 +657,7 @@ def solve(
         check_cancel=ctx.check_cancel,
         progress=lambda f, best: ctx.report(f, None if best is None else float(best)),
         started=ctx.started or None,
+        stop_refining=ctx.rival_solved,
     )
     diag = lacam.diagnostics(outcome)
     if outcome.configs is not None:

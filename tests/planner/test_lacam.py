@@ -173,3 +173,17 @@ def test_flat_maps_keep_the_time_search():
     assert not lc.weighted and lc.wt is None
     plan = solve(s, method="lacam", time_limit_s=5.0)
     assert plan.diagnostics["cost_model"] == "steps" and plan.diagnostics["cost"] == 10  # agent-steps
+
+
+def test_in_a_portfolio_lacam_stops_refining_once_a_rival_has_a_plan():
+    """auto's members share the cores: lacam is the complete fallback, and with another member's plan in hand it
+    returns its first solution instead of refining (the others refine)."""
+    from planner import SolveContext
+    from planner.lacam import solve as lacam_solve
+
+    s = load_movingai_scenario("movingai/random-32-32-10.map", "movingai/random-32-32-10-random-1.scen", 100)
+    rival = lacam_solve(s, time_limit_s=10.0, seed=0, context=SolveContext(rival_solved=lambda: True).start(10.0))
+    assert rival.solved and rival.diagnostics["refinement_stopped"] == "another portfolio member had a plan"
+    assert rival.diagnostics["cost"] == rival.diagnostics["first_cost"]
+    alone = lacam_solve(s, time_limit_s=1.0, seed=0, context=SolveContext(rival_solved=lambda: False).start(1.0))
+    assert alone.solved and alone.diagnostics["refinement_stopped"] is None
