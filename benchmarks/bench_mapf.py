@@ -14,7 +14,7 @@ and first-solution time over LaCAM3's (reference table of
 ../shared/movingai/README.md, measured there on a 2-core machine with a 30 s budget).
 
 Run: ``python benchmarks/bench_mapf.py [--methods lacam] [--maps random-64-64-10,...] [--agents 100,1000]
-[--time-limit 30] [--json]``; with ``--json`` the last line is a JSON object.
+[--time-limit 30] [--first-only] [--json]``; with ``--json`` the last line is a JSON object.
 """
 
 from __future__ import annotations
@@ -86,8 +86,9 @@ def scen_agents(name: str) -> int:
     return sum(1 for line in scen_file(name).read_text().splitlines()[1:] if line.strip())
 
 
-def run_one(name: str, k: int, method: str, time_limit: float, seed: int) -> dict:
-    """Plan one instance in this process; returns the row (peak RSS of this process)."""
+def run_one(name: str, k: int, method: str, time_limit: float, seed: int, first_only: bool = False) -> dict:
+    """Plan one instance in this process; returns the row (peak RSS of this process). ``first_only``: lacam
+    stops at its first solution (``anytime=False``), for the first-solution times alone."""
     from planner import Registry, default_registry, load_movingai_scenario, solve
     from planner.registry import MethodInfo
     from planner.warmup import warm_up
@@ -96,11 +97,13 @@ def run_one(name: str, k: int, method: str, time_limit: float, seed: int) -> dic
     info = default_registry().get(method)
     if method == "lns":  # the MovingAI comparison is by sum of costs (lns minimises Γ by default)
         info = MethodInfo(info.name, functools.partial(info.planner, objective="soc"), info.description)
+    if method == "lacam" and first_only:
+        info = MethodInfo(info.name, functools.partial(info.planner, anytime=False), info.description)
     only.add(info)
     warm_up(only)  # numba's cache loaded before the clock starts, as in a long-running service
     s = load_movingai_scenario(str(MOVINGAI / f"{name}.map"), str(scen_file(name)), k)
     t0 = time.perf_counter()
-    r = solve(s, method=method, time_limit_s=time_limit, seed=seed)
+    r = solve(s, method=method, time_limit_s=time_limit, seed=seed, registry=only)
     wall = time.perf_counter() - t0
     d = r.diagnostics
     row = {
@@ -143,11 +146,12 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=30.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--first-only", action="store_true", help="lacam: stop at the first solution (its time)")
     ap.add_argument("--one", nargs=4, metavar=("MAP", "K", "METHOD", "LIMIT"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
         name, k, method, limit = args.one
-        print(json.dumps(run_one(name, int(k), method, float(limit), args.seed)))
+        print(json.dumps(run_one(name, int(k), method, float(limit), args.seed, args.first_only)))
         return
     maps = [m for m in args.maps.split(",") if m]
     ks = [int(k) for k in args.agents.split(",")] if args.agents else None
@@ -165,7 +169,7 @@ def main() -> None:
                 continue
             for method in args.methods.split(","):
                 cmd = [sys.executable, __file__, "--one", name, str(k), method, str(args.time_limit)]
-                cmd += ["--seed", str(args.seed)]
+                cmd += ["--seed", str(args.seed)] + (["--first-only"] if args.first_only else [])
                 try:  # the limit, start-up and warm-up, and validation (under a second at 1000 agents)
                     p = subprocess.run(cmd, capture_output=True, text=True, timeout=args.time_limit * 2 + 60)
                 except subprocess.TimeoutExpired:
