@@ -10,10 +10,12 @@ disc model and MAPF mode, and the terrain- and turn-weighted space-time search.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import time
 from collections.abc import Sequence
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -24,7 +26,7 @@ from .registry import Registry
 from .scenario import Robot, Scenario, Weights
 from .solver import solve
 
-__all__ = ["tiny_cases", "warm_executor", "warm_up"]
+__all__ = ["drop_stale_kernels", "tiny_cases", "warm_executor", "warm_up"]
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +47,34 @@ def tiny_cases() -> list[Scenario]:
     ]
 
 
+def drop_stale_kernels(package: Path | None = None) -> bool:
+    """Delete numba's cached kernels of ``package`` (default: this one) when its compiled sources changed since
+    they were cached; returns whether it did.
+
+    A cached kernel holds the machine code of the kernels it calls, inlined across modules
+    (``_lacam_core.search`` contains ``_pibt_core``'s PIBT), but numba checks only the timestamp of the
+    kernel's own file: after an edit of ``_pibt_core.py`` alone it would load stale code. The digest of every
+    ``_*_core.py`` and ``grid.py`` (constants that kernels freeze) is kept beside the cache; a package that
+    cannot be written to (numba then caches elsewhere) is left alone."""
+    here = package or Path(__file__).resolve().parent
+    sources = [*sorted(here.glob("_*_core.py")), here / "grid.py"]
+    digest = hashlib.sha256(b"".join(f.read_bytes() for f in sources if f.is_file())).hexdigest()
+    cache = here / "__pycache__"
+    stamp = cache / "fleetplan-kernels.sha256"
+    try:
+        if stamp.is_file() and stamp.read_text() == digest:
+            return False
+        stale = [*cache.glob("*.nbi"), *cache.glob("*.nbc")] if cache.is_dir() else []
+        for f in stale:
+            f.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError as exc:  # a read-only install: numba caches in the user's cache folder instead
+        log.debug("numba's cache in %s left as it is: %s", cache, exc)
+        return False
+    return bool(stale)
+
+
 def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None = None) -> float:
     """Plan tiny scenarios with ``methods`` (default: every method of ``registry``, itself by default the shipped
     planners); returns the seconds it took. ``auto`` warms its members."""
@@ -53,6 +83,7 @@ def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None =
     from .methods import default_registry
 
     t0 = time.perf_counter()
+    drop_stale_kernels()
     reg = registry or default_registry()
     names = [n for n in (methods or reg.names()) if n in reg]
     for tiny in tiny_cases():

@@ -78,3 +78,21 @@ def test_after_the_warm_up_real_work_loads_no_other_kernel():
         cwd=root, capture_output=True, text=True, timeout=600, check=True,
     )  # fmt: skip
     assert json.loads(out.stdout.strip().splitlines()[-1]) == []
+
+
+def test_stale_kernels_are_dropped_when_a_compiled_source_changes(tmp_path):
+    from planner.warmup import drop_stale_kernels
+
+    (tmp_path / "_a_core.py").write_text("x = 1\n")
+    (tmp_path / "grid.py").write_text("FREE = 0\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    (cache / "_a_core.f-1.py311.nbi").write_bytes(b"index")
+    (cache / "_a_core.f-1.py311.1.nbc").write_bytes(b"code")
+    (cache / "other.cpython-311.pyc").write_bytes(b"pyc")
+    assert drop_stale_kernels(tmp_path)  # no digest yet: what is cached may be stale
+    assert sorted(p.name for p in cache.iterdir()) == ["fleetplan-kernels.sha256", "other.cpython-311.pyc"]
+    (cache / "_a_core.f-1.py311.nbi").write_bytes(b"index")
+    assert not drop_stale_kernels(tmp_path) and (cache / "_a_core.f-1.py311.nbi").exists()  # same sources
+    (tmp_path / "grid.py").write_text("FREE = 1\n")  # a constant the kernels freeze
+    assert drop_stale_kernels(tmp_path) and not (cache / "_a_core.f-1.py311.nbi").exists()
