@@ -651,6 +651,8 @@ class Session:
         """Splice a solved plan whose time 0 is the pending splice time (under the lock)."""
         w = self._w
         p = w.pending
+        if p is None:  # pragma: no cover - a plan is spliced only where one was pending
+            raise RuntimeError("no pending splice time for this plan")
         w.pending = None
         w.clock.hold = None
         w.progress = 1.0
