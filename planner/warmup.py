@@ -30,6 +30,8 @@ __all__ = ["drop_stale_kernels", "tiny_cases", "warm_executor", "warm_up"]
 
 log = logging.getLogger(__name__)
 
+_LNS_ITERATIONS = 4  # LNS refinement iterations in the warm-up (it would otherwise refine until its limit)
+
 
 def tiny_cases() -> list[Scenario]:
     """The warm-up scenarios (tests check that each makes every method do its real work)."""
@@ -78,7 +80,8 @@ def drop_stale_kernels(package: Path | None = None) -> bool:
 def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None = None) -> float:
     """Plan tiny scenarios with ``methods`` (default: every method of ``registry``, itself by default the shipped
     planners); returns the seconds it took. ``auto`` warms its members."""
-    from . import prioritized
+    from . import lns, prioritized
+    from .auto import PORTFOLIO
     from .coordination import search
     from .methods import default_registry
 
@@ -86,10 +89,16 @@ def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None =
     drop_stale_kernels()
     reg = registry or default_registry()
     names = [n for n in (methods or reg.names()) if n in reg]
+    if "auto" in names:  # the portfolio has no kernels of its own: its members are what to warm
+        names = [n for n in names if n != "auto"]
+        names += [m.name for m in PORTFOLIO if m.name in reg and m.name not in names and m.name != "auto"]
     for tiny in tiny_cases():
         for name in names:
             try:
-                solve(tiny, method=name, time_limit_s=5.0, registry=reg)
+                if name == "lns":  # anytime until its limit: a few iterations reach every kernel
+                    lns.solve(tiny, time_limit_s=5.0, seed=0, max_iterations=_LNS_ITERATIONS)
+                else:
+                    solve(tiny, method=name, time_limit_s=5.0, registry=reg)
             except FleetplanError as exc:  # a method that cannot take the tiny case is still warm
                 log.debug("warm-up of %s: %s", name, exc)
     if registry is None and methods is None:
@@ -114,7 +123,7 @@ def _warm_repair_and_validation() -> None:
     (more than ``validate._SMALL_FLEET`` robots)."""
     from . import _validate_core, lns
 
-    lns.solve(repair_case(), time_limit_s=5.0, seed=0, initial="prioritized")
+    lns.solve(repair_case(), time_limit_s=5.0, seed=0, initial="prioritized", max_iterations=_LNS_ITERATIONS)
     lo = np.zeros((1, 2, 2))
     _validate_core.candidate_windows(lo, lo + 1.0, np.ones(2, dtype=np.bool_), np.empty((4, 3), dtype=np.int64))
 
