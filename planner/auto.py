@@ -12,7 +12,9 @@ more cores (the compiled kernels release the GIL), or through the context's exec
 workers have the planners loaded: a Dask cluster, a :func:`~planner.warmup.warm_executor`), has two
 or more workers and the time limit pays for shipping the work. With one core, or a one-worker executor (e.g.
 ``fleetplan bench``'s one core per run), they run one after another, each with its share of the time still left
-(a member that finishes early leaves its time to the next). The plan's
+(a member that finishes early leaves its time to the next). Members share the cores, so a member that would
+only repeat another's work is skipped (:attr:`Member.repeats`), and ``lacam``, the complete fallback, stops
+refining once another member has a plan (:attr:`~planner.base.SolveContext.rival_solved`). The plan's
 ``note`` and ``diagnostics["auto"]`` (:class:`AutoDiagnostics`) list every candidate's method, status and Γ.
 """
 
