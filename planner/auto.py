@@ -12,7 +12,9 @@ more cores (the compiled kernels release the GIL), or through the context's exec
 workers have the planners loaded: a Dask cluster, a :func:`~planner.warmup.warm_executor`), has two
 or more workers and the time limit pays for shipping the work. With one core, or a one-worker executor (e.g.
 ``fleetplan bench``'s one core per run), they run one after another, each with its share of the time still left
-(a member that finishes early leaves its time to the next). The plan's
+(a member that finishes early leaves its time to the next). Members share the cores, so a member that would
+only repeat another's work is skipped (:attr:`Member.repeats`), and ``lacam``, the complete fallback, stops
+refining once another member has a plan (:attr:`~planner.base.SolveContext.rival_solved`). The plan's
 ``note`` and ``diagnostics["auto"]`` (:class:`AutoDiagnostics`) list every candidate's method, status and Γ.
 """
 
@@ -24,7 +26,7 @@ import math
 import os
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -49,11 +51,23 @@ class Member:
     members run one after another; at most that fraction of the limit, up to all of it, when they run at once in
     threads: coordination's anytime search then leaves the cores to the others for the second half), and whether its
     ``infeasible`` is a proof for the whole problem (coordination's covers its fixed paths only, hill
-    climbing's one order)."""
+    climbing's one order). ``repeats``: another member's name and a test that says why this member would only
+    repeat that one's work on a scenario (or None); where it does, and that member runs, this one is skipped
+    and leaves its core to the others."""
 
     name: str
     share: float = 1.0
     proves_infeasible: bool = False
+    repeats: tuple[str, Callable[[Scenario], str | None]] | None = None
+
+
+def _lns_repeats_lacam(scenario: Scenario) -> str | None:
+    """lns refines lacam's first plan on the space-time lattice; on an 8-connected grid lacam plans in disc mode
+    with synchronous steps of res·√2/v_min, off that lattice, and lns then only reruns lacam's own anytime
+    search (:func:`planner.lns.solve`)."""
+    if scenario.connectivity == 8:
+        return "lacam's 8-connected disc-mode plan is off lns's lattice, so lns would rerun lacam's search"
+    return None
 
 
 #: The members, in the order they run (and win ties). Names that are not registered are skipped, so a new
@@ -62,7 +76,7 @@ PORTFOLIO: tuple[Member, ...] = (
     Member("coordination", share=0.5),
     Member("hill-climbing"),
     Member("lacam", proves_infeasible=True),  # infeasible only when its search is exhausted in MAPF mode
-    Member("lns"),
+    Member("lns", repeats=("lacam", _lns_repeats_lacam)),
 )
 
 #: parallel members only when every one gets at least this long (shipping a scenario and a result to a warm
@@ -158,6 +172,12 @@ class Portfolio:
                 skipped.append(f"{m.name} takes at most {limit} robots, not {scenario.n_robots}")
             else:
                 ok.append(m)
+        names = {m.name for m in ok}
+        for m in list(ok):
+            why = m.repeats[1](scenario) if m.repeats is not None and m.repeats[0] in names else None
+            if why is not None:
+                ok.remove(m)
+                skipped.append(f"{m.name} skipped: {why}")
         return ok, skipped
 
     def __call__(
@@ -193,12 +213,18 @@ class Portfolio:
             rest = members[k:]
             share = m.share / sum(x.share for x in rest)
             lo = k / len(members)
-            sub = _sub_context(ctx, share * ctx.time_left(), lo, (k + 1) / len(members), best)
+            offer = best.offer if ctx.incumbent is not None else None
+            earlier = any(r.solved for r in out)  # one after another: the earlier members are done
+            sub = ctx.sub(
+                share * ctx.time_left(), lo, (k + 1) / len(members), incumbent=offer,
+                rival_solved=lambda done=earlier: done,
+            )  # fmt: skip
             out.append(best.done(run_method(self.registry.get(m.name), scenario, seed=seed, context=sub)))
         return out
 
     def _threads(self, scenario: Scenario, seed: int, ctx: SolveContext, members: Sequence[Member]) -> list[PlanResult]:
         fractions = [0.0] * len(members)
+        solved = [False] * len(members)  # a member reported a best value (it has a plan), or returned one
         lock = threading.Lock()
         best = _Incumbents(ctx, scenario.options.objective or Objective.GAMMA)
 
@@ -206,21 +232,23 @@ class Portfolio:
             def progress(fraction: float, best: float | None) -> None:
                 with lock:  # the caller sees the members' mean progress, never going back
                     fractions[k] = max(fractions[k], fraction)
+                    solved[k] = solved[k] or best is not None
                     ctx.report(sum(fractions) / len(fractions), None)
 
+            def rival_solved() -> bool:
+                return any(v for j, v in enumerate(solved) if j != k)
+
             # one core each: a member's own worker processes would starve the other threads
-            sub = SolveContext(
-                progress=progress, should_stop=ctx.should_stop, executor=SerialExecutor(), paths=ctx.paths,
-                incumbent=best.offer if ctx.incumbent is not None else None,
-            )  # fmt: skip
-            now = time.monotonic()
-            sub.started, sub.deadline = now, now + min(1.0, members[k].share) * (ctx.deadline - now)
-            return sub
+            offer = best.offer if ctx.incumbent is not None else None
+            share = min(1.0, members[k].share) * ctx.time_left()
+            return ctx.sub(
+                share, progress=progress, executor=SerialExecutor(), incumbent=offer, rival_solved=rival_solved
+            )
 
         def run(k: int) -> PlanResult:
-            return best.done(
-                run_method(self.registry.get(members[k].name), scenario, seed=seed, context=member_context(k))
-            )
+            res = run_method(self.registry.get(members[k].name), scenario, seed=seed, context=member_context(k))
+            solved[k] = solved[k] or res.solved
+            return best.done(res)
 
         with cf.ThreadPoolExecutor(max_workers=len(members), thread_name_prefix="fleetplan-auto") as pool:
             return list(pool.map(run, range(len(members))))
@@ -266,19 +294,6 @@ class _Incumbents:
         if result.solved:  # validated by run_method
             self.offer(result)
         return result
-
-
-def _sub_context(ctx: SolveContext, seconds: float, lo: float, hi: float, best: _Incumbents) -> SolveContext:
-    """A context with its own deadline whose progress maps to [lo, hi] of the caller's."""
-
-    def progress(fraction: float, value: float | None) -> None:
-        ctx.report(lo + (hi - lo) * fraction, value)
-
-    sub = SolveContext(
-        progress=progress, should_stop=ctx.should_stop, executor=ctx.executor, paths=ctx.paths,
-        incumbent=best.offer if ctx.incumbent is not None else None,
-    )  # fmt: skip
-    return sub.start(max(seconds, 0.0))
 
 
 def _value(res: PlanResult, objective: Objective) -> float:

@@ -10,10 +10,12 @@ disc model and MAPF mode, and the terrain- and turn-weighted space-time search.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import time
 from collections.abc import Sequence
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -24,9 +26,11 @@ from .registry import Registry
 from .scenario import Robot, Scenario, Weights
 from .solver import solve
 
-__all__ = ["tiny_cases", "warm_executor", "warm_up"]
+__all__ = ["drop_stale_kernels", "tiny_cases", "warm_executor", "warm_up"]
 
 log = logging.getLogger(__name__)
+
+_LNS_ITERATIONS = 4  # LNS refinement iterations in the warm-up (it would otherwise refine until its limit)
 
 
 def tiny_cases() -> list[Scenario]:
@@ -45,27 +49,63 @@ def tiny_cases() -> list[Scenario]:
     ]
 
 
+def drop_stale_kernels(package: Path | None = None) -> bool:
+    """Delete numba's cached kernels of ``package`` (default: this one) when its compiled sources changed since
+    they were cached; returns whether it did.
+
+    A cached kernel holds the machine code of the kernels it calls, inlined across modules
+    (``_lacam_core.search`` contains ``_pibt_core``'s PIBT), but numba checks only the timestamp of the
+    kernel's own file: after an edit of ``_pibt_core.py`` alone it would load stale code. The digest of every
+    ``_*_core.py`` and ``grid.py`` (constants that kernels freeze) is kept beside the cache; a package that
+    cannot be written to (numba then caches elsewhere) is left alone."""
+    here = package or Path(__file__).resolve().parent
+    sources = [*sorted(here.glob("_*_core.py")), here / "grid.py"]
+    digest = hashlib.sha256(b"".join(f.read_bytes() for f in sources if f.is_file())).hexdigest()
+    cache = here / "__pycache__"
+    stamp = cache / "fleetplan-kernels.sha256"
+    try:
+        if stamp.is_file() and stamp.read_text() == digest:
+            return False
+        stale = [*cache.glob("*.nbi"), *cache.glob("*.nbc")] if cache.is_dir() else []
+        for f in stale:
+            f.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError as exc:  # a read-only install: numba caches in the user's cache folder instead
+        log.debug("numba's cache in %s left as it is: %s", cache, exc)
+        return False
+    return bool(stale)
+
+
 def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None = None) -> float:
     """Plan tiny scenarios with ``methods`` (default: every method of ``registry``, itself by default the shipped
     planners); returns the seconds it took. ``auto`` warms its members."""
-    from . import prioritized, sipp
+    from . import lns, prioritized, sipp
+    from .auto import PORTFOLIO
     from .coordination import search
     from .methods import default_registry
 
     t0 = time.perf_counter()
+    drop_stale_kernels()
     reg = registry or default_registry()
     names = [n for n in (methods or reg.names()) if n in reg]
+    if "auto" in names:  # the portfolio has no kernels of its own: its members are what to warm
+        names = [n for n in names if n != "auto"]
+        names += [m.name for m in PORTFOLIO if m.name in reg and m.name not in names and m.name != "auto"]
     for tiny in tiny_cases():
         for name in names:
             try:
-                solve(tiny, method=name, time_limit_s=5.0, registry=reg)
+                if name == "lns":  # anytime until its limit: a few iterations reach every kernel
+                    lns.solve(tiny, time_limit_s=5.0, seed=0, max_iterations=_LNS_ITERATIONS)
+                else:
+                    solve(tiny, method=name, time_limit_s=5.0, registry=reg)
             except FleetplanError as exc:  # a method that cannot take the tiny case is still warm
                 log.debug("warm-up of %s: %s", name, exc)
     if registry is None and methods is None:
         prioritized.warm_up()
     if "coordination" in names or "auto" in names:
         search.warm_up()
-    if "lns" in names or "auto" in names:
+    if "lns" in names:
         sipp.warm_up()  # LNS's MAPF-mode replanner (a tiny plan may be optimal at once: no replan)
     if registry is None and methods is None:
         _warm_repair_and_validation()
@@ -85,7 +125,7 @@ def _warm_repair_and_validation() -> None:
     (more than ``validate._SMALL_FLEET`` robots)."""
     from . import _validate_core, lns
 
-    lns.solve(repair_case(), time_limit_s=5.0, seed=0, initial="prioritized")
+    lns.solve(repair_case(), time_limit_s=5.0, seed=0, initial="prioritized", max_iterations=_LNS_ITERATIONS)
     lo = np.zeros((1, 2, 2))
     _validate_core.candidate_windows(lo, lo + 1.0, np.ones(2, dtype=np.bool_), np.empty((4, 3), dtype=np.int64))
 
