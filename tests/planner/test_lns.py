@@ -27,6 +27,7 @@ from planner.grid import padded_cell
 from planner.methods import default_registry
 from planner.prioritized import OrderResult, PrioritizedPlanner, warm_up
 from planner.registry import MethodInfo, Registry
+from planner.warmup import repair_case
 
 from .helpers import scenario
 from .test_prioritized import MAPF, random_scenarios
@@ -43,6 +44,8 @@ CROSS_ROBOTS = [("a", (1, 2), (4, 2)), ("b", (5, 2), (2, 2))]
 @pytest.fixture(autouse=True, scope="module")
 def _compiled():
     warm_up()
+    # and LNS2's soft search, which the timed repair tests below reach (compiling it took their limit once)
+    lns.solve(repair_case(), time_limit_s=10.0, seed=0, initial="prioritized", max_iterations=1)
 
 
 def _bad_plan(s, waits: int):
