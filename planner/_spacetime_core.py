@@ -199,6 +199,33 @@ def register_disc(
 
 
 @njit(cache=True, nogil=True)
+def register_many(
+    js, pos, pos_off, mode, wp, ox, oy, res, hkeys, hvals, ent_robot, ent_next, n_ent, rest_head, rest_robot,
+    rest_next, n_rest, nb, nbx, nby, bs, bo_x, bo_y,
+):  # fmt: skip
+    """Robots ``js[a]`` at positions ``pos[pos_off[a]:pos_off[a + 1]]`` (one row a step), filed in turn as
+    :func:`register_mapf` (``mode`` 0: at the padded cells holding those positions) or :func:`register_disc`
+    would. Returns the number of new hash keys."""
+    added = 0
+    for a in range(js.size):
+        p = pos[pos_off[a] : pos_off[a + 1]]
+        if mode == MODE_MAPF:
+            cells = np.empty(p.shape[0], dtype=np.int64)
+            for k in range(p.shape[0]):
+                col = np.int64(math.floor((p[k, 0] - ox) / res))
+                row = np.int64(math.floor((p[k, 1] - oy) / res))
+                cells[k] = (row + 1) * wp + (col + 1)
+            added += register_mapf(js[a], cells, hkeys, hvals, rest_head, rest_robot, rest_next, n_rest + a, nb)
+        else:
+            added += register_disc(
+                js[a], p, hkeys, hvals, ent_robot, ent_next, n_ent, rest_head, rest_robot, rest_next, n_rest + a,
+                nb, nbx, nby, bs, bo_x, bo_y,
+            )  # fmt: skip
+            n_ent += p.shape[0] - 1
+    return added
+
+
+@njit(cache=True, nogil=True)
 def _vertex_free(v, t, hkeys, hvals, rest_head, rest_robot, rest_next, tK, nb, t_static):
     """Mode 0: nobody reserved padded cell ``v`` at step ``t`` (including robots resting there)."""
     if t <= t_static and hget(hkeys, hvals, t * nb + v) >= 0:

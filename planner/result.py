@@ -63,6 +63,17 @@ class Trajectory:
         s.setflags(write=False)
         object.__setattr__(self, "samples", s)
 
+    @classmethod
+    def adopt(cls, robot_id: str, radius: float, speed: float, samples: npt.NDArray[np.float64]) -> Trajectory:
+        """A trajectory on ``samples`` without a copy or checks: for code that builds many at once from one
+        array it made (a ``(K, 3)`` float64 block, times increasing) and never writes again."""
+        out = object.__new__(cls)
+        view = samples.view()
+        view.setflags(write=False)
+        for name, value in (("robot_id", robot_id), ("radius", radius), ("speed", speed), ("samples", view)):
+            object.__setattr__(out, name, value)
+        return out
+
     @property
     def times(self) -> npt.NDArray[np.float64]:
         return self.samples[:, 0]

@@ -24,7 +24,6 @@ from ..result import PlanResult, Trajectory
 from ..scenario import Robot, Scenario
 from .bounds import _Bounder
 from .lattice import (
-    _STEP_EPS,
     CollisionModel,
     LatticePath,
     OrderResult,
@@ -339,12 +338,7 @@ class PrioritizedPlanner:
         for traj in reserved.values():  # each rests at its last sample (at or after its arrival)
             expected += math.ceil(float(traj.times[-1]) / tau) + 1
         resv = _Reservations(self, expected)
-        g = self.scenario.grid
-        for j, traj in reserved.items():
-            k = math.ceil(float(traj.times[-1]) / tau - _STEP_EPS)
-            pos = np.ascontiguousarray(traj.position_at(np.arange(k + 1) * tau))
-            rc = g.world_to_cell(pos)
-            resv.add(int(j), pos, padded_index(rc[:, 0], rc[:, 1], self._wp).astype(np.int64))
+        resv.add_trajectories(reserved)
         paths: list[LatticePath | None] = [None] * self.n_robots
         failures: list[tuple[int, int]] = []
         expansions = 0

@@ -23,7 +23,17 @@ from ..paths import make_dstar, polyline_arclength
 from ..result import PlanResult, Status, Trajectory, compute_metrics
 from ..scenario import DEFAULT_RADIUS_FRACTION, Robot, Scenario
 from ..validate import validate_plan
-from .states import _centre, _check_time, _note, _segment_square_distance, _shift, _State, _state_at, _unchecked, splice
+from .states import (
+    _centre,
+    _check_time,
+    _FleetSamples,
+    _moved,
+    _note,
+    _passing_near,
+    _States,
+    _unchecked,
+    splice,
+)
 from .strategies import RepairInfo, RepairProblem, RepairStrategy, default_strategies
 
 log = logging.getLogger(__name__)
@@ -105,6 +115,12 @@ class FleetState:
         self.park_unreachable = park_unreachable
         self._strategies = tuple(strategies) if strategies is not None else None
         self._dstar: dict[str, DStarLite] = {}
+        self._samples: _FleetSamples | None = None  # self.plan's trajectories in one array
+
+    def _plan_samples(self) -> _FleetSamples:
+        if self._samples is None or self._samples.trajectories != self.plan.trajectories:
+            self._samples = _FleetSamples(self.plan.trajectories)
+        return self._samples
 
     # ------------------------------------------------------------------ D* Lite
     def prepare(self) -> None:
@@ -262,7 +278,7 @@ class FleetState:
         edit = self._apply(events)
         t, scen, states = self._repair_scenario(t, edit)
         by_id = {tr.robot_id: tr for tr in self.plan.trajectories}
-        kept_traj = {rid: _shift(by_id[rid], t) for rid in by_id if rid not in edit.removed}
+        kept_traj = self._plan_samples().cut(scen.grid, t, [rid for rid in by_id if rid not in edit.removed])
         suffixes = dict(kept_traj)
         start_cells, turned = self._start_cells(scen, states)
         affected = self._affected(scen, edit, kept_traj, start_cells, turned)
@@ -341,27 +357,28 @@ class FleetState:
             raise EventError(f"no robot {rid!r} in the fleet", field=f"{where}.robot", robot=rid)
         return edit.robots[rid]
 
-    def _repair_scenario(self, t: float, edit: _Edit) -> tuple[float, Scenario, dict[str, _State]]:
+    def _repair_scenario(self, t: float, edit: _Edit) -> tuple[float, Scenario, _States]:
         """The robots at their states at t (or a little later, when two share a cell at t)."""
-        by_id = {tr.robot_id: tr for tr in self.plan.trajectories}
+        fleet = self._plan_samples()
         g = self.scenario.grid.with_occupancy(edit.occupancy)
+        ids = list(edit.robots)
+        rows = np.array([-1 if rid in edit.added else fleet.index[rid] for rid in ids], dtype=np.int64)
+        joining = rows < 0
+        joined_at = np.array([edit.robots[rid].start for rid in ids if rid in edit.added]).reshape(-1, 2)
         step = START_RETRY_S
         for attempt in range(START_RETRY_STEPS + 1):
-            states = {
-                rid: _State(r.start, None) if rid in edit.added else _state_at(g, by_id[rid], t)
-                for rid, r in edit.robots.items()
-            }
-            cells = [tuple(g.world_to_cell(st.position).tolist()) for st in states.values()]
-            if len(set(cells)) == len(cells) or attempt == START_RETRY_STEPS:
+            at, ahead, _ = fleet.at(g, t)
+            pos, entry = at[np.maximum(rows, 0)], ahead[np.maximum(rows, 0)]
+            pos[joining], entry[joining] = joined_at, -1
+            if len(np.unique(g.world_to_cell(pos), axis=0)) == len(ids) or attempt == START_RETRY_STEPS:
                 break
             t += step
         robots = []
-        for rid, r in edit.robots.items():
-            p = states[rid].position
-            goal = p if rid in edit.stopped else r.goal
-            robots.append(Robot(rid, p, goal, r.radius, r.speed))
+        for rid, (x, y) in zip(ids, pos.tolist(), strict=True):
+            r, p = edit.robots[rid], (x, y)
+            robots.append(_moved(r, p, p if rid in edit.stopped else r.goal))
         self._check_start(t, g, edit, robots)
-        return t, _unchecked(self.scenario, grid=g, robots=tuple(robots)), states
+        return t, _unchecked(self.scenario, grid=g, robots=tuple(robots)), _States(pos, entry)
 
     def _check_start(self, t: float, g: GridMap, edit: _Edit, robots: Sequence[Robot]) -> None:
         """Scenario's checks where they can fail: positions on the validated plan keep their clearance from
@@ -378,10 +395,10 @@ class FleetState:
             sub = [r for r in robots if r.id in suspects]
             if sub:
                 self.scenario.replace(grid=g, robots=tuple(sub))
-            goal_cells = [tuple(g.world_to_cell(r.goal).tolist()) for r in robots]
-            if len(set(goal_cells)) < len(goal_cells):
+            goal_rc = g.world_to_cell(np.array([r.goal for r in robots]))
+            if len(np.unique(goal_rc, axis=0)) < len(robots):
                 seen: dict[tuple[int, int], str] = {}
-                for r, c in zip(robots, goal_cells, strict=True):
+                for r, c in zip(robots, map(tuple, goal_rc.tolist()), strict=True):
                     if c in seen:
                         raise ScenarioError(
                             f"robots {seen[c]!r} and {r.id!r} share a goal cell {c}", field="goal", robot=r.id
@@ -401,26 +418,24 @@ class FleetState:
                 f"the fleet at t={t:g} s is not a valid start: {exc.message}", field=where, robot=exc.robot
             ) from None
 
-    def _start_cells(
-        self, scen: Scenario, states: Mapping[str, _State]
-    ) -> tuple[dict[str, tuple[int, int]], list[str]]:
+    def _start_cells(self, scen: Scenario, states: _States) -> tuple[dict[str, tuple[int, int]], list[str]]:
         """Robots mid-move go on to the centre ahead when that move is still clear; the others turn back."""
         g = scen.grid
-        ahead = [r for r in scen.robots if states[r.id].entry is not None]
-        if not ahead:
+        k = np.flatnonzero(states.entry[:, 0] >= 0)
+        if not k.size:
             return {}, []
-        p0 = np.array([r.start for r in ahead])
-        p1 = g.cell_center(np.array([states[r.id].entry for r in ahead]))
+        ahead = [scen.robots[i] for i in k.tolist()]
+        p0, cells = states.position[k], states.entry[k]
         need = np.array([scen.clearance(r) for r in ahead])
-        clear = segment_clearance(g, p0, p1, search_radius=float(need.max())) >= need - 1e-9
+        clear = segment_clearance(g, p0, g.cell_center(cells), search_radius=float(need.max())) >= need - 1e-9
+        there = (g.world_to_cell(p0) == cells).all(axis=1)
         out: dict[str, tuple[int, int]] = {}
         turned: list[str] = []
-        for r, ok in zip(ahead, clear.tolist(), strict=True):
-            entry = states[r.id].entry
+        for r, cell, ok, at_it in zip(ahead, cells.tolist(), clear.tolist(), there.tolist(), strict=True):
             if not ok:
                 turned.append(r.id)
-            elif tuple(g.world_to_cell(r.start).tolist()) != entry:
-                out[r.id] = entry
+            elif not at_it:
+                out[r.id] = (cell[0], cell[1])
         return out, turned
 
     def _affected(
@@ -438,17 +453,9 @@ class FleetState:
             lo = g.cell_center(np.array(sorted(edit.blocked), dtype=np.int64)) - 0.5 * g.resolution
             hi = lo + g.resolution
             todo = [r for r in scen.robots if r.id in kept and r.id not in out]
-            if todo:
-                a, b, owner = [], [], []
-                for k, r in enumerate(todo):
-                    xy = kept[r.id].xy
-                    a.append(xy[:-1] if len(xy) > 1 else xy)
-                    b.append(xy[1:] if len(xy) > 1 else xy)
-                    owner.append(np.full(len(a[-1]), k))
-                d = _segment_square_distance(np.vstack(a), np.vstack(b), lo, hi).min(axis=1)
-                need = np.array([scen.clearance(r) for r in todo])[np.concatenate(owner)]
-                hit = np.unique(np.concatenate(owner)[d < need + 1e-9])
-                out |= {todo[k].id for k in hit.tolist()}
+            need = np.array([scen.clearance(r) for r in todo])
+            hit = _passing_near([kept[r.id] for r in todo], need, lo, hi)
+            out |= {todo[k].id for k in hit.tolist()}
         if edit.freed:
             for r in scen.robots:
                 tr = kept.get(r.id)

@@ -12,11 +12,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .. import _trajectory_core as core
 from ..errors import InputError
 from ..events import EventError
 from ..maps import GridMap
 from ..result import Trajectory
-from ..scenario import Scenario
+from ..scenario import Robot, Scenario
 
 _EPS_T = 1e-9
 
@@ -58,40 +59,83 @@ def splice(old: Trajectory, t: float, new: Trajectory | None, *, hold_from: floa
     return Trajectory(old.robot_id, old.radius, old.speed, samples)
 
 
-def _shift(traj: Trajectory, t: float) -> Trajectory:
-    """The part of ``traj`` from t on, with t as time 0."""
-    s = traj.samples
-    tail = s[s[:, 0] > t + _EPS_T].copy()
-    tail[:, 0] -= t
-    head = np.array([[0.0, *traj.position_at(t)]])
-    return Trajectory(traj.robot_id, traj.radius, traj.speed, np.vstack([head, tail]))
-
-
 # ---------------------------------------------------------------------------------------------- states
-@dataclass(frozen=True)
-class _State:
-    position: tuple[float, float]
-    entry: tuple[int, int] | None  # the cell centre it is heading for (None: free to go anywhere)
+@dataclass(frozen=True, eq=False)
+class _States:
+    """The robots' states at t, arrays in the order of the repair scenario's robots.
+
+    ``position`` ``(N, 2)``; ``entry`` ``(N, 2)`` the cell (row, col) of the centre a robot between two cell
+    centres is heading for (the next centre of its trajectory after t; -1: at a centre, or none ahead).
+    """
+
+    position: npt.NDArray[np.float64]
+    entry: npt.NDArray[np.int64]
 
 
-def _is_centre(grid: GridMap, p: npt.NDArray[np.float64]) -> bool:
-    c = grid.cell_center(grid.world_to_cell(p))
-    return bool(np.all(np.abs(c - p) <= 1e-9 * max(1.0, grid.resolution)))
+class _FleetSamples:
+    """A plan's trajectories in one array (see :mod:`planner._trajectory_core`): the robots' states at t and
+    their trajectories from t in one pass each, instead of one small numpy call per robot. Built once per plan
+    (a :class:`~planner.replan.FleetState` keeps it with its plan)."""
+
+    def __init__(self, trajectories: Sequence[Trajectory]) -> None:
+        self.trajectories = tuple(trajectories)
+        self.index = {tr.robot_id: i for i, tr in enumerate(self.trajectories)}
+        self.samples = np.ascontiguousarray(np.concatenate([tr.samples for tr in self.trajectories]))
+        self.off = np.zeros(len(self.trajectories) + 1, dtype=np.int64)
+        np.cumsum([len(tr.samples) for tr in self.trajectories], out=self.off[1:])
+        self._at: tuple[float, tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64]]] | None
+        self._at = None
+
+    def at(
+        self, grid: GridMap, t: float
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """Each robot's position at t ``(N, 2)`` (exactly :meth:`Trajectory.position_at`), the cell of the centre
+        it is heading for between centres ``(N, 2)`` (-1: none) and its first sample row later than t ``(N,)``."""
+        if self._at is None or self._at[0] != t:
+            ox, oy = (float(v) for v in grid.origin)
+            self._at = (t, core.states_at(self.samples, self.off, float(t), _EPS_T, ox, oy, float(grid.resolution)))
+        return self._at[1]
+
+    def cut(self, grid: GridMap, t: float, ids: Sequence[str]) -> dict[str, Trajectory]:
+        """The trajectories of robots ``ids`` from t on, with t as time 0 (their samples later than t, after
+        the position at t)."""
+        pos, _, first = self.at(grid, t)
+        keep = np.array([self.index[i] for i in ids], dtype=np.int64)
+        rows, off = core.cut_at(self.samples, self.off, first, pos, float(t), keep)
+        out = {}
+        for a, i in enumerate(keep.tolist()):
+            tr = self.trajectories[i]
+            out[tr.robot_id] = Trajectory.adopt(tr.robot_id, tr.radius, tr.speed, rows[off[a] : off[a + 1]])
+        return out
 
 
-def _state_at(grid: GridMap, traj: Trajectory, t: float) -> _State:
-    """Position at t and, between cell centres, the next centre of the trajectory after t."""
-    p = traj.position_at(t)
-    pos = (float(p[0]), float(p[1]))
-    if _is_centre(grid, p):
-        return _State(pos, None)
-    s = traj.samples
-    for k in np.flatnonzero(s[:, 0] > t + _EPS_T).tolist():
-        q = s[k, 1:]
-        if np.hypot(*(q - p)) > 1e-9 and _is_centre(grid, q):
-            rc = grid.world_to_cell(q)
-            return _State(pos, (int(rc[0]), int(rc[1])))
-    return _State(pos, None)
+def _passing_near(
+    trajectories: Sequence[Trajectory],
+    need: npt.NDArray[np.float64],
+    lo: npt.NDArray[np.float64],
+    hi: npt.NDArray[np.float64],
+) -> npt.NDArray[np.int64]:
+    """Indices of the trajectories whose path comes closer than ``need`` ``(N,)`` (+ 1e-9) to one of the
+    squares ``[lo, hi]`` ``(P, 2)`` (a trajectory of one sample: its point). The exact distance
+    (:func:`_segment_square_distance`) is computed only for segments whose bounding box comes that close."""
+    if not trajectories:
+        return np.zeros(0, dtype=np.int64)
+    xy = np.concatenate([tr.samples for tr in trajectories])[:, 1:]
+    n = np.array([len(tr.samples) for tr in trajectories], dtype=np.int64)
+    first = np.zeros(len(n), dtype=np.int64)
+    np.cumsum(n[:-1], out=first[1:])
+    pieces = np.maximum(n - 1, 1)
+    owner = np.repeat(np.arange(len(n)), pieces)
+    ia = first[owner] + np.arange(len(owner)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    ib = ia + (n[owner] > 1)
+    a, b = xy[ia], xy[ib]
+    gap = np.maximum(np.maximum(lo[None] - np.maximum(a, b)[:, None], np.minimum(a, b)[:, None] - hi[None]), 0.0)
+    reach = need[owner] + 1e-6  # a margin over the exact test's 1e-9: the box distance rounds differently
+    close = np.flatnonzero((np.hypot(gap[..., 0], gap[..., 1]) < reach[:, None]).any(axis=1))
+    if not close.size:
+        return np.zeros(0, dtype=np.int64)
+    d = _segment_square_distance(a[close], b[close], lo, hi).min(axis=1)
+    return np.unique(owner[close][d < need[owner[close]] + 1e-9])
 
 
 def _segment_square_distance(
@@ -157,6 +201,14 @@ def _unchecked(s: Scenario, **changes: Any) -> Scenario:
         object.__setattr__(out, f, changes.get(f, getattr(s, f)))
     if "grid" in changes:
         object.__setattr__(out, "map_spec", None)
+    return out
+
+
+def _moved(r: Robot, start: tuple[float, float], goal: tuple[float, float]) -> Robot:
+    """``r`` with a new start and goal (plain float pairs: what :class:`Robot` would convert them to)."""
+    out = object.__new__(Robot)
+    for name, value in (("id", r.id), ("start", start), ("goal", goal), ("radius", r.radius), ("speed", r.speed)):
+        object.__setattr__(out, name, value)
     return out
 
 
