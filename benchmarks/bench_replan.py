@@ -10,8 +10,10 @@
 3. Lifelong: the 100-robot warehouse for ``--duration`` simulated seconds (default 600) with seeded random
    tasks: status (no invalid or stuck state), tasks completed, throughput (tasks per minute).
 
-Timings are wall-clock on a shared machine: noisy. Run: ``python benchmarks/bench_replan.py [--trials 5]
-[--duration 600] [--skip-lifelong] [--json]``; with ``--json`` the last line is a JSON object.
+The compiled code is loaded first (:func:`planner.warmup.warm_up`, as a service worker does), so that no
+trial's timing includes it. Timings are wall-clock on a shared machine: noisy. Run:
+``python benchmarks/bench_replan.py [--trials 5] [--duration 600] [--skip-lifelong] [--json]``; with ``--json``
+the last line is a JSON object.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from planner.instances import random_instance
 from planner.replan import FleetState, splice
 from planner.result import compute_metrics
 from planner.simulate import random_tasks, simulate, simulate_lifelong, tick_length
+from planner.warmup import warm_up
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_RATIO = 0.10
@@ -164,6 +167,7 @@ def main() -> None:
     ap.add_argument("--skip-lifelong", action="store_true")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    warm_up()  # as the service's workers do: no trial pays for loading compiled code
     out = {"warehouse": bench_warehouse(args.trials), "office": bench_office()}
     w = out["warehouse"]
     for r in w["trials"]:

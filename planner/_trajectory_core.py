@@ -56,18 +56,36 @@ def position(samples, lo, hi, t):
 @njit(cache=True, nogil=True)
 def sample_steps(samples, off, tau, out, out_off):
     """Every robot's position at the lattice times ``k·τ``, k = 0..K_i, into ``out[out_off[i] + k]``
-    (``out_off`` (N + 1,) from :func:`steps_to_sample`)."""
+    (``out_off`` (N + 1,) from :func:`steps_to_sample`). Segment by segment, its slope computed once (the
+    value ``numpy.interp`` computes; a hot loop without a division)."""
     times, xs, ys = samples[:, 0], samples[:, 1], samples[:, 2]
     for i in range(off.size - 1):
         lo, hi = off[i], off[i + 1]
-        j = lo - 1
-        base = out_off[i]
-        for k in range(out_off[i + 1] - base):
-            t = k * tau
-            while j + 1 < hi and times[j + 1] <= t:  # times only grow: walk instead of searching
-                j += 1
-            out[base + k, 0] = _interp(t, times, xs, lo, hi, j)
-            out[base + k, 1] = _interp(t, times, ys, lo, hi, j)
+        base, n = out_off[i], out_off[i + 1] - out_off[i]
+        k = 0
+        while k < n and k * tau < times[lo]:  # before the first sample: held there
+            out[base + k, 0], out[base + k, 1] = xs[lo], ys[lo]
+            k += 1
+        for j in range(lo, hi - 1):
+            t0, t1 = times[j], times[j + 1]
+            if k >= n or k * tau >= t1:
+                continue
+            sx = (xs[j + 1] - xs[j]) / (t1 - t0)
+            sy = (ys[j + 1] - ys[j]) / (t1 - t0)
+            finite = math.isfinite(sx) and math.isfinite(sy)
+            while k < n and k * tau < t1:
+                t = k * tau
+                if t == t0:
+                    out[base + k, 0], out[base + k, 1] = xs[j], ys[j]
+                elif finite:
+                    out[base + k, 0], out[base + k, 1] = sx * (t - t0) + xs[j], sy * (t - t0) + ys[j]
+                else:
+                    out[base + k, 0] = _interp(t, times, xs, lo, hi, j)
+                    out[base + k, 1] = _interp(t, times, ys, lo, hi, j)
+                k += 1
+        while k < n:  # at and after the last sample: held there
+            out[base + k, 0], out[base + k, 1] = xs[hi - 1], ys[hi - 1]
+            k += 1
 
 
 def steps_to_sample(samples: np.ndarray, off: np.ndarray, tau: float, step_eps: float) -> np.ndarray:

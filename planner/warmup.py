@@ -67,6 +67,7 @@ def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None =
         search.warm_up()
     if registry is None and methods is None:
         _warm_repair_and_validation()
+        _warm_plan_repair()
     return time.perf_counter() - t0
 
 
@@ -86,6 +87,18 @@ def _warm_repair_and_validation() -> None:
     lns.solve(repair_case(), time_limit_s=5.0, seed=0, initial="prioritized")
     lo = np.zeros((1, 2, 2))
     _validate_core.candidate_windows(lo, lo + 1.0, np.ones(2, dtype=np.bool_), np.empty((4, 3), dtype=np.int64))
+
+
+def _warm_plan_repair() -> None:
+    """Plan repair's own kernels (:mod:`planner._trajectory_core`: the robots' states at t, the kept robots'
+    trajectories from t and their reservations, filed in bulk): a cell blocked on one robot's way, mid-move."""
+    from .events import BlockCells
+    from .replan import repair
+
+    s = tiny_cases()[0]
+    plan = solve(s, method="prioritized", time_limit_s=5.0)
+    if plan.solved:
+        repair(s, plan, 0.5, [BlockCells(((1, 4),))], time_limit_s=5.0)
 
 
 def _warm_worker(_: int) -> None:
