@@ -91,14 +91,17 @@ def _warm_repair_and_validation() -> None:
 
 def _warm_plan_repair() -> None:
     """Plan repair's own kernels (:mod:`planner._trajectory_core`: the robots' states at t, the kept robots'
-    trajectories from t and their reservations, filed in bulk): a cell blocked on one robot's way, mid-move."""
+    trajectories from t and their reservations, filed in bulk) and D* Lite's repair of a search built before
+    the event (as a fleet's are): a cell blocked on one robot's way, mid-move."""
     from .events import BlockCells
-    from .replan import repair
+    from .replan import FleetState
 
     s = tiny_cases()[0]
     plan = solve(s, method="prioritized", time_limit_s=5.0)
     if plan.solved:
-        repair(s, plan, 0.5, [BlockCells(((1, 4),))], time_limit_s=5.0)
+        fleet = FleetState(s, plan)
+        fleet.prepare()
+        fleet.repair(0.5, [BlockCells(((1, 4),))], time_limit_s=5.0)
 
 
 def _warm_worker(_: int) -> None:

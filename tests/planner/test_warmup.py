@@ -43,7 +43,7 @@ warm_up()
 before = loaded()
 from planner import lns, load_scenario, solve, validate_plan
 from planner.events import BlockCells
-from planner.replan import repair
+from planner.replan import FleetState
 from planner.warmup import repair_case
 
 lns.solve(repair_case(), time_limit_s=10.0, seed=1, initial="prioritized")
@@ -57,7 +57,9 @@ for method in ("lacam", "lns", "prioritized"):
         far = max(p.trajectories, key=lambda tr: tr.arrival_time)  # block a cell on its way, far from all
         x, y = far.xy[len(far.xy) * 3 // 4]
         cell = s.grid.world_to_cell(np.array([x, y]))
-        repair(s, p, 1.0, [BlockCells((tuple(int(c) for c in cell),))], time_limit_s=10.0)
+        fleet = FleetState(s, p)
+        fleet.prepare()  # searches built before the event, as a simulation's or a service's: D* Lite repairs them
+        fleet.repair(1.0, [BlockCells((tuple(int(c) for c in cell),))], time_limit_s=10.0)
 print(json.dumps(sorted(loaded() - before)))
 """
 
