@@ -301,3 +301,43 @@ def test_property_a_bound_only_prunes_orders_that_cannot_beat_it(s, objective, s
     assert not loose.pruned and [q.steps.tolist() for q in loose.paths] == [q.steps.tolist() for q in free.paths]
     tight = p.plan_order(order, bound=(objective, value))
     assert tight.pruned or p.objective(tight, objective) >= value  # it cannot be strictly better
+
+
+def test_reserving_trajectories_in_bulk_files_what_one_by_one_does():
+    """_Reservations.add_trajectories (plan repair's kept robots, in one pass) gives the table that sampling
+    each trajectory at the lattice steps with numpy and adding it robot by robot gives, in both models."""
+    from planner.prioritized.lattice import _STEP_EPS
+    from planner.prioritized.reservations import _Reservations
+    from planner.result import Trajectory
+
+    rng = np.random.default_rng(5)
+    rows = ["." * 12] * 8
+    for model, conn in (("disc", 8), ("mapf", 4)):
+        robots = [(f"r{k}", (k, 0), (k, 7)) for k in range(10)]
+        s = scenario(rows, robots, connectivity=conn, safety_margin=0.0)
+        p = PrioritizedPlanner(s, collision_model=model)
+        tau = p.time_step
+        trajs = {}
+        for j in range(0, 10, 2):
+            m = int(rng.integers(1, 8))
+            t = np.concatenate([[0.0], np.cumsum(rng.integers(1, 5, m - 1) * tau + rng.uniform(0, 0.3, m - 1))])
+            xy = rng.integers(0, 8, (m, 2)) + 0.5 + (rng.random((m, 2)) < 0.3) * 0.2
+            trajs[j] = Trajectory(f"r{j}", 0.35, 1.0, np.column_stack([t, xy]))
+        bulk, single = _Reservations(p, 10), _Reservations(p, 10)  # small: both grow
+        bulk.add_trajectories(trajs)
+        for j, tr in trajs.items():
+            k = math.ceil(float(tr.times[-1]) / tau - _STEP_EPS)
+            pos = np.ascontiguousarray(tr.position_at(np.arange(k + 1) * tau))
+            rc = s.grid.world_to_cell(pos)
+            single.add(j, pos, ((rc[:, 0] + 1) * p._wp + rc[:, 1] + 1).astype(np.int64))
+        assert bulk.tpos[: bulk.n_pos].tobytes() == single.tpos[: single.n_pos].tobytes()
+        for name in ("toff", "tK", "rest_head", "n_pos", "n_ent", "n_rest", "hcount", "t_static"):
+            assert np.array_equal(getattr(bulk, name), getattr(single, name)), (model, name)
+
+        def table(r):
+            keys = r.hkeys[r.hkeys != core.EMPTY]
+            return {int(key): int(core.hget(r.hkeys, r.hvals, key)) for key in keys}
+
+        assert table(bulk) == table(single)
+        assert np.array_equal(bulk.ent_robot[: bulk.n_ent], single.ent_robot[: single.n_ent])
+        assert np.array_equal(bulk.ent_next[: bulk.n_ent], single.ent_next[: single.n_ent])

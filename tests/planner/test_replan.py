@@ -249,3 +249,48 @@ def test_segment_square_distance_matches_dense_sampling():
         for p in range(len(lo)):
             gap = np.maximum(np.maximum(lo[p] - pts, pts - hi[p]), 0.0)
             assert got[k, p] == pytest.approx(np.hypot(*gap.T).min(), abs=2e-3)
+
+
+def _random_trajectories(rng, n, resolution=1.0):
+    """Trajectories with samples on cell centres and off them (as a repair's splices have), times irregular."""
+    out = []
+    for k in range(n):
+        m = int(rng.integers(1, 12))
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 2.0, m - 1))])
+        xy = (rng.integers(0, 20, (m, 2)) + 0.5) * resolution
+        off = rng.random(m) < 0.4
+        xy[off] += rng.uniform(-0.45, 0.45, (int(off.sum()), 2)) * resolution
+        out.append(Trajectory(f"r{k}", 0.3, 1.0, np.column_stack([t, xy])))
+    return out
+
+
+def test_fleet_states_and_cuts_equal_the_per_robot_arithmetic_bit_for_bit():
+    """The bulk states at t and trajectories from t (one compiled pass over the plan) reproduce what
+    Trajectory.position_at and the per-robot cut compute, exactly: repairs do not change with it."""
+    from planner.maps import GridMap
+    from planner.replan.states import _EPS_T, _FleetSamples
+
+    rng = np.random.default_rng(7)
+    grid = GridMap(np.zeros((20, 20), dtype=bool))
+    trajs = _random_trajectories(rng, 40)
+    fleet = _FleetSamples(trajs)
+    for t in [0.0, *rng.uniform(0.0, 25.0, 30).tolist(), *trajs[3].times.tolist()]:
+        pos, entry, _ = fleet.at(grid, t)
+        cut = fleet.cut(grid, t, [tr.robot_id for tr in trajs[::2]])
+        for k, tr in enumerate(trajs):
+            p = tr.position_at(t)
+            assert pos[k].tobytes() == p.tobytes()
+            centre = grid.cell_center(grid.world_to_cell(p))
+            ahead = [q for q in tr.samples[tr.times > t + _EPS_T, 1:] if np.hypot(*(q - p)) > 1e-9]
+            ahead = [q for q in ahead if np.allclose(grid.cell_center(grid.world_to_cell(q)), q, rtol=0, atol=1e-9)]
+            if np.allclose(centre, p, rtol=0, atol=1e-9) or not ahead:
+                assert entry[k].tolist() == [-1, -1]
+            else:
+                assert entry[k].tolist() == grid.world_to_cell(ahead[0]).tolist()
+        for tr in trajs[::2]:
+            tail = tr.samples[tr.times > t + _EPS_T].copy()
+            tail[:, 0] -= t
+            want = np.vstack([[[0.0, *tr.position_at(t)]], tail])
+            got = cut[tr.robot_id]
+            assert got.samples.tobytes() == want.tobytes() and not got.samples.flags.writeable
+            assert (got.radius, got.speed) == (tr.radius, tr.speed)
