@@ -193,7 +193,7 @@ class FleetState:
         except _CutOff as exc:
             return self._failure(Status.INFEASIBLE, exc.reason, exc.t, exc.edit, events, t0)
         t, edit, scen, problem = prep.t, prep.edit, prep.problem.scenario, prep.problem
-        by_id, kept_traj, suffixes, affected = prep.by_id, prep.kept_traj, prep.suffixes, prep.affected
+        by_id, suffixes = prep.by_id, prep.suffixes
         parked, turned = prep.parked, prep.turned
         tried: list[tuple[str, str]] = []
         chosen: PlanResult | None = None
@@ -229,16 +229,19 @@ class FleetState:
             return self._failure(status, f"no repair found at t={t:g} s ({why})", t, edit, events, t0, tried)
         planning = time.perf_counter() - t0 - validation
         planning_cpu = time.process_time() - c0 - cpu_validation
+        # the chosen plan as validated, robot for robot (a strategy may give robots that were not affected new
+        # trajectories too: replan and recoordinate plan everybody)
         new_by_id = {tr.robot_id: tr for tr in chosen.trajectories}
-        replanned = tuple(r.id for r in scen.robots if r.id in affected)
+        changed = {rid for rid, tr in new_by_id.items() if tr is not suffixes.get(rid)}
+        replanned = tuple(r.id for r in scen.robots if r.id in changed)
         trajs = []
         for r in scen.robots:
-            new = new_by_id.get(r.id, kept_traj.get(r.id))
+            new = new_by_id[r.id]
             if r.id in edit.added:
                 base = Trajectory(r.id, r.radius, r.speed, np.array([[0.0, *r.start]]))
                 trajs.append(splice(base, t, new, hold_from=0.0) if t > 0 else new)
             else:
-                trajs.append(splice(by_id[r.id], t, new if r.id in affected else kept_traj[r.id]))
+                trajs.append(splice(by_id[r.id], t, new))
         full = self._full_scenario(scen, edit)
         info = RepairInfo(
             t, strategy_name, tuple(tried), replanned, tuple(parked), tuple(turned), tuple(events),

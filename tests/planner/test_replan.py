@@ -174,6 +174,26 @@ def test_strategies_are_pluggable(two_robots):
     assert tried == ["declines", "reprioritize"]
 
 
+def test_a_strategy_that_replans_everybody_is_spliced_as_validated(two_robots):
+    """Replan gives every moving robot a new trajectory, b too (not affected by the cell): the repaired plan
+    is that plan after t, robot for robot, and says so (a mix with b's old trajectory was never validated)."""
+    s, plan = two_robots
+    seen = []
+
+    class Recorded(Replan):
+        def __call__(self, problem, context):
+            seen.append(super().__call__(problem, context))
+            return seen[-1]
+
+    t = 1.0
+    out = repair(s, plan, t, [BlockCells(((1, 4),))], strategies=[Recorded()])
+    assert out.solved and out.diagnostics["repair"]["replanned"] == ["a", "b"]
+    for tr, planned in zip(out.trajectories, seen[0].trajectories, strict=True):
+        ts = planned.times
+        np.testing.assert_allclose(tr.position_at(ts + t), planned.position_at(ts), atol=1e-12)
+    _prefix_unchanged(plan, out, t)
+
+
 def test_errors_are_typed(two_robots):
     s, plan = two_robots
     with pytest.raises(EventError) as e:
