@@ -32,6 +32,7 @@ import inspect
 import logging
 import math
 import time
+from collections.abc import Collection
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -211,6 +212,8 @@ class LNSSearch:
         context: deadline, progress and cancel.
         neighborhood_size: robots replanned per iteration.
         max_iterations: stop after this many refinement iterations (None: at the time limit).
+        movable: the robot indices neighbourhoods are drawn from (None: all); the others keep their
+            trajectories (plan repair refines around the robots it replanned).
     """
 
     def __init__(
@@ -222,6 +225,7 @@ class LNSSearch:
         context: SolveContext | None = None,
         neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
         max_iterations: int | None = None,
+        movable: Collection[int] | None = None,
     ) -> None:
         for name, v, lo in (("neighborhood_size", neighborhood_size, 1), ("max_iterations", max_iterations, 0)):
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
@@ -234,6 +238,10 @@ class LNSSearch:
         self.max_iterations = max_iterations
         n = planner.n_robots
         self.n = n
+        self.allowed = np.ones(n, dtype=bool)
+        if movable is not None:
+            self.allowed[:] = False
+            self.allowed[np.asarray(list(movable), dtype=np.int64)] = True
         self.paths: list[LatticePath | None] = [None] * n
         self.store = _Store(n)
         radii = [r.radius for r in planner.scenario.robots]
@@ -339,7 +347,8 @@ class LNSSearch:
     @property
     def size(self) -> int:
         """Robots per neighbourhood: at most all but one (replanning everybody is a priority order again)."""
-        return max(1, min(self.k, self.n - 1))
+        movable = int(self.allowed.sum())
+        return max(1, min(self.k, self.n - 1 if movable == self.n else movable))
 
     def _fill(self, chosen: list[int], pool, k: int | None = None) -> list[int]:
         """``chosen`` plus robots drawn from ``pool`` and then from everyone, up to ``k`` (default: the
@@ -347,7 +356,7 @@ class LNSSearch:
         k = self.size if k is None else k
         have = set(chosen)
         for src in (np.asarray(pool, dtype=np.int64), np.arange(self.n)):
-            rest = [int(j) for j in src if int(j) not in have]
+            rest = [int(j) for j in src if int(j) not in have and self.allowed[j]]
             if len(chosen) >= k or not rest:
                 continue
             take = self.rng.choice(len(rest), size=min(k - len(chosen), len(rest)), replace=False)
@@ -358,7 +367,8 @@ class LNSSearch:
 
     def _agent_based(self) -> list[int]:
         delays = self.store.tK - self.p.lower_bounds
-        cand = [int(j) for j in np.argsort(-delays, kind="stable") if delays[j] > 0 and int(j) not in self._tabu]
+        order = np.argsort(-delays, kind="stable")
+        cand = [int(j) for j in order if delays[j] > 0 and int(j) not in self._tabu and self.allowed[j]]
         if not cand:
             self._tabu = []
             return self._fill([], [])
@@ -388,7 +398,7 @@ class LNSSearch:
         while frontier and len(chosen) < k:
             nxt = []
             for c in frontier:
-                here = [int(j) for j in rob[ptr[c] : ptr[c + 1]] if int(j) not in have]
+                here = [int(j) for j in rob[ptr[c] : ptr[c + 1]] if int(j) not in have and self.allowed[j]]
                 for t in self.rng.permutation(len(here)):
                     if len(chosen) < k:
                         chosen.append(here[int(t)])
@@ -662,23 +672,28 @@ def refine(
     objective: Objective | str = Objective.GAMMA,
     neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
     max_iterations: int | None = None,
+    planner: PrioritizedPlanner | None = None,
+    movable: Collection[int] | None = None,
 ) -> PlanResult:
     """Improve a solved plan of ``scenario`` by LNS until the time limit; never worse than ``plan``.
 
     A plan that is not on the scenario's space-time lattice (see :func:`lattice_paths`) is returned as it is,
-    with ``diagnostics["lns"]`` saying so.
+    with ``diagnostics["lns"]`` saying so. ``planner``: the scenario's planner to search with (default: a new
+    one; plan repair passes one whose robots mid-move go on, see ``start_cells``); ``movable``: the robot
+    indices that may be replanned (default: all).
     """
     ctx = context or SolveContext().start(time_limit_s)
-    try:
-        planner = PrioritizedPlanner(scenario)
-    except NoPathError:
-        return plan.with_diagnostics(lns="no refinement: a robot has no path")
+    if planner is None:
+        try:
+            planner = PrioritizedPlanner(scenario)
+        except NoPathError:
+            return plan.with_diagnostics(lns="no refinement: a robot has no path")
     paths = lattice_paths(planner, plan)
     if paths is None:
         return plan.with_diagnostics(lns="no refinement: the plan is not on the space-time lattice")
     search = LNSSearch(
         planner, objective=objective, seed=seed, context=ctx, neighborhood_size=neighborhood_size,
-        max_iterations=max_iterations,
+        max_iterations=max_iterations, movable=movable,
     )  # fmt: skip
     search.load(paths)
     initial = search.value()

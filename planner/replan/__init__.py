@@ -19,8 +19,10 @@ plan in force and one incremental D* Lite search per robot (Koenig & Likhachev 2
    robots in space-time around the others' unchanged trajectories; ``recoordinate`` runs method
    ``coordination`` on everybody's D* Lite paths (up to its robot limit); ``replan`` plans every robot afresh
    (prioritized, longest first). A strategy is anything with a ``name`` and ``__call__(problem, context)``
-   returning a :class:`~planner.result.PlanResult` of the repair scenario, so an LNS refinement around the
-   affected robots plugs in the same way. The result says which one ran (``diagnostics["repair"]``).
+   returning a :class:`~planner.result.PlanResult` of the repair scenario. On request (``strategies=``),
+   ``reprioritize+lns`` (:class:`ReprioritizeLNS`) re-prioritises and then runs LNS around the affected
+   robots (:func:`planner.lns.refine`) within a time budget. The result says which one ran
+   (``diagnostics["repair"]``).
 5. The new trajectories are spliced at t: up to t each robot's samples are the old ones.
 
 The package, one idea a module: :mod:`~planner.replan.fleet` (:class:`FleetState`, steps 1-5),
@@ -47,6 +49,7 @@ from .strategies import (
     RepairStrategy,
     Replan,
     Reprioritize,
+    ReprioritizeLNS,
     default_strategies,
 )
 
@@ -62,6 +65,7 @@ __all__ = [
     "RepairStrategy",
     "Replan",
     "Reprioritize",
+    "ReprioritizeLNS",
     "default_strategies",
     "event_from_dict",
     "events_from_list",

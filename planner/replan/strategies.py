@@ -1,5 +1,6 @@
-"""Repair strategies: what one plans (:class:`RepairProblem`), the three built in (``reprioritize``,
-``recoordinate``, ``replan``), their default order, and how a repair went (:class:`RepairInfo`)."""
+"""Repair strategies: what one plans (:class:`RepairProblem`), the built-in ones (``reprioritize``,
+``recoordinate``, ``replan`` by default; ``reprioritize+lns`` on request), their default order, and how a
+repair went (:class:`RepairInfo`)."""
 
 from __future__ import annotations
 
@@ -11,12 +12,13 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
+from .. import lns
 from ..base import Cancelled, SolveContext
 from ..coordination import MAX_ROBOTS as COORDINATION_MAX_ROBOTS
 from ..coordination import solve as coordinate
 from ..errors import NoPathError
 from ..events import Event
-from ..prioritized import CollisionModel, PrioritizedPlanner
+from ..prioritized import CollisionModel, LatticePath, PrioritizedPlanner
 from ..result import PlanResult, Status, Trajectory
 from ..scenario import Scenario
 
@@ -69,7 +71,10 @@ def _index_maps(problem: RepairProblem) -> tuple[dict[int, tuple[int, int]], dic
     return {ids[k]: v for k, v in problem.start_cells.items()}, ids
 
 
-def _prioritized(problem: RepairProblem, only: Sequence[int], kept: Mapping[int, Trajectory]) -> PrioritizedPlanner:
+def _prioritized(
+    problem: RepairProblem, only: Sequence[int] | None, kept: Mapping[int, Trajectory]
+) -> PrioritizedPlanner:
+    """The repair scenario's planner (``only``: the robots it plans; None: all, with their heuristics)."""
     start_cells, _ = _index_maps(problem)
     s = problem.scenario
     model = CollisionModel.DISC if (kept or start_cells or s.connectivity == 8) else None
@@ -77,7 +82,6 @@ def _prioritized(problem: RepairProblem, only: Sequence[int], kept: Mapping[int,
 
 
 def _plan_subset(problem: RepairProblem, context: SolveContext, method: str, ids: Sequence[str]) -> PlanResult:
-    s = problem.scenario
     _, index = _index_maps(problem)
     only = {index[i] for i in ids}
     kept = {index[k]: tr for k, tr in problem.kept.items()}
@@ -85,6 +89,19 @@ def _plan_subset(problem: RepairProblem, context: SolveContext, method: str, ids
         planner = _prioritized(problem, only, kept)
     except NoPathError as exc:
         return PlanResult.failure(Status.INFEASIBLE, method, str(exc))
+    return _plan_with(planner, problem, context, method, only, kept)
+
+
+def _plan_with(
+    planner: PrioritizedPlanner,
+    problem: RepairProblem,
+    context: SolveContext,
+    method: str,
+    only: set[int],
+    kept: Mapping[int, Trajectory],
+) -> PlanResult:
+    s = problem.scenario
+    _, index = _index_maps(problem)
     order = sorted(only, key=lambda i: -int(planner.lower_bounds[i]))
     waits = {index[k]: math.ceil(v / planner.time_step - 1e-9) for k, v in problem.waits.items() if index[k] in only}
     result = planner.plan_around(order, kept, deadline=context.deadline, check_cancel=context.check_cancel, waits=waits)
@@ -142,6 +159,80 @@ class Recoordinate:
             return coordinate(s, time_limit_s=max(context.time_left(), 1e-3), seed=problem.seed, context=ctx)
         except Cancelled as exc:
             return PlanResult.failure(Status.TIMEOUT, "coordination", f"cancelled: {exc}")
+
+
+@dataclass(frozen=True)
+class ReprioritizeLNS:
+    """Re-prioritise the affected robots, then refine around them by LNS (:func:`planner.lns.refine`: MAPF-LNS,
+    neighbourhoods of ``neighborhood_size`` robots replanned against all the others, kept when Γ improves)
+    for at most ``budget_s`` of the repair's time (or ``max_iterations``).
+
+    The robots LNS may move: the affected ones and the robots whose remaining trajectories pass through a
+    cell the affected robots' new trajectories visit (those in their way), except robots that must keep
+    still (delayed, stopped, parked, or resting at their goals). Robots mid-move still go on to the centre
+    ahead. Needs the kept trajectories on the space-time lattice (a plan of ``prioritized``, ``lns`` or of an
+    earlier repair of theirs, spliced at a lattice time); otherwise it returns the re-prioritised plan, and
+    ``diagnostics["lns"]`` says why LNS did not run. Not in the default strategies: its set-up plans every
+    robot's heuristic (about 0.4 ms a robot on a 64 x 40 warehouse), which alone exceeds a 100-robot repair's
+    target (10 % of planning from scratch); it pays where the quality of the repaired plan matters more.
+    """
+
+    name: str = "reprioritize+lns"
+    needs_all_paths: bool = False
+    budget_s: float = 0.5
+    neighborhood_size: int = lns.DEFAULT_NEIGHBORHOOD
+    max_iterations: int | None = None
+
+    def __call__(self, problem: RepairProblem, context: SolveContext) -> PlanResult:
+        s = problem.scenario
+        _, index = _index_maps(problem)
+        only = {index[i] for i in problem.affected}
+        kept = {index[k]: tr for k, tr in problem.kept.items()}
+        try:
+            planner = _prioritized(problem, None, kept)  # every robot set up: LNS may move the kept ones
+        except NoPathError as exc:
+            return PlanResult.failure(Status.INFEASIBLE, "prioritized", str(exc))
+        first = _plan_with(planner, problem, context, "prioritized", only, kept)
+        if not first.solved:
+            return first
+        paths = lns.lattice_paths(planner, first)
+        movable = self._movable(problem, planner, paths, only) if paths is not None else []
+        why = None if paths is not None else "the kept trajectories are off the space-time lattice"
+        why = why or (None if movable else "no robot to move")
+        seconds = min(self.budget_s, context.time_left())
+        why = why or (None if seconds > 0 else "no time left")
+        if why is not None:
+            return first.with_diagnostics(lns=f"not run: {why}")
+        refined = lns.refine(
+            s, first, time_limit_s=seconds, seed=problem.seed, context=context.sub(seconds),
+            neighborhood_size=self.neighborhood_size, max_iterations=self.max_iterations, planner=planner,
+            movable=movable,
+        )  # fmt: skip
+        assert paths is not None
+        # robots LNS did not move keep their trajectories (the kept ones exactly as they were: not re-checked)
+        trajs = tuple(
+            old if np.array_equal(new.samples, planner.trajectory(i, paths[i]).samples) else new
+            for i, (old, new) in enumerate(zip(first.trajectories, refined.trajectories, strict=True))
+        )
+        done = refined.diagnostics.get("lns", {})
+        info = dict(done) if isinstance(done, Mapping) else {"note": str(done)}
+        info["movable"] = [s.robots[i].id for i in movable]
+        return PlanResult(Status.SOLVED, first.method, None, trajs, None, {**first.diagnostics, "lns": info})
+
+    @staticmethod
+    def _movable(
+        problem: RepairProblem, planner: PrioritizedPlanner, paths: Sequence[LatticePath], only: set[int]
+    ) -> list[int]:
+        s = problem.scenario
+        still = {i for i, r in enumerate(s.robots) if r.id in problem.waits or math.dist(r.start, r.goal) <= 1e-9}
+        visited = np.unique(np.concatenate([planner.cells_visited(i, paths[i]) for i in sorted(only)] or [[]]))
+        out = []
+        for i in range(s.n_robots):
+            if i in still:
+                continue
+            if i in only or np.isin(planner.cells_visited(i, paths[i]), visited).any():
+                out.append(i)
+        return out
 
 
 def default_strategies(n_robots: int, method: str) -> tuple[RepairStrategy, ...]:

@@ -19,7 +19,18 @@ from planner.events import (
     event_from_dict,
     events_from_list,
 )
-from planner.replan import FleetState, NotRepairable, Recoordinate, Replan, Reprioritize, repair, sense, splice
+from planner.replan import (
+    FleetState,
+    NotRepairable,
+    Recoordinate,
+    Replan,
+    Reprioritize,
+    ReprioritizeLNS,
+    default_strategies,
+    repair,
+    sense,
+    splice,
+)
 from planner.result import Trajectory
 
 from .helpers import scenario
@@ -192,6 +203,63 @@ def test_a_strategy_that_replans_everybody_is_spliced_as_validated(two_robots):
         ts = planned.times
         np.testing.assert_allclose(tr.position_at(ts + t), planned.position_at(ts), atol=1e-12)
     _prefix_unchanged(plan, out, t)
+
+
+# r0 waits 6 s at its start for r2 (longer, planned first) to pass along row 0. A cell blocked on row 0 sends r2
+# along row 1 instead: re-prioritising r2 alone keeps r0's wait (Γ 18); LNS around r2 lets r0 go first (Γ 13).
+DETOUR = ["..........", "..........", "....@@....", ".........."]
+DETOUR_ROBOTS = [("r0", (5, 3), (8, 0)), ("r1", (1, 2), (6, 2)), ("r2", (0, 3), (9, 0))]
+
+
+@pytest.fixture(scope="module")
+def detour():
+    s = scenario(DETOUR, DETOUR_ROBOTS, method="prioritized", connectivity=4, safety_margin=0.0)
+    plan = solve(s, method="prioritized")
+    assert plan.metrics.performance_index == pytest.approx(18.0)
+    assert plan.trajectories[0].samples[1].tolist() == [6.0, 5.5, 3.5]  # r0 waits at its start until t = 6
+    return s, plan
+
+
+def test_lns_around_the_affected_robots_lets_a_waiting_robot_go_first(detour):
+    s, plan = detour
+    wall = [BlockCells(((0, 3),))]
+    alone = repair(s, plan, 1.0, wall, strategies=[Reprioritize()])
+    assert alone.diagnostics["repair"]["replanned"] == ["r2"]
+    assert alone.metrics.performance_index == pytest.approx(18.0)
+
+    state = FleetState(s, plan, strategies=[ReprioritizeLNS(max_iterations=10, budget_s=10.0)])
+    out = state.repair(1.0, wall)
+    info = out.diagnostics["repair"]
+    assert out.solved and info["strategy"] == "reprioritize+lns"
+    assert info["tried"] == [{"strategy": "reprioritize+lns", "status": "solved"}]
+    assert info["replanned"] == ["r0", "r2"]
+    lns = out.diagnostics["lns"]
+    assert lns["movable"] == ["r0", "r1", "r2"] and lns["accepted_moves"] == 1
+    assert lns["initial_objective"] == pytest.approx(16.0) and lns["best_objective"] == pytest.approx(11.0)
+    assert out.metrics.performance_index == pytest.approx(13.0)  # r0 arrives at 7 (1 s idle), r2 at 12
+    r0, r1, r2 = out.trajectories
+    assert (r0.arrival_time, r1.arrival_time, r2.arrival_time) == pytest.approx((7.0, 7.0, 12.0))
+    assert r1.samples.tolist() == plan.trajectories[1].samples.tolist()  # not moved by LNS: kept exactly
+    _prefix_unchanged(plan, out, 1.0)
+    _whole_plan_valid(s, state.scenario, out, 1.0)
+
+
+def test_lns_keeps_delayed_robots_and_needs_the_lattice(detour):
+    s, plan = detour
+    wall = BlockCells(((0, 3),))
+    strategy = ReprioritizeLNS(max_iterations=10, budget_s=10.0)
+    delayed = repair(s, plan, 1.0, [wall, Delay("r0", 1.0)], strategies=[strategy])
+    assert delayed.solved and "r0" not in delayed.diagnostics["lns"]["movable"]
+    r0 = delayed.trajectories[0]
+    np.testing.assert_allclose(r0.position_at([1.0, 2.0]), [(5.5, 3.5)] * 2)
+    # at t = 1.5 the kept trajectories' times are off the lattice (steps of 1 s): LNS cannot edit them
+    off = repair(s, plan, 1.5, [wall], strategies=[strategy])
+    alone = repair(s, plan, 1.5, [wall], strategies=[Reprioritize()])
+    assert off.diagnostics["lns"] == "not run: the kept trajectories are off the space-time lattice"
+    assert off.diagnostics["repair"]["strategy"] == "reprioritize+lns"
+    for a, b in zip(off.trajectories, alone.trajectories, strict=True):
+        assert a.samples.tolist() == b.samples.tolist()
+    assert "reprioritize+lns" not in [x.name for x in default_strategies(3, "prioritized")]
 
 
 def test_errors_are_typed(two_robots):
