@@ -5,7 +5,8 @@
    ahead on its path is blocked. The repair (FleetState with its D* Lite searches built beforehand) against
    planning the same fleet from scratch at that moment (prioritized, from the robots' states at t). Reported:
    planning times (validation apart), their ratio, and Γ of both spliced plans. Target: ratio <= 0.10 with
-   the same or better Γ.
+   the same or better Γ. With ``--lns``: also the opt-in strategy ``reprioritize+lns`` (LNS around the
+   affected robots for ``--lns-budget`` s after its set-up): its planning time and Γ.
 2. Office (static_maps/office.json): ``simulate``; the planning time of each discovery's repair. Target <= 0.2 s.
 3. Lifelong: the 100-robot warehouse for ``--duration`` simulated seconds (default 600) with seeded random
    tasks: status (no invalid or stuck state), tasks completed, throughput (tasks per minute).
@@ -29,7 +30,7 @@ import numpy as np
 from planner import GridMap, load_scenario, prioritized, solve, validate_plan
 from planner.events import BlockCells
 from planner.instances import random_instance
-from planner.replan import FleetState, splice
+from planner.replan import FleetState, ReprioritizeLNS, splice
 from planner.result import compute_metrics
 from planner.simulate import random_tasks, simulate, simulate_lifelong, tick_length
 from planner.warmup import warm_up
@@ -62,7 +63,7 @@ def _blocked_cell(s, plan, t):
     raise RuntimeError("no cell to block")
 
 
-def bench_warehouse(trials: int) -> dict:
+def bench_warehouse(trials: int, lns_budget: float | None = None) -> dict:
     rows = []
     for seed in range(trials):
         s = warehouse(100, seed)
@@ -116,6 +117,18 @@ def bench_warehouse(trials: int) -> dict:
                 "gamma_repair": rep.metrics.performance_index,
                 "gamma_scratch": g_scratch,
             }
+        if lns_budget is not None:
+            refined = FleetState(s, plan, strategies=[ReprioritizeLNS(budget_s=lns_budget)])
+            refined.prepare()
+            out = refined.repair(t, [BlockCells((cell,))])
+            if out.solved:
+                lns = out.diagnostics.get("lns", {})
+                row |= {
+                    "lns_planning_s": out.diagnostics["repair"]["planning_time_s"],
+                    "lns_replanned": len(out.diagnostics["repair"]["replanned"]),
+                    "lns_iterations": lns.get("iterations") if isinstance(lns, dict) else None,
+                    "gamma_lns": out.metrics.performance_index,
+                }
         rows.append(row)
     ok = [r for r in rows if "ratio" in r]
     summary = {
@@ -165,10 +178,12 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--duration", type=float, default=600.0)
     ap.add_argument("--skip-lifelong", action="store_true")
+    ap.add_argument("--lns", action="store_true", help="also the opt-in repair strategy reprioritize+lns")
+    ap.add_argument("--lns-budget", type=float, default=0.3, help="its LNS time (s) after its set-up")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     warm_up()  # as the service's workers do: no trial pays for loading compiled code
-    out = {"warehouse": bench_warehouse(args.trials), "office": bench_office()}
+    out = {"warehouse": bench_warehouse(args.trials, args.lns_budget if args.lns else None), "office": bench_office()}
     w = out["warehouse"]
     for r in w["trials"]:
         if "ratio" in r:
@@ -181,6 +196,12 @@ def main() -> None:
             )
         else:
             print(f"warehouse seed {r['seed']}: {r}")
+        if "gamma_lns" in r:
+            print(
+                f"   reprioritize+lns: {r['lns_planning_s'] * 1e3:.0f} ms ({r['lns_iterations']} LNS iterations, "
+                f"{r['lns_replanned']} robots), Γ {r['gamma_lns']:.2f} (ratio to scratch "
+                f"{r['lns_planning_s'] / r['scratch_planning_s']:.2f})"
+            )
     print(
         f"warehouse: median ratio {w['median_ratio']:.3f}, CPU {w['median_ratio_cpu']:.3f} (target <= {TARGET_RATIO}); "
         f"Γ same or better in {w['gamma_not_worse']} of {w['solved']}"

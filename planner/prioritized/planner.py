@@ -91,6 +91,8 @@ class PrioritizedPlanner:
             move there is clear.
         only: the robot indices that will be planned (default: all); the others' heuristics (and their
             no-path check) are skipped, for :meth:`plan_around`, which reserves them as given trajectories.
+        cost_grids: clearance → a :class:`CostGrid` of this scenario's map already at hand (plan repair's
+            D* Lite searches, updated to the new map), used instead of building it again.
 
     Raises:
         NoPathError: a robot has no collision-free path to its goal even alone.
@@ -106,8 +108,10 @@ class PrioritizedPlanner:
         collision_model: CollisionModel | str | None = None,
         start_cells: Mapping[int, tuple[int, int]] | None = None,
         only: Sequence[int] | None = None,
+        cost_grids: Mapping[float, CostGrid] | None = None,
     ) -> None:
         self.scenario = scenario
+        self._given_grids = dict(cost_grids or {})
         self._start_cells = dict(start_cells or {})
         self.n_robots = scenario.n_robots
         self.max_expansions = int(max_expansions)
@@ -165,7 +169,7 @@ class PrioritizedPlanner:
     # ------------------------------------------------------------------ set-up
     def _kind(self, clearance: float) -> npt.NDArray[np.uint8]:
         if clearance not in self._kinds:
-            grid = CostGrid.of_scenario(self.scenario, clearance)
+            grid = self._given_grids.get(clearance) or CostGrid.of_scenario(self.scenario, clearance)
             self._kinds[clearance] = grid.kind
             self._slope = grid.slope  # the same for every clearance
         return self._kinds[clearance]
@@ -234,6 +238,7 @@ class PrioritizedPlanner:
         state = dict(self.__dict__)
         state["_h"] = {}
         state["_hc"] = {}
+        state["_given_grids"] = {}  # their kinds are in _kinds; the grids belong to someone else
         return state
 
     # ------------------------------------------------------------------ queries

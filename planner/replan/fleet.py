@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..base import Cancelled, SolveContext
+from ..costgrid import CostGrid
 from ..dstar import DStarLite, with_endpoints
 from ..errors import InputError, NoPathError, PlanViolation, ScenarioError
 from ..events import AddRobot, BlockCells, Delay, Event, EventError, FreeCells, RemoveRobot, Sensed, SetGoal, Stop
@@ -264,8 +265,8 @@ class FleetState:
         ``problem.scenario`` may start a little after ``t`` (see the module docstring): its time 0 is
         ``problem.t0``."""
         _check_time(t)
-        try:
-            return self._prepare(float(t), events, True, seed).problem
+        try:  # without the cost grids: they are this fleet's searches', which its next repair changes
+            return replace(self._prepare(float(t), events, True, seed).problem, cost_grids={})
         except _CutOff as exc:
             raise NoPathError(exc.reason, robot=exc.robot) from None
 
@@ -303,8 +304,9 @@ class FleetState:
         planned = tuple(r.id for r in scen.robots if r.id in affected and r.id not in resting)
         seed = self.scenario.seed if seed is None else int(seed)
         problem = RepairProblem(
-            scen, kept, planned, start_cells, paths, dict(edit.waits), self.plan.method, seed, t, tuple(parked)
-        )
+            scen, kept, planned, start_cells, paths, dict(edit.waits), self.plan.method, seed, t, tuple(parked),
+            self._cost_grids(scen, paths),
+        )  # fmt: skip
         return _Prepared(t, edit, problem, by_id, kept_traj, suffixes, affected, parked, turned)
 
     # ------------------------------------------------------------------ steps
@@ -494,6 +496,17 @@ class FleetState:
             robots = tuple(replace(r, goal=r.start) if r.id in parked else r for r in scen.robots)
             scen = scen.replace(robots=robots)
         return scen, paths
+
+    def _cost_grids(self, scen: Scenario, searched: Mapping[str, object]) -> dict[float, CostGrid]:
+        """The cost grids of the D* Lite searches just brought to the new map, by clearance."""
+        out: dict[float, CostGrid] = {}
+        occ = scen.grid.occupancy
+        for rid in searched:
+            inst = self._dstar.get(rid)
+            c = inst.costs if inst is not None else None
+            if c is not None and c.clearance not in out and c.grid.shape == occ.shape and (c.occupancy == occ).all():
+                out[c.clearance] = c
+        return out
 
     def _safe_path(self, scen: Scenario, r: Robot, start_cell: tuple[int, int] | None) -> npt.NDArray[np.float64]:
         if math.dist(r.start, r.goal) <= 1e-9:

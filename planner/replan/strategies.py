@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -16,6 +16,7 @@ from .. import lns
 from ..base import Cancelled, SolveContext
 from ..coordination import MAX_ROBOTS as COORDINATION_MAX_ROBOTS
 from ..coordination import solve as coordinate
+from ..costgrid import CostGrid
 from ..errors import NoPathError
 from ..events import Event
 from ..prioritized import CollisionModel, LatticePath, PrioritizedPlanner
@@ -40,6 +41,8 @@ class RepairProblem:
         seed: the seed of the run.
         t0: the plan's time of the scenario's time 0 (the splice time).
         parked: robots cut off from their goals, waiting where they are (their goal is their start).
+        cost_grids: clearance → the :class:`~planner.costgrid.CostGrid` of the new map (the affected robots'
+            D* Lite searches, just updated): a strategy's planner may use them instead of building its own.
     """
 
     scenario: Scenario
@@ -52,6 +55,7 @@ class RepairProblem:
     seed: int
     t0: float = 0.0
     parked: tuple[str, ...] = ()
+    cost_grids: Mapping[float, CostGrid] = field(default_factory=dict)
 
 
 class RepairStrategy(Protocol):
@@ -78,7 +82,9 @@ def _prioritized(
     start_cells, _ = _index_maps(problem)
     s = problem.scenario
     model = CollisionModel.DISC if (kept or start_cells or s.connectivity == 8) else None
-    return PrioritizedPlanner(s, start_cells=start_cells, only=only, collision_model=model)
+    return PrioritizedPlanner(
+        s, start_cells=start_cells, only=only, collision_model=model, cost_grids=problem.cost_grids
+    )
 
 
 def _plan_subset(problem: RepairProblem, context: SolveContext, method: str, ids: Sequence[str]) -> PlanResult:

@@ -86,6 +86,23 @@ def test_blocked_cell_ahead_robot_mid_move_goes_on(two_robots):
     np.testing.assert_allclose(b_new.position_at(ts), b_old.position_at(ts), atol=1e-9)
 
 
+def test_the_repair_plans_on_its_searches_cost_grids_which_equal_fresh_ones(two_robots):
+    """The affected robots' D* Lite searches, updated to the new map, hand their cost grids to the repair's
+    planner (no second inflation): they are the grids a fresh build gives."""
+    from planner.costgrid import CostGrid
+
+    s, plan = two_robots
+    state = FleetState(s, plan)
+    state.prepare()
+    problem = state._prepare(1.5, [BlockCells(((1, 4),))], False, None).problem
+    clearance = s.clearance(s.robots[0])
+    assert list(problem.cost_grids) == [clearance]
+    fresh = CostGrid.of_scenario(problem.scenario, clearance)
+    assert np.array_equal(problem.cost_grids[clearance].kind, fresh.kind)
+    assert np.array_equal(problem.cost_grids[clearance].slope, fresh.slope)
+    assert state.problem(1.5, [BlockCells(((1, 4),))]).cost_grids == {}  # not handed out: they change
+
+
 def test_cut_off_robot_is_infeasible_or_parked():
     rows = ["......", "......"]
     s = scenario(rows, [("a", (0, 0), (5, 0))], method="prioritized")
