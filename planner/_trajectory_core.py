@@ -157,3 +157,32 @@ def cut_at(samples, off, first, pos, t, keep):
             out[r, 1] = samples[k, 1]
             out[r, 2] = samples[k, 2]
     return out, out_off
+
+
+@njit(cache=True, nogil=True)
+def splice_at(samples, off, rows, t, eps_t, pos, new, new_off):
+    """Robots ``rows[a]`` (indices into ``off``): their samples earlier than ``t - eps_t``, then ``[t, pos]``
+    (their position at t), then ``new[new_off[a] + 1 : new_off[a + 1]]`` (trajectories from t, whose time 0
+    is t) shifted by +t. Returns the rows ``(M, 3)`` and ``(len(rows) + 1,)`` offsets."""
+    before = t - eps_t
+    head = np.empty(rows.size, dtype=np.int64)
+    out_off = np.zeros(rows.size + 1, dtype=np.int64)
+    for a in range(rows.size):
+        i = rows[a]
+        head[a] = _last_at_or_before(before, samples[:, 0], off[i], off[i + 1]) + 1 - off[i]
+        if head[a] > 0 and samples[off[i] + head[a] - 1, 0] >= before:  # strictly earlier only
+            head[a] -= 1
+        out_off[a + 1] = out_off[a] + head[a] + 1 + max(new_off[a + 1] - new_off[a] - 1, 0)
+    out = np.empty((out_off[-1], 3))
+    for a in range(rows.size):
+        i = rows[a]
+        r = out_off[a]
+        for k in range(head[a]):
+            out[r, 0], out[r, 1], out[r, 2] = samples[off[i] + k, 0], samples[off[i] + k, 1], samples[off[i] + k, 2]
+            r += 1
+        out[r, 0], out[r, 1], out[r, 2] = t, pos[i, 0], pos[i, 1]
+        r += 1
+        for k in range(new_off[a] + 1, new_off[a + 1]):
+            out[r, 0], out[r, 1], out[r, 2] = new[k, 0] + t, new[k, 1], new[k, 2]
+            r += 1
+    return out, out_off

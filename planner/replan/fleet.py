@@ -31,6 +31,7 @@ from .states import (
     _moved,
     _note,
     _passing_near,
+    _splice_all,
     _States,
     _unchecked,
     splice,
@@ -194,7 +195,7 @@ class FleetState:
         except _CutOff as exc:
             return self._failure(Status.INFEASIBLE, exc.reason, exc.t, exc.edit, events, t0)
         t, edit, scen, problem = prep.t, prep.edit, prep.problem.scenario, prep.problem
-        by_id, suffixes = prep.by_id, prep.suffixes
+        suffixes = prep.suffixes
         parked, turned = prep.parked, prep.turned
         tried: list[tuple[str, str]] = []
         chosen: PlanResult | None = None
@@ -235,14 +236,15 @@ class FleetState:
         new_by_id = {tr.robot_id: tr for tr in chosen.trajectories}
         changed = {rid for rid, tr in new_by_id.items() if tr is not suffixes.get(rid)}
         replanned = tuple(r.id for r in scen.robots if r.id in changed)
+        present = [new_by_id[r.id] for r in scen.robots if r.id not in edit.added]
+        spliced = {tr.robot_id: tr for tr in _splice_all(self._plan_samples(), scen.grid, t, present)}
         trajs = []
         for r in scen.robots:
-            new = new_by_id[r.id]
             if r.id in edit.added:
                 base = Trajectory(r.id, r.radius, r.speed, np.array([[0.0, *r.start]]))
-                trajs.append(splice(base, t, new, hold_from=0.0) if t > 0 else new)
+                trajs.append(splice(base, t, new_by_id[r.id], hold_from=0.0) if t > 0 else new_by_id[r.id])
             else:
-                trajs.append(splice(by_id[r.id], t, new))
+                trajs.append(spliced[r.id])
         full = self._full_scenario(scen, edit)
         info = RepairInfo(
             t, strategy_name, tuple(tried), replanned, tuple(parked), tuple(turned), tuple(events),

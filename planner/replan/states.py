@@ -109,6 +109,23 @@ class _FleetSamples:
         return out
 
 
+def _splice_all(
+    fleet: _FleetSamples, grid: GridMap, t: float, new: Sequence[Trajectory]
+) -> list[Trajectory]:
+    """:func:`splice` of each of ``fleet``'s robots named by ``new`` (trajectories from t) in one pass: the
+    same samples."""
+    pos, _, _ = fleet.at(grid, t)
+    rows = np.array([fleet.index[tr.robot_id] for tr in new], dtype=np.int64)
+    tails = np.concatenate([tr.samples for tr in new])
+    tail_off = np.zeros(len(new) + 1, dtype=np.int64)
+    np.cumsum([len(tr.samples) for tr in new], out=tail_off[1:])
+    out, off = core.splice_at(fleet.samples, fleet.off, rows, float(t), _EPS_T, pos, tails, tail_off)
+    olds = [fleet.trajectories[i] for i in rows.tolist()]
+    return [
+        Trajectory.adopt(old.robot_id, old.radius, old.speed, out[off[a] : off[a + 1]]) for a, old in enumerate(olds)
+    ]
+
+
 def _passing_near(
     trajectories: Sequence[Trajectory],
     need: npt.NDArray[np.float64],

@@ -373,7 +373,7 @@ def test_fleet_states_and_cuts_equal_the_per_robot_arithmetic_bit_for_bit():
     """The bulk states at t and trajectories from t (one compiled pass over the plan) reproduce what
     Trajectory.position_at and the per-robot cut compute, exactly: repairs do not change with it."""
     from planner.maps import GridMap
-    from planner.replan.states import _EPS_T, _FleetSamples
+    from planner.replan.states import _EPS_T, _FleetSamples, _splice_all
 
     rng = np.random.default_rng(7)
     grid = GridMap(np.zeros((20, 20), dtype=bool))
@@ -399,3 +399,9 @@ def test_fleet_states_and_cuts_equal_the_per_robot_arithmetic_bit_for_bit():
             got = cut[tr.robot_id]
             assert got.samples.tobytes() == want.tobytes() and not got.samples.flags.writeable
             assert (got.radius, got.speed) == (tr.radius, tr.speed)
+        other = [
+            Trajectory(tr.robot_id, tr.radius, tr.speed, trajs[2 * k + 1].samples) for k, tr in enumerate(trajs[::2])
+        ]
+        news = [cut[tr.robot_id] if k % 3 else other[k] for k, tr in enumerate(trajs[::2])]  # any tails
+        for old, new, got in zip(trajs[::2], news, _splice_all(fleet, grid, t, news), strict=True):
+            assert got.samples.tobytes() == splice(old, t, new).samples.tobytes()
