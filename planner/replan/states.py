@@ -109,9 +109,7 @@ class _FleetSamples:
         return out
 
 
-def _splice_all(
-    fleet: _FleetSamples, grid: GridMap, t: float, new: Sequence[Trajectory]
-) -> list[Trajectory]:
+def _splice_all(fleet: _FleetSamples, grid: GridMap, t: float, new: Sequence[Trajectory]) -> list[Trajectory]:
     """:func:`splice` of each of ``fleet``'s robots named by ``new`` (trajectories from t) in one pass: the
     same samples."""
     pos, _, _ = fleet.at(grid, t)
