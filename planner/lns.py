@@ -32,6 +32,7 @@ import inspect
 import logging
 import math
 import time
+from collections.abc import Collection
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -219,6 +220,8 @@ class LNSSearch:
         max_iterations: stop after this many refinement iterations (None: at the time limit).
         sipp: replan with SIPP in MAPF mode (:mod:`planner.sipp`; False: the space-time A*, as in disc mode;
             both find the earliest arrival, benchmarks compare their speed).
+        movable: the robot indices neighbourhoods are drawn from (None: all); the others keep their
+            trajectories (plan repair refines around the robots it replanned).
     """
 
     def __init__(
@@ -231,6 +234,7 @@ class LNSSearch:
         neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
         max_iterations: int | None = None,
         sipp: bool = True,
+        movable: Collection[int] | None = None,
     ) -> None:
         for name, v, lo in (("neighborhood_size", neighborhood_size, 1), ("max_iterations", max_iterations, 0)):
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
@@ -243,6 +247,10 @@ class LNSSearch:
         self.max_iterations = max_iterations
         n = planner.n_robots
         self.n = n
+        self.allowed = np.ones(n, dtype=bool)
+        if movable is not None:
+            self.allowed[:] = False
+            self.allowed[np.asarray(list(movable), dtype=np.int64)] = True
         self.paths: list[LatticePath | None] = [None] * n
         self.store = _Store(n)
         radii = [r.radius for r in planner.scenario.robots]
@@ -361,7 +369,8 @@ class LNSSearch:
     @property
     def size(self) -> int:
         """Robots per neighbourhood: at most all but one (replanning everybody is a priority order again)."""
-        return max(1, min(self.k, self.n - 1))
+        movable = int(self.allowed.sum())
+        return max(1, min(self.k, self.n - 1 if movable == self.n else movable))
 
     def _fill(self, chosen: list[int], pool, k: int | None = None) -> list[int]:
         """``chosen`` plus robots drawn from ``pool`` and then from everyone, up to ``k`` (default: the
@@ -370,7 +379,7 @@ class LNSSearch:
         have = np.zeros(self.n, dtype=bool)  # vectorised: a Python loop over 1000 robots cost ~0.3 ms
         have[np.asarray(chosen, dtype=np.int64)] = True
         for src in (np.asarray(pool, dtype=np.int64), np.arange(self.n)):
-            rest = src[~have[src]]  # in src's order (pools hold no repeats)
+            rest = src[~have[src] & self.allowed[src]]  # in src's order (pools hold no repeats)
             if len(chosen) >= k or not rest.size:
                 continue
             take = self.rng.choice(rest.size, size=min(k - len(chosen), rest.size), replace=False)
@@ -383,7 +392,7 @@ class LNSSearch:
         delays = self.store.tK - self.p.lower_bounds
         by_delay = np.argsort(-delays, kind="stable")
         ok = (delays[by_delay] > 0) & ~np.isin(by_delay, np.asarray(self._tabu, dtype=np.int64))
-        cand = by_delay[ok]
+        cand = by_delay[ok & self.allowed[by_delay]]
         if not cand.size:
             self._tabu = []
             return self._fill([], [])
@@ -413,7 +422,7 @@ class LNSSearch:
         while frontier and len(chosen) < k:
             nxt = []
             for c in frontier:
-                here = [int(j) for j in rob[ptr[c] : ptr[c + 1]] if int(j) not in have]
+                here = [int(j) for j in rob[ptr[c] : ptr[c + 1]] if int(j) not in have and self.allowed[j]]
                 for t in self.rng.permutation(len(here)):
                     if len(chosen) < k:
                         chosen.append(here[int(t)])
@@ -711,23 +720,28 @@ def refine(
     objective: Objective | str = Objective.GAMMA,
     neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
     max_iterations: int | None = None,
+    planner: PrioritizedPlanner | None = None,
+    movable: Collection[int] | None = None,
 ) -> PlanResult:
     """Improve a solved plan of ``scenario`` by LNS until the time limit; never worse than ``plan``.
 
     A plan that is not on the scenario's space-time lattice (see :func:`lattice_paths`) is returned as it is,
-    with ``diagnostics["lns"]`` saying so.
+    with ``diagnostics["lns"]`` saying so. ``planner``: the scenario's planner to search with (default: a new
+    one; plan repair passes one whose robots mid-move go on, see ``start_cells``); ``movable``: the robot
+    indices that may be replanned (default: all).
     """
     ctx = context or SolveContext().start(time_limit_s)
-    try:
-        planner = PrioritizedPlanner(scenario)
-    except NoPathError:
-        return plan.with_diagnostics(lns="no refinement: a robot has no path")
+    if planner is None:
+        try:
+            planner = PrioritizedPlanner(scenario)
+        except NoPathError:
+            return plan.with_diagnostics(lns="no refinement: a robot has no path")
     paths = lattice_paths(planner, plan)
     if paths is None:
         return plan.with_diagnostics(lns="no refinement: the plan is not on the space-time lattice")
     search = LNSSearch(
         planner, objective=objective, seed=seed, context=ctx, neighborhood_size=neighborhood_size,
-        max_iterations=max_iterations,
+        max_iterations=max_iterations, movable=movable,
     )  # fmt: skip
     search.load(paths)
     initial = search.value()

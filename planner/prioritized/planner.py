@@ -24,7 +24,6 @@ from ..result import PlanResult, Trajectory
 from ..scenario import Robot, Scenario
 from .bounds import _Bounder
 from .lattice import (
-    _STEP_EPS,
     CollisionModel,
     LatticePath,
     OrderResult,
@@ -92,6 +91,8 @@ class PrioritizedPlanner:
             move there is clear.
         only: the robot indices that will be planned (default: all); the others' heuristics (and their
             no-path check) are skipped, for :meth:`plan_around`, which reserves them as given trajectories.
+        cost_grids: clearance → a :class:`CostGrid` of this scenario's map already at hand (plan repair's
+            D* Lite searches, updated to the new map), used instead of building it again.
 
     Raises:
         NoPathError: a robot has no collision-free path to its goal even alone.
@@ -107,8 +108,10 @@ class PrioritizedPlanner:
         collision_model: CollisionModel | str | None = None,
         start_cells: Mapping[int, tuple[int, int]] | None = None,
         only: Sequence[int] | None = None,
+        cost_grids: Mapping[float, CostGrid] | None = None,
     ) -> None:
         self.scenario = scenario
+        self._given_grids = dict(cost_grids or {})
         self._start_cells = dict(start_cells or {})
         self.n_robots = scenario.n_robots
         self.max_expansions = int(max_expansions)
@@ -166,7 +169,7 @@ class PrioritizedPlanner:
     # ------------------------------------------------------------------ set-up
     def _kind(self, clearance: float) -> npt.NDArray[np.uint8]:
         if clearance not in self._kinds:
-            grid = CostGrid.of_scenario(self.scenario, clearance)
+            grid = self._given_grids.get(clearance) or CostGrid.of_scenario(self.scenario, clearance)
             self._kinds[clearance] = grid.kind
             self._slope = grid.slope  # the same for every clearance
         return self._kinds[clearance]
@@ -235,6 +238,7 @@ class PrioritizedPlanner:
         state = dict(self.__dict__)
         state["_h"] = {}
         state["_hc"] = {}
+        state["_given_grids"] = {}  # their kinds are in _kinds; the grids belong to someone else
         return state
 
     # ------------------------------------------------------------------ queries
@@ -339,12 +343,7 @@ class PrioritizedPlanner:
         for traj in reserved.values():  # each rests at its last sample (at or after its arrival)
             expected += math.ceil(float(traj.times[-1]) / tau) + 1
         resv = _Reservations(self, expected)
-        g = self.scenario.grid
-        for j, traj in reserved.items():
-            k = math.ceil(float(traj.times[-1]) / tau - _STEP_EPS)
-            pos = np.ascontiguousarray(traj.position_at(np.arange(k + 1) * tau))
-            rc = g.world_to_cell(pos)
-            resv.add(int(j), pos, padded_index(rc[:, 0], rc[:, 1], self._wp).astype(np.int64))
+        resv.add_trajectories(reserved)
         paths: list[LatticePath | None] = [None] * self.n_robots
         failures: list[tuple[int, int]] = []
         expansions = 0

@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..base import Cancelled, SolveContext
+from ..costgrid import CostGrid
 from ..dstar import DStarLite, with_endpoints
 from ..errors import InputError, NoPathError, PlanViolation, ScenarioError
 from ..events import AddRobot, BlockCells, Delay, Event, EventError, FreeCells, RemoveRobot, Sensed, SetGoal, Stop
@@ -23,7 +24,18 @@ from ..paths import make_dstar, polyline_arclength
 from ..result import PlanResult, Status, Trajectory, compute_metrics
 from ..scenario import DEFAULT_RADIUS_FRACTION, Robot, Scenario
 from ..validate import validate_plan
-from .states import _centre, _check_time, _note, _segment_square_distance, _shift, _State, _state_at, _unchecked, splice
+from .states import (
+    _centre,
+    _check_time,
+    _FleetSamples,
+    _moved,
+    _note,
+    _passing_near,
+    _splice_all,
+    _States,
+    _unchecked,
+    splice,
+)
 from .strategies import RepairInfo, RepairProblem, RepairStrategy, default_strategies
 
 log = logging.getLogger(__name__)
@@ -105,6 +117,12 @@ class FleetState:
         self.park_unreachable = park_unreachable
         self._strategies = tuple(strategies) if strategies is not None else None
         self._dstar: dict[str, DStarLite] = {}
+        self._samples: _FleetSamples | None = None  # self.plan's trajectories in one array
+
+    def _plan_samples(self) -> _FleetSamples:
+        if self._samples is None or self._samples.trajectories != self.plan.trajectories:
+            self._samples = _FleetSamples(self.plan.trajectories)
+        return self._samples
 
     # ------------------------------------------------------------------ D* Lite
     def prepare(self) -> None:
@@ -177,7 +195,7 @@ class FleetState:
         except _CutOff as exc:
             return self._failure(Status.INFEASIBLE, exc.reason, exc.t, exc.edit, events, t0)
         t, edit, scen, problem = prep.t, prep.edit, prep.problem.scenario, prep.problem
-        by_id, kept_traj, suffixes, affected = prep.by_id, prep.kept_traj, prep.suffixes, prep.affected
+        suffixes = prep.suffixes
         parked, turned = prep.parked, prep.turned
         tried: list[tuple[str, str]] = []
         chosen: PlanResult | None = None
@@ -213,16 +231,20 @@ class FleetState:
             return self._failure(status, f"no repair found at t={t:g} s ({why})", t, edit, events, t0, tried)
         planning = time.perf_counter() - t0 - validation
         planning_cpu = time.process_time() - c0 - cpu_validation
+        # the chosen plan as validated, robot for robot (a strategy may give robots that were not affected new
+        # trajectories too: replan and recoordinate plan everybody)
         new_by_id = {tr.robot_id: tr for tr in chosen.trajectories}
-        replanned = tuple(r.id for r in scen.robots if r.id in affected)
+        changed = {rid for rid, tr in new_by_id.items() if tr is not suffixes.get(rid)}
+        replanned = tuple(r.id for r in scen.robots if r.id in changed)
+        present = [new_by_id[r.id] for r in scen.robots if r.id not in edit.added]
+        spliced = {tr.robot_id: tr for tr in _splice_all(self._plan_samples(), scen.grid, t, present)}
         trajs = []
         for r in scen.robots:
-            new = new_by_id.get(r.id, kept_traj.get(r.id))
             if r.id in edit.added:
                 base = Trajectory(r.id, r.radius, r.speed, np.array([[0.0, *r.start]]))
-                trajs.append(splice(base, t, new, hold_from=0.0) if t > 0 else new)
+                trajs.append(splice(base, t, new_by_id[r.id], hold_from=0.0) if t > 0 else new_by_id[r.id])
             else:
-                trajs.append(splice(by_id[r.id], t, new if r.id in affected else kept_traj[r.id]))
+                trajs.append(spliced[r.id])
         full = self._full_scenario(scen, edit)
         info = RepairInfo(
             t, strategy_name, tuple(tried), replanned, tuple(parked), tuple(turned), tuple(events),
@@ -245,8 +267,8 @@ class FleetState:
         ``problem.scenario`` may start a little after ``t`` (see the module docstring): its time 0 is
         ``problem.t0``."""
         _check_time(t)
-        try:
-            return self._prepare(float(t), events, True, seed).problem
+        try:  # without the cost grids: they are this fleet's searches', which its next repair changes
+            return replace(self._prepare(float(t), events, True, seed).problem, cost_grids={})
         except _CutOff as exc:
             raise NoPathError(exc.reason, robot=exc.robot) from None
 
@@ -262,7 +284,7 @@ class FleetState:
         edit = self._apply(events)
         t, scen, states = self._repair_scenario(t, edit)
         by_id = {tr.robot_id: tr for tr in self.plan.trajectories}
-        kept_traj = {rid: _shift(by_id[rid], t) for rid in by_id if rid not in edit.removed}
+        kept_traj = self._plan_samples().cut(scen.grid, t, [rid for rid in by_id if rid not in edit.removed])
         suffixes = dict(kept_traj)
         start_cells, turned = self._start_cells(scen, states)
         affected = self._affected(scen, edit, kept_traj, start_cells, turned)
@@ -284,8 +306,9 @@ class FleetState:
         planned = tuple(r.id for r in scen.robots if r.id in affected and r.id not in resting)
         seed = self.scenario.seed if seed is None else int(seed)
         problem = RepairProblem(
-            scen, kept, planned, start_cells, paths, dict(edit.waits), self.plan.method, seed, t, tuple(parked)
-        )
+            scen, kept, planned, start_cells, paths, dict(edit.waits), self.plan.method, seed, t, tuple(parked),
+            self._cost_grids(scen, paths),
+        )  # fmt: skip
         return _Prepared(t, edit, problem, by_id, kept_traj, suffixes, affected, parked, turned)
 
     # ------------------------------------------------------------------ steps
@@ -341,27 +364,28 @@ class FleetState:
             raise EventError(f"no robot {rid!r} in the fleet", field=f"{where}.robot", robot=rid)
         return edit.robots[rid]
 
-    def _repair_scenario(self, t: float, edit: _Edit) -> tuple[float, Scenario, dict[str, _State]]:
+    def _repair_scenario(self, t: float, edit: _Edit) -> tuple[float, Scenario, _States]:
         """The robots at their states at t (or a little later, when two share a cell at t)."""
-        by_id = {tr.robot_id: tr for tr in self.plan.trajectories}
+        fleet = self._plan_samples()
         g = self.scenario.grid.with_occupancy(edit.occupancy)
+        ids = list(edit.robots)
+        rows = np.array([-1 if rid in edit.added else fleet.index[rid] for rid in ids], dtype=np.int64)
+        joining = rows < 0
+        joined_at = np.array([edit.robots[rid].start for rid in ids if rid in edit.added]).reshape(-1, 2)
         step = START_RETRY_S
         for attempt in range(START_RETRY_STEPS + 1):
-            states = {
-                rid: _State(r.start, None) if rid in edit.added else _state_at(g, by_id[rid], t)
-                for rid, r in edit.robots.items()
-            }
-            cells = [tuple(g.world_to_cell(st.position).tolist()) for st in states.values()]
-            if len(set(cells)) == len(cells) or attempt == START_RETRY_STEPS:
+            at, ahead, _ = fleet.at(g, t)
+            pos, entry = at[np.maximum(rows, 0)], ahead[np.maximum(rows, 0)]
+            pos[joining], entry[joining] = joined_at, -1
+            if len(np.unique(g.world_to_cell(pos), axis=0)) == len(ids) or attempt == START_RETRY_STEPS:
                 break
             t += step
         robots = []
-        for rid, r in edit.robots.items():
-            p = states[rid].position
-            goal = p if rid in edit.stopped else r.goal
-            robots.append(Robot(rid, p, goal, r.radius, r.speed))
+        for rid, (x, y) in zip(ids, pos.tolist(), strict=True):
+            r, p = edit.robots[rid], (x, y)
+            robots.append(_moved(r, p, p if rid in edit.stopped else r.goal))
         self._check_start(t, g, edit, robots)
-        return t, _unchecked(self.scenario, grid=g, robots=tuple(robots)), states
+        return t, _unchecked(self.scenario, grid=g, robots=tuple(robots)), _States(pos, entry)
 
     def _check_start(self, t: float, g: GridMap, edit: _Edit, robots: Sequence[Robot]) -> None:
         """Scenario's checks where they can fail: positions on the validated plan keep their clearance from
@@ -378,10 +402,10 @@ class FleetState:
             sub = [r for r in robots if r.id in suspects]
             if sub:
                 self.scenario.replace(grid=g, robots=tuple(sub))
-            goal_cells = [tuple(g.world_to_cell(r.goal).tolist()) for r in robots]
-            if len(set(goal_cells)) < len(goal_cells):
+            goal_rc = g.world_to_cell(np.array([r.goal for r in robots]))
+            if len(np.unique(goal_rc, axis=0)) < len(robots):
                 seen: dict[tuple[int, int], str] = {}
-                for r, c in zip(robots, goal_cells, strict=True):
+                for r, c in zip(robots, map(tuple, goal_rc.tolist()), strict=True):
                     if c in seen:
                         raise ScenarioError(
                             f"robots {seen[c]!r} and {r.id!r} share a goal cell {c}", field="goal", robot=r.id
@@ -401,26 +425,24 @@ class FleetState:
                 f"the fleet at t={t:g} s is not a valid start: {exc.message}", field=where, robot=exc.robot
             ) from None
 
-    def _start_cells(
-        self, scen: Scenario, states: Mapping[str, _State]
-    ) -> tuple[dict[str, tuple[int, int]], list[str]]:
+    def _start_cells(self, scen: Scenario, states: _States) -> tuple[dict[str, tuple[int, int]], list[str]]:
         """Robots mid-move go on to the centre ahead when that move is still clear; the others turn back."""
         g = scen.grid
-        ahead = [r for r in scen.robots if states[r.id].entry is not None]
-        if not ahead:
+        k = np.flatnonzero(states.entry[:, 0] >= 0)
+        if not k.size:
             return {}, []
-        p0 = np.array([r.start for r in ahead])
-        p1 = g.cell_center(np.array([states[r.id].entry for r in ahead]))
+        ahead = [scen.robots[i] for i in k.tolist()]
+        p0, cells = states.position[k], states.entry[k]
         need = np.array([scen.clearance(r) for r in ahead])
-        clear = segment_clearance(g, p0, p1, search_radius=float(need.max())) >= need - 1e-9
+        clear = segment_clearance(g, p0, g.cell_center(cells), search_radius=float(need.max())) >= need - 1e-9
+        there = (g.world_to_cell(p0) == cells).all(axis=1)
         out: dict[str, tuple[int, int]] = {}
         turned: list[str] = []
-        for r, ok in zip(ahead, clear.tolist(), strict=True):
-            entry = states[r.id].entry
+        for r, cell, ok, at_it in zip(ahead, cells.tolist(), clear.tolist(), there.tolist(), strict=True):
             if not ok:
                 turned.append(r.id)
-            elif tuple(g.world_to_cell(r.start).tolist()) != entry:
-                out[r.id] = entry
+            elif not at_it:
+                out[r.id] = (cell[0], cell[1])
         return out, turned
 
     def _affected(
@@ -438,17 +460,9 @@ class FleetState:
             lo = g.cell_center(np.array(sorted(edit.blocked), dtype=np.int64)) - 0.5 * g.resolution
             hi = lo + g.resolution
             todo = [r for r in scen.robots if r.id in kept and r.id not in out]
-            if todo:
-                a, b, owner = [], [], []
-                for k, r in enumerate(todo):
-                    xy = kept[r.id].xy
-                    a.append(xy[:-1] if len(xy) > 1 else xy)
-                    b.append(xy[1:] if len(xy) > 1 else xy)
-                    owner.append(np.full(len(a[-1]), k))
-                d = _segment_square_distance(np.vstack(a), np.vstack(b), lo, hi).min(axis=1)
-                need = np.array([scen.clearance(r) for r in todo])[np.concatenate(owner)]
-                hit = np.unique(np.concatenate(owner)[d < need + 1e-9])
-                out |= {todo[k].id for k in hit.tolist()}
+            need = np.array([scen.clearance(r) for r in todo])
+            hit = _passing_near([kept[r.id] for r in todo], need, lo, hi)
+            out |= {todo[k].id for k in hit.tolist()}
         if edit.freed:
             for r in scen.robots:
                 tr = kept.get(r.id)
@@ -484,6 +498,17 @@ class FleetState:
             robots = tuple(replace(r, goal=r.start) if r.id in parked else r for r in scen.robots)
             scen = scen.replace(robots=robots)
         return scen, paths
+
+    def _cost_grids(self, scen: Scenario, searched: Mapping[str, object]) -> dict[float, CostGrid]:
+        """The cost grids of the D* Lite searches just brought to the new map, by clearance."""
+        out: dict[float, CostGrid] = {}
+        occ = scen.grid.occupancy
+        for rid in searched:
+            inst = self._dstar.get(rid)
+            c = inst.costs if inst is not None else None
+            if c is not None and c.clearance not in out and c.grid.shape == occ.shape and (c.occupancy == occ).all():
+                out[c.clearance] = c
+        return out
 
     def _safe_path(self, scen: Scenario, r: Robot, start_cell: tuple[int, int] | None) -> npt.NDArray[np.float64]:
         if math.dist(r.start, r.goal) <= 1e-9:

@@ -19,7 +19,18 @@ from planner.events import (
     event_from_dict,
     events_from_list,
 )
-from planner.replan import FleetState, NotRepairable, Recoordinate, Replan, Reprioritize, repair, sense, splice
+from planner.replan import (
+    FleetState,
+    NotRepairable,
+    Recoordinate,
+    Replan,
+    Reprioritize,
+    ReprioritizeLNS,
+    default_strategies,
+    repair,
+    sense,
+    splice,
+)
 from planner.result import Trajectory
 
 from .helpers import scenario
@@ -73,6 +84,23 @@ def test_blocked_cell_ahead_robot_mid_move_goes_on(two_robots):
     b_new = next(tr for tr in out.trajectories if tr.robot_id == "b")
     ts = np.linspace(0, 10, 101)
     np.testing.assert_allclose(b_new.position_at(ts), b_old.position_at(ts), atol=1e-9)
+
+
+def test_the_repair_plans_on_its_searches_cost_grids_which_equal_fresh_ones(two_robots):
+    """The affected robots' D* Lite searches, updated to the new map, hand their cost grids to the repair's
+    planner (no second inflation): they are the grids a fresh build gives."""
+    from planner.costgrid import CostGrid
+
+    s, plan = two_robots
+    state = FleetState(s, plan)
+    state.prepare()
+    problem = state._prepare(1.5, [BlockCells(((1, 4),))], False, None).problem
+    clearance = s.clearance(s.robots[0])
+    assert list(problem.cost_grids) == [clearance]
+    fresh = CostGrid.of_scenario(problem.scenario, clearance)
+    assert np.array_equal(problem.cost_grids[clearance].kind, fresh.kind)
+    assert np.array_equal(problem.cost_grids[clearance].slope, fresh.slope)
+    assert state.problem(1.5, [BlockCells(((1, 4),))]).cost_grids == {}  # not handed out: they change
 
 
 def test_cut_off_robot_is_infeasible_or_parked():
@@ -174,6 +202,83 @@ def test_strategies_are_pluggable(two_robots):
     assert tried == ["declines", "reprioritize"]
 
 
+def test_a_strategy_that_replans_everybody_is_spliced_as_validated(two_robots):
+    """Replan gives every moving robot a new trajectory, b too (not affected by the cell): the repaired plan
+    is that plan after t, robot for robot, and says so (a mix with b's old trajectory was never validated)."""
+    s, plan = two_robots
+    seen = []
+
+    class Recorded(Replan):
+        def __call__(self, problem, context):
+            seen.append(super().__call__(problem, context))
+            return seen[-1]
+
+    t = 1.0
+    out = repair(s, plan, t, [BlockCells(((1, 4),))], strategies=[Recorded()])
+    assert out.solved and out.diagnostics["repair"]["replanned"] == ["a", "b"]
+    for tr, planned in zip(out.trajectories, seen[0].trajectories, strict=True):
+        ts = planned.times
+        np.testing.assert_allclose(tr.position_at(ts + t), planned.position_at(ts), atol=1e-12)
+    _prefix_unchanged(plan, out, t)
+
+
+# r0 waits 6 s at its start for r2 (longer, planned first) to pass along row 0. A cell blocked on row 0 sends r2
+# along row 1 instead: re-prioritising r2 alone keeps r0's wait (Γ 18); LNS around r2 lets r0 go first (Γ 13).
+DETOUR = ["..........", "..........", "....@@....", ".........."]
+DETOUR_ROBOTS = [("r0", (5, 3), (8, 0)), ("r1", (1, 2), (6, 2)), ("r2", (0, 3), (9, 0))]
+
+
+@pytest.fixture(scope="module")
+def detour():
+    s = scenario(DETOUR, DETOUR_ROBOTS, method="prioritized", connectivity=4, safety_margin=0.0)
+    plan = solve(s, method="prioritized")
+    assert plan.metrics.performance_index == pytest.approx(18.0)
+    assert plan.trajectories[0].samples[1].tolist() == [6.0, 5.5, 3.5]  # r0 waits at its start until t = 6
+    return s, plan
+
+
+def test_lns_around_the_affected_robots_lets_a_waiting_robot_go_first(detour):
+    s, plan = detour
+    wall = [BlockCells(((0, 3),))]
+    alone = repair(s, plan, 1.0, wall, strategies=[Reprioritize()])
+    assert alone.diagnostics["repair"]["replanned"] == ["r2"]
+    assert alone.metrics.performance_index == pytest.approx(18.0)
+
+    state = FleetState(s, plan, strategies=[ReprioritizeLNS(max_iterations=10, budget_s=10.0)])
+    out = state.repair(1.0, wall)
+    info = out.diagnostics["repair"]
+    assert out.solved and info["strategy"] == "reprioritize+lns"
+    assert info["tried"] == [{"strategy": "reprioritize+lns", "status": "solved"}]
+    assert info["replanned"] == ["r0", "r2"]
+    lns = out.diagnostics["lns"]
+    assert lns["movable"] == ["r0", "r1", "r2"] and lns["accepted_moves"] == 1
+    assert lns["initial_objective"] == pytest.approx(16.0) and lns["best_objective"] == pytest.approx(11.0)
+    assert out.metrics.performance_index == pytest.approx(13.0)  # r0 arrives at 7 (1 s idle), r2 at 12
+    r0, r1, r2 = out.trajectories
+    assert (r0.arrival_time, r1.arrival_time, r2.arrival_time) == pytest.approx((7.0, 7.0, 12.0))
+    assert r1.samples.tolist() == plan.trajectories[1].samples.tolist()  # not moved by LNS: kept exactly
+    _prefix_unchanged(plan, out, 1.0)
+    _whole_plan_valid(s, state.scenario, out, 1.0)
+
+
+def test_lns_keeps_delayed_robots_and_needs_the_lattice(detour):
+    s, plan = detour
+    wall = BlockCells(((0, 3),))
+    strategy = ReprioritizeLNS(max_iterations=10, budget_s=10.0)
+    delayed = repair(s, plan, 1.0, [wall, Delay("r0", 1.0)], strategies=[strategy])
+    assert delayed.solved and "r0" not in delayed.diagnostics["lns"]["movable"]
+    r0 = delayed.trajectories[0]
+    np.testing.assert_allclose(r0.position_at([1.0, 2.0]), [(5.5, 3.5)] * 2)
+    # at t = 1.5 the kept trajectories' times are off the lattice (steps of 1 s): LNS cannot edit them
+    off = repair(s, plan, 1.5, [wall], strategies=[strategy])
+    alone = repair(s, plan, 1.5, [wall], strategies=[Reprioritize()])
+    assert off.diagnostics["lns"] == "not run: the kept trajectories are off the space-time lattice"
+    assert off.diagnostics["repair"]["strategy"] == "reprioritize+lns"
+    for a, b in zip(off.trajectories, alone.trajectories, strict=True):
+        assert a.samples.tolist() == b.samples.tolist()
+    assert "reprioritize+lns" not in [x.name for x in default_strategies(3, "prioritized")]
+
+
 def test_errors_are_typed(two_robots):
     s, plan = two_robots
     with pytest.raises(EventError) as e:
@@ -249,3 +354,54 @@ def test_segment_square_distance_matches_dense_sampling():
         for p in range(len(lo)):
             gap = np.maximum(np.maximum(lo[p] - pts, pts - hi[p]), 0.0)
             assert got[k, p] == pytest.approx(np.hypot(*gap.T).min(), abs=2e-3)
+
+
+def _random_trajectories(rng, n, resolution=1.0):
+    """Trajectories with samples on cell centres and off them (as a repair's splices have), times irregular."""
+    out = []
+    for k in range(n):
+        m = int(rng.integers(1, 12))
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 2.0, m - 1))])
+        xy = (rng.integers(0, 20, (m, 2)) + 0.5) * resolution
+        off = rng.random(m) < 0.4
+        xy[off] += rng.uniform(-0.45, 0.45, (int(off.sum()), 2)) * resolution
+        out.append(Trajectory(f"r{k}", 0.3, 1.0, np.column_stack([t, xy])))
+    return out
+
+
+def test_fleet_states_and_cuts_equal_the_per_robot_arithmetic_bit_for_bit():
+    """The bulk states at t and trajectories from t (one compiled pass over the plan) reproduce what
+    Trajectory.position_at and the per-robot cut compute, exactly: repairs do not change with it."""
+    from planner.maps import GridMap
+    from planner.replan.states import _EPS_T, _FleetSamples, _splice_all
+
+    rng = np.random.default_rng(7)
+    grid = GridMap(np.zeros((20, 20), dtype=bool))
+    trajs = _random_trajectories(rng, 40)
+    fleet = _FleetSamples(trajs)
+    for t in [0.0, *rng.uniform(0.0, 25.0, 30).tolist(), *trajs[3].times.tolist()]:
+        pos, entry, _ = fleet.at(grid, t)
+        cut = fleet.cut(grid, t, [tr.robot_id for tr in trajs[::2]])
+        for k, tr in enumerate(trajs):
+            p = tr.position_at(t)
+            assert pos[k].tobytes() == p.tobytes()
+            centre = grid.cell_center(grid.world_to_cell(p))
+            ahead = [q for q in tr.samples[tr.times > t + _EPS_T, 1:] if np.hypot(*(q - p)) > 1e-9]
+            ahead = [q for q in ahead if np.allclose(grid.cell_center(grid.world_to_cell(q)), q, rtol=0, atol=1e-9)]
+            if np.allclose(centre, p, rtol=0, atol=1e-9) or not ahead:
+                assert entry[k].tolist() == [-1, -1]
+            else:
+                assert entry[k].tolist() == grid.world_to_cell(ahead[0]).tolist()
+        for tr in trajs[::2]:
+            tail = tr.samples[tr.times > t + _EPS_T].copy()
+            tail[:, 0] -= t
+            want = np.vstack([[[0.0, *tr.position_at(t)]], tail])
+            got = cut[tr.robot_id]
+            assert got.samples.tobytes() == want.tobytes() and not got.samples.flags.writeable
+            assert (got.radius, got.speed) == (tr.radius, tr.speed)
+        other = [
+            Trajectory(tr.robot_id, tr.radius, tr.speed, trajs[2 * k + 1].samples) for k, tr in enumerate(trajs[::2])
+        ]
+        news = [cut[tr.robot_id] if k % 3 else other[k] for k, tr in enumerate(trajs[::2])]  # any tails
+        for old, new, got in zip(trajs[::2], news, _splice_all(fleet, grid, t, news), strict=True):
+            assert got.samples.tobytes() == splice(old, t, new).samples.tobytes()
