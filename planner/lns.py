@@ -48,6 +48,7 @@ from .grid import FREE, padded_index
 from .prioritized import CollisionModel, LatticePath, Objective, OrderResult, PrioritizedPlanner
 from .result import PlanResult, Status
 from .scenario import Scenario
+from .sipp import SafeIntervalTable
 
 __all__ = ["HEURISTICS", "LNSSearch", "lattice_paths", "refine", "solve"]
 
@@ -66,6 +67,11 @@ _LEXI_EXPANSIONS = 20_000
 _DELAY_PROB = 0.5  # repair: chance that one robot of the neighbourhood leaves its start late
 _MAX_DELAY = 8
 _MIN_WEIGHT = 1e-3
+#: SIPP expansions per refinement replan (~3 µs each). A robot whose goal another robot passes late has a
+#: plateau of equal f (every state that could still reach the goal in time), which an exact search exhausts
+#: when that arrival turns out impossible: up to ~10^6 states, seconds, on warehouse-20-40-10-2-1 with 1000
+#: agents. Cut off, the neighbourhood is rejected like any other that does not improve (docs/lns.md).
+_SIPP_EXPANSIONS = 20_000
 _EPS = 1e-9
 
 
@@ -212,6 +218,8 @@ class LNSSearch:
         context: deadline, progress and cancel.
         neighborhood_size: robots replanned per iteration.
         max_iterations: stop after this many refinement iterations (None: at the time limit).
+        sipp: replan with SIPP in MAPF mode (:mod:`planner.sipp`; False: the space-time A*, as in disc mode;
+            both find the earliest arrival, benchmarks compare their speed).
         movable: the robot indices neighbourhoods are drawn from (None: all); the others keep their
             trajectories (plan repair refines around the robots it replanned).
     """
@@ -225,6 +233,7 @@ class LNSSearch:
         context: SolveContext | None = None,
         neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
         max_iterations: int | None = None,
+        sipp: bool = True,
         movable: Collection[int] | None = None,
     ) -> None:
         for name, v, lo in (("neighborhood_size", neighborhood_size, 1), ("max_iterations", max_iterations, 0)):
@@ -254,6 +263,8 @@ class LNSSearch:
             self.soft = _Table(True, (w, h, res, ox, oy), h * w, 0.0, planner.margin, radii)
         else:
             self.soft = self.hard
+        #: MAPF mode: every robot's reservation, kept in step with the store during refinement (SIPP)
+        self.sipp = SafeIntervalTable(planner._ncp, planner._wp) if sipp and not disc else None
         self.speeds = np.array([r.speed for r in planner.scenario.robots])
         self.lengths = np.zeros(n)
         self.weights = {h: 1.0 for h in HEURISTICS}
@@ -309,7 +320,18 @@ class LNSSearch:
         )  # fmt: skip
 
     def _hard(self, i: int, max_arrival: int) -> LatticePath | None:
-        """Robot ``i``'s earliest collision-free path against the hard table, arriving by ``max_arrival``."""
+        """Robot ``i``'s earliest collision-free path against the hard table (SIPP's table in MAPF mode),
+        arriving by ``max_arrival``."""
+        if self.sipp is not None:
+            r = self.p._lattice_robot(i)
+            found = self.sipp.search(
+                self.p._kind(r.clearance), self.p._dirs, r.start_cell, r.goal_cell, self.p._heuristic(i),
+                max_expansions=min(self.p.max_expansions, _SIPP_EXPANSIONS), max_arrival=max_arrival,
+            )  # fmt: skip
+            if found is None:
+                return None
+            nodes, steps = found
+            return LatticePath(nodes, steps, float(np.count_nonzero(np.diff(nodes))) * self.p._origin[2])
         mode = self.p.mode.kernel_mode
         status, nodes, steps, _, length = core.astar(
             *self._search_args(i), mode, self.hard.arrays(self.store), self.hard.params(), self.p.max_expansions,
@@ -354,25 +376,27 @@ class LNSSearch:
         """``chosen`` plus robots drawn from ``pool`` and then from everyone, up to ``k`` (default: the
         neighbourhood size)."""
         k = self.size if k is None else k
-        have = set(chosen)
+        have = np.zeros(self.n, dtype=bool)  # vectorised: a Python loop over 1000 robots cost ~0.3 ms
+        have[np.asarray(chosen, dtype=np.int64)] = True
         for src in (np.asarray(pool, dtype=np.int64), np.arange(self.n)):
-            rest = [int(j) for j in src if int(j) not in have and self.allowed[j]]
-            if len(chosen) >= k or not rest:
+            rest = src[~have[src] & self.allowed[src]]  # in src's order (pools hold no repeats)
+            if len(chosen) >= k or not rest.size:
                 continue
-            take = self.rng.choice(len(rest), size=min(k - len(chosen), len(rest)), replace=False)
+            take = self.rng.choice(rest.size, size=min(k - len(chosen), rest.size), replace=False)
             for t in np.sort(take):
-                chosen.append(rest[int(t)])
-                have.add(rest[int(t)])
+                chosen.append(int(rest[int(t)]))
+                have[rest[int(t)]] = True
         return chosen[:k]
 
     def _agent_based(self) -> list[int]:
         delays = self.store.tK - self.p.lower_bounds
-        order = np.argsort(-delays, kind="stable")
-        cand = [int(j) for j in order if delays[j] > 0 and int(j) not in self._tabu and self.allowed[j]]
-        if not cand:
+        by_delay = np.argsort(-delays, kind="stable")
+        ok = (delays[by_delay] > 0) & ~np.isin(by_delay, np.asarray(self._tabu, dtype=np.int64))
+        cand = by_delay[ok & self.allowed[by_delay]]
+        if not cand.size:
             self._tabu = []
             return self._fill([], [])
-        a = cand[0]
+        a = int(cand[0])
         self._tabu = ([*self._tabu, a])[-min(_TABU, max(1, self.n // 2)) :]
         o, K = int(self.store.toff[a]), int(self.store.tK[a])
         return self._fill([a], self._robots_at(self.store.cells[o : o + K + 1]))
@@ -430,11 +454,21 @@ class LNSSearch:
         weights[h] = max((1 - REACTION) * weights[h] + REACTION * max(gain, 0.0), _MIN_WEIGHT)
 
     # ------------------------------------------------------------------ refinement
+    def _cells(self, i: int) -> npt.NDArray[np.int64]:
+        o, K = int(self.store.toff[i]), int(self.store.tK[i])
+        return self.store.cells[o : o + K + 1]
+
     def _replan(self, nbhd: npt.NDArray[np.int64], old_value: float) -> bool:
         """Replan ``nbhd`` against the others; keep the new paths if the objective improves."""
         old = [self.paths[i] for i in nbhd]
         visits = self._visits
-        self.hard.build(self.store, self._others(nbhd))
+        sipp = self.sipp
+        if sipp is not None:
+            for i in nbhd:
+                sipp.vacate(int(i), self._cells(int(i)))
+        else:
+            self.hard.build(self.store, self._others(nbhd))
+        replanned = []
         order = self.rng.permutation(nbhd)
         lb = self.p.lower_bounds
         soc = self.objective is Objective.SOC
@@ -451,11 +485,21 @@ class LNSSearch:
                 ok = False
                 break
             self._set(i, path)
-            self.hard.add(self.store, i)
+            replanned.append(i)
+            if sipp is not None:
+                sipp.occupy(i, self._cells(i))
+            else:
+                self.hard.add(self.store, i)
             used += path.arrival
         if ok and self.value() < old_value - _EPS:
             return True
+        if sipp is not None:
+            for i in replanned:
+                sipp.vacate(i, self._cells(i))
         self._restore(nbhd, old, visits)
+        if sipp is not None:
+            for i in nbhd:
+                sipp.occupy(int(i), self._cells(int(i)))
         return False
 
     def _restore(self, nbhd: npt.NDArray[np.int64], old: list[LatticePath | None], visits) -> None:
@@ -469,6 +513,10 @@ class LNSSearch:
         """Improve the current (collision-free) trajectories until the deadline or ``max_iterations``."""
         best = self.value()
         done = 0
+        if self.sipp is not None:  # the store may have changed since (load, repair): reserve it afresh
+            st = self.store
+            self.sipp = SafeIntervalTable(self.p._ncp, self.p._wp, int(st.tK.max()) + 1)
+            self.sipp.occupy_all(st.cells, st.toff, st.tK, np.arange(self.n, dtype=np.int64))
         while self.max_iterations is None or done < self.max_iterations:
             self.ctx.check_cancel()
             if self.ctx.expired() or not (self.store.tK - self.p.lower_bounds).any():
