@@ -67,7 +67,7 @@ def _less(a1, a2, b1, b2):
     return a1 < b1 or (a1 == b1 and a2 < b2)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _sift_up(hk1, hk2, hs, pos, i):
     k1 = hk1[i]
     k2 = hk2[i]
@@ -87,7 +87,7 @@ def _sift_up(hk1, hk2, hs, pos, i):
     pos[s] = i
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _sift_down(hk1, hk2, hs, pos, i, n):
     k1 = hk1[i]
     k2 = hk2[i]
@@ -111,7 +111,7 @@ def _sift_down(hk1, hk2, hs, pos, i, n):
     pos[s] = i
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def heap_set(hk1, hk2, hs, pos, hsize, s, k1, k2):
     """Insert ``s`` or change its key."""
     i = pos[s]
@@ -133,7 +133,7 @@ def heap_set(hk1, hk2, hs, pos, hsize, s, k1, k2):
         _sift_down(hk1, hk2, hs, pos, i, hsize[0])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def heap_remove(hk1, hk2, hs, pos, hsize, s):
     i = pos[s]
     if i < 0:
@@ -154,7 +154,7 @@ def heap_remove(hk1, hk2, hs, pos, hsize, s):
 
 
 # ---------------------------------------------------------------------------------------------- search
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _min_succ(s, kind, slope, wp, nh, dirs, res, rho, a1, a2, a3, g):
     u = s // nh
     h = s - u * nh if nh > 1 else NO_HEADING
@@ -171,7 +171,7 @@ def _min_succ(s, kind, slope, wp, nh, dirs, res, rho, a1, a2, a3, g):
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _update_vertex(s, s_start_cell, km, wp, nh, res, a1, eight, g, rhs, pos, hk1, hk2, hs, hsize):
     if g[s] != rhs[s]:
         k2 = min(g[s], rhs[s])

@@ -46,7 +46,7 @@ _SEED = np.uint64(0xCBF29CE484222325)
 
 
 # ---------------------------------------------------------------------------------------------- distances
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bfs_from(nbr, deg, emask, free, goal, out):
     """Unit-cost BFS distances to ``goal`` along the moves allowed by ``emask`` (bit k of ``emask[v]``: the
     move v → nbr[v, k]; symmetric), over vertices with ``free`` set; INF_DIST elsewhere."""
@@ -71,7 +71,7 @@ def bfs_from(nbr, deg, emask, free, goal, out):
                     qt += 1
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def bfs_all(nbr, deg, emask, free, group, goals, dist):
     """``dist[i]``: BFS distances to agent i's goal on the moves of its clearance group. One BFS per agent,
     spread over the cores (numba ``prange``; rows are independent, so the result does not depend on it)."""
@@ -81,7 +81,7 @@ def bfs_all(nbr, deg, emask, free, group, goals, dist):
 
 
 # ---------------------------------------------------------------------------------------------- configs
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def config_hash(q):
     h = _SEED
     for i in range(q.size):
@@ -91,7 +91,7 @@ def config_hash(q):
     return h
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _same(hC, n, N, q):
     base = n * N
     for i in range(N):
@@ -100,7 +100,7 @@ def _same(hC, n, N, q):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _find(tab, hhash, hC, N, q, h):
     mask = tab.size - 1
     s = np.int64(h & np.uint64(mask))
@@ -113,7 +113,7 @@ def _find(tab, hhash, hC, N, q, h):
         s = (s + 1) & mask
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rehash(tab_size, hhash, n_nodes):
     tab = np.full(tab_size, NIL, dtype=np.int32)
     mask = tab_size - 1
@@ -143,7 +143,7 @@ def step_cost(u, v, goal, nbr, deg, wt):
     return np.int64(wait)  # pragma: no cover - configurations only link neighbours
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def edge_cost(hC, a, N, q, goals, nbr, deg, wt):
     """The cost g of the step from node ``a`` to configuration ``q``: its agents' :func:`step_cost`."""
     c = np.int64(0)
@@ -153,7 +153,7 @@ def edge_cost(hC, a, N, q, goals, nbr, deg, wt):
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def heuristic(dist, wt, q):
     """h: the agents' distances (time search) or weighted costs-to-go, summed."""
     h = np.int64(0)
@@ -168,7 +168,7 @@ def heuristic(dist, wt, q):
 
 
 # ---------------------------------------------------------------------------------------------- nodes
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def new_node(q, parent, g, h, hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, lag, lvx, ldep, lnext, cnt, dist):
     """Append a high-level node for configuration ``q`` (the caller checked capacity); returns its index."""
     N = q.size
@@ -208,7 +208,7 @@ def new_node(q, parent, g, h, hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, l
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _add_edge(a, b, hnb, eto, enext, cnt):
     e = hnb[a]
     while e != NIL:
@@ -224,7 +224,7 @@ def _add_edge(a, b, hnb, eto, enext, cnt):
     hnb[a] = e
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
     """Successor configuration of node H under the constraints of low-level node L: the best (least
     edge cost + h) of ``pibt_num`` randomised PIBT runs, written to ``best``. False when every run failed."""
@@ -285,7 +285,7 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
 
 # ---------------------------------------------------------------------------------------------- search
 # tree = (hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, eto, enext, lpar, lag, lvx, ldep, lnext, tab, opn, rq, inq)
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _rewrite(a, b, hC, hpar, hg, hh, hnb, eto, enext, opn, rq, inq, goals, cnt, nbr, deg, wt):
     """Link a → b and relax the costs g from a (Dijkstra with a FIFO, label-correcting); nodes that may now
     beat the incumbent go back on the stack."""
@@ -321,7 +321,7 @@ def _rewrite(a, b, hC, hpar, hg, hh, hnb, eto, enext, opn, rq, inq, goals, cnt, 
                     cnt[C_NOPEN] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _expand_low_level(H, L, hC, hO, hlq, lpar, lag, lvx, ldep, lnext, nbr, deg, emask, group, stack, rng, cnt):
     """The next level of H's constraint tree below L: agent order[depth] to each vertex it may take."""
     N = group.size
@@ -357,7 +357,7 @@ def _expand_low_level(H, L, hC, hO, hlq, lpar, lag, lvx, ldep, lnext, nbr, deg, 
         hlq[2 * H + 1] = ln
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
     """Run up to ``max_iters`` iterations of LaCAM*. Returns RUNNING (budget used), GROW (an array needs room;
     nothing was changed in this iteration), FIRST (the first solution was just found: ``cnt[C_GOAL]``) or
@@ -427,7 +427,7 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
     return RUNNING
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def pibt_step(q, order, gr, ws, rng):
     """One step of PIBT alone (no search) from configuration ``q`` in agent ``order``; the next
     configuration is left in ``ws[1]``. False when PIBT fails or its result is not collision-free."""
@@ -446,7 +446,7 @@ def pibt_step(q, order, gr, ws, rng):
     return code == 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def backtrack(node, hpar, hC, N):
     """``(T+1, N)`` configurations from the root to ``node``."""
     k = 0

@@ -50,7 +50,7 @@ _C_MAX = (np.int64(1) << np.int64(14)) - np.int64(1)
 
 
 # ---------------------------------------------------------------------------------------------- tables
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def build_table(
     lists, members, at_all, tpos, toff, tK, hkeys, hvals, ent_robot, ent_next, rest_head, rest_robot, rest_next,
     nb, nbx, nby, bs, bo_x, bo_y,
@@ -82,7 +82,7 @@ def build_table(
     return hcount, n_ent, n_rest, t_static
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def visits(at_all, toff, tK, n_robots, n_cells):
     """CSR ``(ptr (n_cells+1,), robots)``: for every cell, the robots whose trajectory is in it at some step."""
     count = np.zeros(n_cells + 1, dtype=np.int64)
@@ -108,7 +108,7 @@ def visits(at_all, toff, tK, n_robots, n_cells):
 
 
 # ---------------------------------------------------------------------------------------------- counting
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def piece_hits(mode, x0, y0, x1, y1, k, ri, skip, A, P, rec, n_rec):
     """Collisions of the piece (x0, y0) → (x1, y1) during step k → k+1 with the table's robots other than
     ``skip``; their ids are appended to ``rec``. Returns ``(count, rec, n_rec)``."""
@@ -147,7 +147,7 @@ def piece_hits(mode, x0, y0, x1, y1, k, ri, skip, A, P, rec, n_rec):
     return c, rec, n_rec
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def robot_hits(mode, j, pos, ri, A, P):
     """The robots (with repeats, one per colliding step) that robot ``j`` driving ``pos`` (K+1, 2) and then
     resting at ``pos[K]`` collides with, among the table's robots other than ``j``."""
@@ -193,7 +193,7 @@ def _lift(a0, g_free, best, tail, penalty):
     return max(a0, g_free)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def soft_astar(
     kind, wp, dirs, msteps, ox, oy, res,
     start_node, start_cell, m0, goal_cell, goal_node, mg, sx, sy, gx, gy, ri, h,

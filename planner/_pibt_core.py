@@ -51,7 +51,7 @@ def _way_on(vp, vl, nbr, deg, occ_now, goals):
     return n, tmp
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _swap_required(pusher, puller, vp0, vl0, nbr, deg, dist, occ_now, goals):
     vp, vl = vp0, vl0
     guard = deg.size
@@ -66,7 +66,7 @@ def _swap_required(pusher, puller, vp0, vl0, nbr, deg, dist, occ_now, goals):
     return dist[puller, vp] < dist[puller, vl] and (dist[pusher, vp] == 0 or dist[pusher, vl] < dist[pusher, vp])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _swap_possible(vp0, vl0, nbr, deg, occ_now, goals):
     vp, vl = vp0, vl0
     guard = deg.size
@@ -101,7 +101,7 @@ def _swap_agent(i, nbr, deg, dist, goals, qf, qto, occ_now, cand):
     return NIL
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _weighted_candidates(i, v, base, m, nbr, deg, wt, cand, keys, rng):
     """Agent i's candidates at v and their keys on terrain (see :func:`_init_agent`), staying last; returns
     the index of staying. Not inlined: the time search's PIBT stays as lean as without terrain."""
@@ -181,7 +181,7 @@ def _reserve(u, i, occ_next, touched, nt):
     return nt + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _pibt_mapf(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt, cand, ncand,
                kidx, swp, stack, keys, rng, flg_swap):  # fmt: skip
     """PIBT (priority inheritance with backtracking) under vertex and swap conflicts for every agent not yet in
@@ -259,7 +259,7 @@ def _moves_clash(i, a, b, j, c, d, vx, vy, rad, margin):
     return _too_close(vx[a], vy[a], vx[b], vy[b], vx[c], vy[c], vx[d], vy[d], rad[i] + rad[j] + margin)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _disc_check(i, u, qf, qto, occ_now, blk, vx, vy, rad, woff, margin):
     """Robot i driving qf[i] → u: -1 when it clashes with an assigned robot's move (or would push more than
     BMAX robots); otherwise the number of unassigned robots it clashes with if they stayed put, written to
@@ -282,7 +282,7 @@ def _disc_check(i, u, qf, qto, occ_now, blk, vx, vy, rad, woff, margin):
     return nb
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _pibt_disc(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack, keys,
                rng, blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, trail, mark):  # fmt: skip
     """PIBT for disc robots (every agent not yet in ``qto``, in ``order``): a move is checked against every
@@ -360,7 +360,7 @@ def _pibt_disc(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now,
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _valid(mode, qf, qto, occ_now, occ_next, vx, vy, rad, woff, margin):
     """The configuration qf → qto is collision-free: an independent check of PIBT's result."""
     N = qf.size
@@ -382,7 +382,7 @@ def _valid(mode, qf, qto, occ_now, occ_next, vx, vy, rad, woff, margin):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _configure(order, mode, flg_swap, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt,
                cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, mark):  # fmt: skip
     """PIBT for every agent not yet in ``qto``, in ``order``, then the independent check; occ_next is cleared.

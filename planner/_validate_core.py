@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def candidate_windows(lo, hi, active, out):  # pragma: no cover - compiled
     """Candidates ``(i, j, w)`` with ``i < j`` and boxes overlapping in window ``w``.
 
