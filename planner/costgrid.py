@@ -20,7 +20,13 @@ from .grid import DIRECTIONS, FREE, NO_HEADING, OUTSIDE, directions, padded_cell
 from .maps import GridMap, inflate_occupancy
 from .scenario import Scenario, Weights
 
-__all__ = ["CostGrid"]
+__all__ = ["CostGrid", "slope_priced"]
+
+
+def slope_priced(scenario: Scenario) -> bool:
+    """Whether f_pp's slope term changes any edge cost: α2 > 0 on a map with slopes (the space-time and
+    configuration searches then price terrain, see docs/conventions.md)."""
+    return bool(scenario.weights.alpha[1] > 0 and np.any(scenario.grid.slope() > 0))
 
 
 class CostGrid:

@@ -44,7 +44,7 @@ from . import _lacam_core as core
 from ._pibt_core import BMAX
 from ._spacetime_core import _too_close
 from .base import SolveContext
-from .costgrid import CostGrid
+from .costgrid import CostGrid, slope_priced
 from .grid import DC, DR, padded_index
 from .maps import obstacle_distance
 from .prioritized import CollisionModel, pair_margin, vertex_swap_exact
@@ -64,6 +64,7 @@ PIBT_NUM = 1  # PIBT runs per successor (LaCAM3 uses 10 threads; measured: one i
 P_RESTART = 0.001  # chance to restart from the initial configuration on a rediscovery (LaCAM3: RANDOM_INSERT_PROB1)
 P_RANDOM = 0.01  # after a solution: chance to continue from a random stack entry (LaCAM3: RANDOM_INSERT_PROB2)
 _INITIAL_NODES = 1024
+_UNREACHABLE = 1 << 60  # weighted cost-to-go of a vertex that cannot reach the goal (far above any sum)
 
 
 @dataclass(frozen=True)
@@ -243,7 +244,7 @@ class LaCAM:
         None for the time search."""
         s = self.scenario
         a1, a2, _ = s.weights.alpha
-        if not (a2 > 0 and np.any(s.grid.slope() > 0)):
+        if not slope_priced(s):
             return None
         from scipy.sparse import csr_matrix
         from scipy.sparse.csgraph import dijkstra
@@ -269,7 +270,7 @@ class LaCAM:
         self.cost_unit = unit
         wcost = np.zeros((V, D), dtype=np.int64)
         wcost[u, k] = np.maximum(1, np.rint(seconds / unit)).astype(np.int64)
-        cost = np.full((self.n, V), 1 << 60, dtype=np.int64)
+        cost = np.full((self.n, V), _UNREACHABLE, dtype=np.int64)
         for grp in range(self.free.shape[0]):
             agents = np.flatnonzero(self.group == grp)
             if agents.size == 0:
@@ -277,7 +278,7 @@ class LaCAM:
             ok = ((self.emask[grp, u] >> k.astype(np.uint16)) & 1).astype(bool)
             moves = csr_matrix((wcost[u[ok], k[ok]].astype(np.float64), (w[ok], u[ok])), shape=(V, V))  # reversed
             togo = dijkstra(moves, indices=self.goals[agents])
-            cost[agents] = np.where(np.isfinite(togo), togo, 1 << 60).astype(np.int64)
+            cost[agents] = np.where(np.isfinite(togo), togo, _UNREACHABLE).astype(np.int64)
         return cost, wcost, np.int64(max(1, round(self.time_step / unit)))
 
     def _vertex(self, p: tuple[float, float]) -> int:

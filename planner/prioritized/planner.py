@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import _spacetime_core as core
-from ..costgrid import CostGrid
+from ..costgrid import CostGrid, slope_priced
 from ..errors import NoPathError
 from ..geometry import polyline_length
 from ..grid import cell_centre, directions, padded_cell, padded_index, padded_shape
@@ -66,7 +66,7 @@ class _TerrainCost:
     @classmethod
     def of(cls, scenario: Scenario) -> _TerrainCost:
         a1, a2, a3 = scenario.weights.alpha
-        return cls(bool((a2 > 0 and np.any(scenario.grid.slope() > 0)) or a3 > 0), a1, a2, a3)
+        return cls(slope_priced(scenario) or a3 > 0, a1, a2, a3)
 
     def scale(self, speed: float) -> float:
         return 1.0 / (self.a1 * speed) if self.a1 > 0 else 1e6 / speed
