@@ -264,6 +264,19 @@ class JsonForm(Protocol):
 def to_jsonable(obj: Any) -> Any:
     """Numpy arrays and scalars → lists and Python numbers, recursively; non-finite floats → None; a
     :class:`JsonForm` → its JSON form."""
+    # Plain values first, by exact type: a plan's trajectories are millions of them, and the runtime Protocol
+    # check below costs tens of microseconds a call.
+    kind = type(obj)
+    if kind is float:
+        return obj if math.isfinite(obj) else None
+    if kind is str or kind is int or kind is bool or obj is None:
+        return obj
+    if kind is list or kind is tuple:
+        return [to_jsonable(v) for v in obj]
+    if kind is np.ndarray and obj.dtype.kind in "biuf":
+        if obj.dtype.kind != "f" or np.isfinite(obj).all():
+            return obj.tolist()
+        return to_jsonable(obj.tolist())
     if isinstance(obj, JsonForm):
         return to_jsonable(obj.to_json())
     if isinstance(obj, Mapping):

@@ -13,6 +13,8 @@ from collections.abc import Sequence
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+import numpy as np
+
 from planner import InputError, PlanResult, Scenario, scenario_from_dict, scenario_to_dict
 from planner.result import to_jsonable
 
@@ -46,7 +48,21 @@ def scenario_document(scenario: Scenario) -> dict[str, Any]:
 
 
 def plan_to_dict(result: PlanResult, *, diagnostics: bool = False) -> dict[str, Any]:
-    return to_jsonable(result.to_dict(diagnostics=diagnostics))
+    """The plan JSON. Trajectories (a plan may hold millions of samples) are checked finite on their arrays
+    instead of number by number, which cost the API process seconds a request."""
+    doc = result.to_dict(diagnostics=diagnostics)
+    robots = doc.pop("robots", None)
+    out = to_jsonable(doc)
+    if robots is not None:
+        out["robots"] = [
+            {**to_jsonable({k: v for k, v in r.items() if k != "trajectory"}), "trajectory": _finite(r, t.samples)}
+            for r, t in zip(robots, result.trajectories, strict=True)
+        ]
+    return out
+
+
+def _finite(robot: dict[str, Any], samples: Any) -> Any:
+    return robot["trajectory"] if np.isfinite(samples).all() else to_jsonable(robot["trajectory"])
 
 
 def job_to_dict(view: JobView, *, plan: bool = True, diagnostics: bool = False) -> dict[str, Any]:

@@ -74,3 +74,17 @@ def test_to_jsonable_handles_numpy_enums_non_finite_floats_and_typed_forms():
 
     got = to_jsonable({"a": np.arange(3), "b": (math.inf, 1.0), "c": Colour.RED, "d": Typed(), 1: np.bool_(True)})
     assert got == {"a": [0, 1, 2], "b": [None, 1.0], "c": "red", "d": {"x": 0.5}, "1": True}
+
+
+def test_to_jsonable_of_a_long_plan_is_quick():
+    """A service answers GET /api/plans/{id} with this: a plan of 1e5 samples took ~20 s of the API process
+    (a runtime Protocol check on every number); plain numbers and lists now skip the checks."""
+    import time
+
+    samples = np.column_stack([np.arange(100_000.0), np.arange(100_000.0), np.zeros(100_000)])
+    doc = {"robots": [{"id": "a", "trajectory": samples.tolist()}], "raw": samples, "bad": np.array([1.0, np.nan])}
+    t0 = time.perf_counter()
+    got = to_jsonable(doc)
+    assert time.perf_counter() - t0 < 2.0
+    assert got["robots"][0]["trajectory"][-1] == [99_999.0, 99_999.0, 0.0]
+    assert got["raw"][1] == [1.0, 1.0, 0.0] and got["bad"] == [1.0, None]

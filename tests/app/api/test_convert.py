@@ -92,3 +92,21 @@ def test_oversized_requests_are_refused_before_parsing():
     with pytest.raises(InputError, match="2 robots, this service plans for at most 1") as err:
         _convert(tiny(robots=tiny()["robots"] * 2), max_robots=1)  # the duplicate ids are not even looked at
     assert err.value.field == "robots"
+
+
+def test_the_plan_json_of_a_long_plan_is_the_plans_json_quickly():
+    import time
+
+    from app.api.convert import plan_to_dict
+    from planner import solve
+    from planner.result import to_jsonable
+
+    s = scenario_from_dict(
+        {"map": {"rows": ["." * 20_000]}, "robots": [{"id": "a", "start": [0.5, 0.5], "goal": [19_999.5, 0.5]}]}
+    )
+    plan = solve(s, method="independent", time_limit_s=30)
+    assert plan.solved and len(plan.trajectories[0].samples) >= 20_000
+    t0 = time.perf_counter()
+    got = plan_to_dict(plan, diagnostics=True)
+    assert time.perf_counter() - t0 < 1.0  # was seconds: every number through a runtime Protocol check
+    assert got == to_jsonable(plan.to_dict(diagnostics=True))
