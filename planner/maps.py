@@ -117,23 +117,46 @@ class GridMap:
         """``(H, W)`` bool: cells whose centre is closer than ``clearance`` (m) to an obstacle or the border."""
         return inflate_occupancy(self.occupancy, self.resolution, clearance)
 
-    def inflated_at(self, cells: npt.ArrayLike, clearance: float) -> npt.NDArray[np.bool_]:
-        """``(N,)`` bool: :meth:`inflated` at the given ``(N, 2)`` (row, col) cells only.
+    def inflated_at(self, cells: npt.ArrayLike, clearance: float | npt.ArrayLike) -> npt.NDArray[np.bool_]:
+        """``(N,)`` bool: :meth:`inflated` at the given ``(N, 2)`` (row, col) cells only (``clearance``: one
+        value, or one a cell), from :meth:`obstacle_distance_at`: checking a few starts and goals on a large map
+        costs microseconds, not a whole-map distance transform."""
+        rc = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        clear = np.broadcast_to(np.asarray(clearance, dtype=np.float64), (len(rc),))
+        if not (np.isfinite(clear).all() and (clear >= 0).all()):
+            raise ValueError(f"clearance must be a finite distance >= 0, got {clearance}")
+        return self.occupancy[rc[:, 0], rc[:, 1]] | (self.obstacle_distance_at(rc, clear) < clear)
 
-        The same exact distances, computed on a window around each cell (the nearest occupied square that can
-        matter lies within ``clearance`` + half a cell) instead of over the whole map: checking a few starts
-        and goals on a large map costs microseconds, not a whole-map distance transform.
+    def obstacle_distance_at(self, cells: npt.ArrayLike, horizon: float | npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """``(N,)`` :func:`obstacle_distance` (border a wall) at the given ``(N, 2)`` (row, col) cells, exact where
+        it is below ``horizon`` (m; one value, or one a cell) and some value >= ``horizon`` elsewhere.
+
+        Each cell looks at a window of about ``horizon`` around it, clipped to the map (the border is a wall, so
+        nothing farther than it matters): the same exact distances as the whole map's. When the windows together
+        would hold more cells than the map, one whole-map transform is cheaper and is used instead, so the cost
+        stays below a whole-map transform whatever the horizons (a robot's radius and margin are its clients').
         """
         rc = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-        if clearance < 0 or not np.isfinite(clearance):
-            raise ValueError(f"clearance must be a finite distance >= 0, got {clearance}")
-        k = int(np.ceil(clearance / self.resolution)) + 1
-        padded = np.pad(self.occupancy, k, constant_values=True)  # outside the map is a wall
-        out = np.empty(len(rc), dtype=bool)
-        for i, (r, c) in enumerate(rc.tolist()):
-            window = padded[r : r + 2 * k + 1, c : c + 2 * k + 1]
-            dist = obstacle_distance(window, self.resolution, border_is_wall=False)[k, k]
-            out[i] = bool(self.occupancy[r, c]) or dist < clearance
+        horizons = np.broadcast_to(np.asarray(horizon, dtype=np.float64), (len(rc),))
+        if not (np.isfinite(horizons).all() and (horizons >= 0).all()):
+            raise ValueError(f"horizon must be a finite distance >= 0, got {horizon}")
+        if not self.in_bounds(rc).all():
+            raise ValueError("cells outside the map")
+        h, w = self.shape
+        r, c = rc[:, 0], rc[:, 1]
+        border = np.min([r + 0.5, c + 0.5, h - r - 0.5, w - c - 0.5], axis=0) * self.resolution
+        k = np.ceil(np.minimum(horizons, border) / self.resolution).astype(np.int64) + 1
+        r0, r1 = np.maximum(r - k, 0), np.minimum(r + k + 1, h)
+        c0, c1 = np.maximum(c - k, 0), np.minimum(c + k + 1, w)
+        if int(((r1 - r0) * (c1 - c0)).sum()) > h * w:
+            return obstacle_distance(self.occupancy, self.resolution)[r, c]
+        out = np.full(len(rc), np.inf)
+        for i in range(len(rc)):
+            # a window that reaches the map's edge gets the outside's wall there, as the whole-map transform does
+            pads = ((int(r0[i] == 0), int(r1[i] == h)), (int(c0[i] == 0), int(c1[i] == w)))
+            window = np.pad(self.occupancy[r0[i] : r1[i], c0[i] : c1[i]], pads, constant_values=True)
+            dist = obstacle_distance(window, self.resolution, border_is_wall=False)
+            out[i] = dist[r[i] - r0[i] + pads[0][0], c[i] - c0[i] + pads[1][0]]
         return out
 
     def with_occupancy(self, occupancy: npt.ArrayLike) -> GridMap:

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError, ScenarioError
-from .geometry import segment_clearance
+from .geometry import segment_box_distance
 from .mapio import (
     default_map_dirs,
     load_movingai_map,
@@ -276,29 +276,25 @@ class Scenario:
 
     def _check_placements(self) -> None:
         g = self.grid
-        for i, r in enumerate(self.robots):
-            clear = self.clearance(r)
-            for key in ("start", "goal"):
-                where, p = f"robots[{i}].{key}", np.asarray(getattr(r, key), dtype=np.float64)
-                if not g.contains(p):
-                    (x0, y0), (x1, y1) = g.extent
-                    raise ScenarioError(
-                        f"{tuple(p.tolist())} is outside the map (x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))",
-                        field=where,
-                        robot=r.id,
-                    )
-                cell = g.world_to_cell(p)
-                centre = g.cell_center(cell)
-                blocked = bool(g.inflated_at(cell, clear)[0])
-                reach = float(segment_clearance(g, p, centre, search_radius=clear)[0])
-                if blocked or reach < clear:
-                    what = "an obstacle" if g.occupancy[cell[0], cell[1]] else "an inflated obstacle"
-                    raise ScenarioError(
-                        f"{tuple(p.tolist())} (cell {tuple(cell.tolist())}) is inside {what}: robot "
-                        f"{r.id!r} needs {clear:g} m clearance (radius + safety margin)",
-                        field=where,
-                        robot=r.id,
-                    )
+        points, clear, inside, cells, free = self._placements()
+        for j, p in enumerate(points):
+            i, key = divmod(j, 2)
+            r, where = self.robots[i], f"robots[{i}].{('start', 'goal')[key]}"
+            if not inside[j]:
+                (x0, y0), (x1, y1) = g.extent
+                raise ScenarioError(
+                    f"{tuple(p.tolist())} is outside the map (x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))",
+                    field=where,
+                    robot=r.id,
+                )
+            if not free[j]:
+                what = "an obstacle" if g.occupancy[cells[j, 0], cells[j, 1]] else "an inflated obstacle"
+                raise ScenarioError(
+                    f"{tuple(p.tolist())} (cell {tuple(cells[j].tolist())}) is inside {what}: robot "
+                    f"{r.id!r} needs {clear[j]:g} m clearance (radius + safety margin)",
+                    field=where,
+                    robot=r.id,
+                )
         for key in ("start", "goal"):
             pts = np.array([getattr(r, key) for r in self.robots], dtype=np.float64)
             rad = np.array([r.radius for r in self.robots])
@@ -315,6 +311,64 @@ class Scenario:
                         field=f"robots[{j}].{key}",
                         robot=b,
                     )
+
+    def _placements(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every start and goal (``(2N, 2)``, robot by robot), its robot's clearance, whether it lies in the map,
+        its cell, and whether it is free: its cell centre clear of obstacles and the border by the clearance,
+        and the point itself able to reach that centre so. All points at once, with the obstacle distances of
+        :meth:`GridMap.obstacle_distance_at` (never more work than one whole-map transform, whatever the radii
+        and margin a client sends); the exact segment check only where the distance leaves it open."""
+        g = self.grid
+        points = np.array([[r.start, r.goal] for r in self.robots], dtype=np.float64).reshape(-1, 2)
+        clear = np.repeat([self.clearance(r) for r in self.robots], 2)
+        inside = g.contains(points)
+        cells = np.where(inside[:, None], g.world_to_cell(points), 0)
+        centres = g.cell_center(cells)
+        offset = np.hypot(*(points - centres).T)  # at most half a cell's diagonal
+        dist = np.full(len(points), np.inf)
+        dist[inside] = g.obstacle_distance_at(cells[inside], clear[inside] + offset[inside])
+        free = inside & ~g.occupancy[cells[:, 0], cells[:, 1]] & (dist >= clear)
+        # every point of the segment point -> centre is within `offset` of the centre: farther than clearance +
+        # offset from everything, the centre proves the segment clear; nearer, the segment itself is measured
+        for j in np.flatnonzero(free & (dist < clear + offset)):
+            free[j] = _segment_reach(g, points[j], centres[j], cells[j], float(clear[j]), float(offset[j])) >= clear[j]
+        return points, clear, inside, cells, free
+
+
+def _segment_reach(
+    grid: GridMap, p: np.ndarray, centre: np.ndarray, cell: np.ndarray, clear: float, offset: float
+) -> float:
+    """Distance from the segment ``p`` → ``centre`` (its cell's, ``offset`` apart) to the nearest occupied square
+    or the map's border, exact below ``clear``, given that the centre is at least ``clear`` from all of them.
+
+    A square nearer than ``clear`` to the segment is then nearer than ``clear + offset`` to the centre, and its
+    centre lies within half a diagonal more: only the ring of cells between those radii is measured, not the
+    disc of the clearance's radius (a client's safety margin can make that as large as the map)."""
+    res = grid.resolution
+    inner, outer = clear / res, (clear + offset) / res + math.sqrt(0.5)  # cell centre to cell centre, in cells
+    k = math.ceil(outer)
+    dr = np.arange(-k, k + 1)
+    lo = np.ceil(np.sqrt(np.maximum(inner**2 - dr**2, 0.0)) - 1e-9).astype(np.int64)
+    hi = np.floor(np.sqrt(np.maximum(outer**2 - dr**2, 0.0)) + 1e-9).astype(np.int64)
+    n = np.maximum(hi - lo + 1, 0)
+    rows = np.repeat(dr, n)
+    cols = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + np.repeat(lo, n)
+    rr = int(cell[0]) + np.concatenate([rows, rows])
+    cc = int(cell[1]) + np.concatenate([cols, -cols])
+    h, w = grid.shape
+    keep = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+    rr, cc = rr[keep], cc[keep]
+    occupied = grid.occupancy[rr, cc]
+    rr, cc = rr[occupied], cc[occupied]
+    (xmin, ymin), (xmax, ymax) = grid.extent
+    reach = float(min(min(q[0] - xmin, xmax - q[0], q[1] - ymin, ymax - q[1]) for q in (p, centre)))
+    if rr.size:
+        corner = np.stack([grid.origin[0] + cc * res, grid.origin[1] + rr * res], axis=1)
+        d = segment_box_distance(
+            np.broadcast_to(p, corner.shape), np.broadcast_to(centre, corner.shape), corner, corner + res
+        )
+        reach = min(reach, float(d.min()))
+    return max(reach, 0.0)
 
 
 def _finite_positive(v: Any, where: str, robot: str | None = None) -> None:
@@ -521,7 +575,6 @@ def _hidden_from_list(items: Any, grid: GridMap) -> tuple[tuple[int, int], ...]:
     """World points [[x, y], ...] → the (row, col) cells containing them."""
     if not isinstance(items, list):
         raise ScenarioError("must be a list of [x, y] points", field="hidden_obstacles")
-    cells = []
     for k, v in enumerate(items):
         if (
             not isinstance(v, list | tuple)
@@ -529,10 +582,13 @@ def _hidden_from_list(items: Any, grid: GridMap) -> tuple[tuple[int, int], ...]:
             or not all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v)
         ):
             raise ScenarioError(f"must be a finite [x, y] point, got {v!r}", field=f"hidden_obstacles[{k}]")
-        if not grid.contains(np.asarray(v, dtype=np.float64)):
-            raise ScenarioError(f"{list(v)} is outside the map", field=f"hidden_obstacles[{k}]")
-        cells.append(tuple(int(c) for c in grid.world_to_cell(np.asarray(v, dtype=np.float64))))
-    return tuple(cells)
+    # all points at once: a request may hold tens of thousands (one numpy call each took seconds)
+    points = np.array(items, dtype=np.float64).reshape(-1, 2)
+    outside = np.flatnonzero(~grid.contains(points))
+    if outside.size:
+        k = int(outside[0])
+        raise ScenarioError(f"{list(items[k])} is outside the map", field=f"hidden_obstacles[{k}]")
+    return tuple((r, c) for r, c in grid.world_to_cell(points).tolist())
 
 
 def _weights_from_dict(d: Any) -> Weights:

@@ -109,3 +109,35 @@ def test_inflated_at_a_few_cells_equals_the_whole_map_inflation():
         cells = np.argwhere(np.ones((h, w), dtype=bool))
         full = grid.inflated(clearance)
         assert np.array_equal(grid.inflated_at(cells, clearance), full[cells[:, 0], cells[:, 1]])
+
+
+def test_obstacle_distance_at_some_cells_is_the_whole_maps_below_each_horizon():
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        h, w = (int(v) for v in rng.integers(1, 16, 2))
+        grid = GridMap(rng.random((h, w)) < rng.random() * 0.4, float(rng.choice([0.25, 0.3, 0.5, 1.0])))
+        n = int(rng.integers(1, 6))
+        cells = np.column_stack([rng.integers(0, h, n), rng.integers(0, w, n)])
+        horizons = rng.choice([0.0, 0.2, 0.5, 1.0, 2.5, 7.0, 1e3], n)  # per cell; huge ones reach the whole map
+        full = obstacle_distance(grid.occupancy, grid.resolution)[cells[:, 0], cells[:, 1]]
+        got = grid.obstacle_distance_at(cells, horizons)
+        exact = full < horizons
+        assert np.array_equal(got[exact], full[exact]) and (got[~exact] >= horizons[~exact]).all()
+        clear = rng.choice([0.0, 0.25, 0.35, 0.5, 1.0, grid.resolution], n)
+        assert np.array_equal(grid.inflated_at(cells, clear), grid.occupancy[cells[:, 0], cells[:, 1]] | (full < clear))
+
+
+def test_a_huge_clearance_costs_no_more_than_the_map():
+    """A client sets a robot's radius: 1 km on a 3 x 6 map once padded the whole map by 1000 cells a side and
+    ran a 4000 x 4000 distance transform (2.9 s, 600 MB) to say "inflated"."""
+    import tracemalloc
+
+    grid = GridMap(np.zeros((3, 6), dtype=bool), 1.0)
+    tracemalloc.start()
+    try:
+        assert grid.inflated_at([[0, 0], [1, 3]], 1000.0).tolist() == [True, True]
+        assert grid.obstacle_distance_at([[1, 3]], 1e9).tolist() == [1.5]
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 1_000_000

@@ -164,3 +164,88 @@ def test_numbers_become_plain_floats_so_compiled_planners_see_one_signature():
     with pytest.raises(ScenarioError, match="radius must be numbers") as err:
         Robot("b", (0, 0), (1, 1), "wide")
     assert err.value.robot == "b"
+
+
+def _transform_cells(monkeypatch) -> list[int]:
+    """The cells every obstacle-distance transform run while a scenario is checked (a list to sum)."""
+    import planner.maps
+
+    sizes: list[int] = []
+    real = planner.maps.obstacle_distance
+
+    def counted(occupancy, *args, **kwargs):
+        sizes.append(np.asarray(occupancy).size)
+        return real(occupancy, *args, **kwargs)
+
+    monkeypatch.setattr(planner.maps, "obstacle_distance", counted)
+    return sizes
+
+
+def test_a_clients_radius_or_margin_costs_at_most_one_map_transform(monkeypatch):
+    """Radius and safety margin come from the client: each start and goal once looked at a window of that size
+    (512 robots with a 300 m margin on a 1024 x 1024 map: 64 s in the API process; a 1 km radius on a tiny map:
+    a 4000 x 4000 transform). Now all of them together cost at most one transform of the map."""
+    sizes = _transform_cells(monkeypatch)
+    n, margin = 128, 20.0
+    rows = ["." * n] * n
+    robots = [
+        {"id": f"r{i}", "start": [40.5 + i % 8 * 6, 40.5 + i // 8 * 3], "goal": [41.5 + i % 8 * 6, 40.5 + i // 8 * 3]}
+        for i in range(16)
+    ]
+    scenario_from_dict({**BASE, "map": {"rows": rows}, "robots": robots, "safety_margin": margin})
+    assert sum(sizes) <= (n + 2) ** 2
+    sizes.clear()
+    with pytest.raises(ScenarioError, match=r"robots\[0\].start: .* inside an inflated obstacle"):
+        scenario_from_dict({**BASE, "robots": [{**BASE["robots"][0], "radius": 1000.0}]})
+    assert sum(sizes) <= 10 * 10
+
+
+def test_tens_of_thousands_of_hidden_obstacles_are_read_at_once():
+    import time
+
+    rows = ["." * 200] * 200
+    hidden = [[c + 0.5, r + 0.5] for r in range(10, 200) for c in range(200)][:38_000]
+    t0 = time.perf_counter()
+    s = scenario_from_dict({**BASE, "map": {"rows": rows}, "hidden_obstacles": hidden})
+    assert time.perf_counter() - t0 < 1.5  # was 3 s or more: a numpy call per point
+    assert (
+        len(s.hidden_obstacles) == 38_000 and s.hidden_obstacles[0] == (10, 0) and s.hidden_obstacles[-1] == (199, 199)
+    )
+    with pytest.raises(ScenarioError, match=r"\[200.5, 10.5\] is outside the map") as err:
+        scenario_from_dict({**BASE, "map": {"rows": rows}, "hidden_obstacles": [*hidden[:5], [200.5, 10.5]]})
+    assert err.value.field == "hidden_obstacles[5]"
+
+
+def test_placement_checks_agree_with_the_whole_map_inflation_and_the_exact_segment():
+    """The windows, the ring of cells measured for a point off its centre and the whole-map fallback decide as
+    the reference does: the centre inflated on the whole map, or the segment point -> centre too near."""
+    from planner import GridMap, Robot, Scenario
+    from planner.geometry import segment_clearance
+
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(150):
+        h, w = (int(v) for v in rng.integers(3, 24, 2))
+        res = float(rng.choice([0.25, 0.5, 1.0]))
+        grid = GridMap(rng.random((h, w)) < rng.random() * 0.3, res)
+        margin = float(rng.choice([0.0, 0.05, 0.5, 2.0, 6.0]))
+        pts = np.column_stack([rng.uniform(0, w * res, 12), rng.uniform(0, h * res, 12)])
+        radii = rng.choice([0.05, 0.2, 0.35, 1.0, 3.0], 12)
+        for p, radius in zip(pts, radii, strict=True):
+            cell = grid.world_to_cell(p)
+            if grid.occupancy[cell[0], cell[1]]:
+                continue
+            clear = radius + margin
+            centre = grid.cell_center(cell)
+            expect = not grid.inflated(clear)[cell[0], cell[1]] and (
+                segment_clearance(grid, p, centre, search_radius=clear)[0] >= clear
+            )
+            robot = Robot("a", tuple(p), tuple(p), float(radius))
+            try:
+                Scenario("t", grid, (robot,), safety_margin=margin)
+                got = True
+            except ScenarioError:
+                got = False
+            assert got == expect, (h, w, res, margin, p, radius)
+            checked += 1
+    assert checked > 1000
