@@ -76,22 +76,26 @@ class ProcessPool:
         return {"proc": proc, "tasks": tasks, "cancel": cancel, "busy": False, "token": token, "ready": False}
 
     def idle_slot(self) -> int | None:
-        """A ready, idle worker that is alive; an idle worker found dead (killed from outside, out of memory) is
-        replaced here (all of them, whichever is returned), before any job is sent to it."""
+        """A ready, idle worker that is alive; a worker without a job found dead (killed from outside, out of
+        memory), whether idle or still warming up, is replaced here (all of them, whichever is returned), before
+        any job is sent to it. (A busy one is the service's to notice: its job ends or goes to another.)"""
         found = None
         for i, s in enumerate(self._slots):
-            if s["ready"] and not s["busy"]:
-                if s["proc"].is_alive():
-                    found = i if found is None else found
-                    continue
-                log.warning(
-                    "worker %d (pid %s) died while idle (exit %s); starting another",
-                    i,
-                    s["proc"].pid,
-                    s["proc"].exitcode,
-                )
-                s["proc"].join(timeout=1)
-                self._slots[i] = self._spawn()
+            if s["busy"]:
+                continue
+            if s["proc"].is_alive():
+                if s["ready"] and found is None:
+                    found = i
+                continue
+            log.warning(
+                "worker %d (pid %s) died while %s (exit %s); starting another",
+                i,
+                s["proc"].pid,
+                "idle" if s["ready"] else "warming up",
+                s["proc"].exitcode,
+            )
+            s["proc"].join(timeout=1)
+            self._slots[i] = self._spawn()
         return found
 
     def ready_count(self) -> int:

@@ -222,7 +222,8 @@ class PlanningService:
                     self._dispatch()
                     if time.monotonic() - self._evicted_at > EVICT_EVERY_S:
                         self._evict()
-                        self._live_pool.idle_slot()  # notices (and replaces) workers that died while idle
+                        # notices (and replaces) workers that died without a job: idle or warming up
+                        self._live_pool.idle_slot()
                 self._notify(events)
             except Exception:  # the supervisor must survive anything a job does
                 log.exception("planning supervisor error")

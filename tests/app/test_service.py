@@ -202,6 +202,24 @@ def test_an_idle_worker_found_dead_is_replaced_before_a_job_goes_to_it(service, 
         assert v.state is JobState.DONE and v.result.solved, v.error
 
 
+def test_a_worker_that_dies_while_it_warms_up_is_replaced_too(service, arena):
+    """Only ready workers were checked: one killed while loading the planners (or out of memory then) stayed a
+    zombie, and the pool served with one worker less for good (with every worker so, it never planned again)."""
+    pool = service._pool
+    pool._slots[0]["proc"].kill()  # idle and ready: replaced by a fresh one, which warms up
+    t0 = time.monotonic()
+    while pool._slots[0]["ready"] or not pool._slots[0]["proc"].is_alive():
+        assert time.monotonic() - t0 < 30, "the idle worker was not replaced"
+        time.sleep(0.01)
+    warming = pool._slots[0]["proc"]
+    warming.kill()
+    warming.join(timeout=10)
+    assert service.wait_ready(timeout=120), "the worker killed while warming up was never replaced"
+    assert pool._slots[0]["proc"] is not warming
+    v = service.solve(arena, "independent")
+    assert v.state is JobState.DONE and v.result.solved, v.error
+
+
 def test_a_job_whose_worker_died_before_starting_it_goes_to_another(service, arena):
     import os
     import signal
