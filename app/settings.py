@@ -44,6 +44,12 @@ class Settings(BaseSettings):
     max_robots: int = Field(512, ge=1, description="most robots in one request")
     max_hidden_obstacles: int = Field(65_536, ge=0, description="most hidden obstacle cells in one request")
     max_body_bytes: int = Field(4 * 1024 * 1024, ge=1024, description="largest request body (413 beyond)")
+    max_inflight_body_bytes: int = Field(
+        12 * 1024 * 1024,
+        ge=1024,
+        description="request bodies read and parsed at once, in bytes together (at least one max_body_bytes); "
+        "more wait their turn, then 503",
+    )
     max_time_limit_s: float = Field(60.0, gt=0, description="cap on a request's time_limit_s")
     retry_after_s: int = Field(2, ge=1, description="Retry-After of a 429/503 when the queue is full")
     sync_wait_slack_s: float = Field(

@@ -41,9 +41,10 @@ DESCRIPTION = """Multi-robot motion planning as a service (fleetplan).
 Scenario and plan JSON follow fleetplan's interface contract: positions in metres in the world frame, times in
 seconds. Small problems plan synchronously (`POST /api/plan`); larger ones run as jobs (`POST /api/plans`, then
 poll `GET /api/plans/{id}`). Bad input is a `422` whose `detail[].loc` names the field (and `robot` the robot);
-a full queue is a `429` with `Retry-After`; a body over the server's `max_body_bytes` is a `413`. A server
-with a token (`FLEETPLAN_TOKEN`) wants `Authorization: Bearer <token>` on every `/api` call but
-`/api/health` (`401` otherwise).
+a full queue is a `429` with `Retry-After`; a body over the server's `max_body_bytes` is a `413`, and a body
+that finds `max_inflight_body_bytes` taken by others for 10 s a `503` with `Retry-After`. A server with a token
+(`FLEETPLAN_TOKEN`) wants `Authorization: Bearer <token>` on every `/api` call but `/api/health` (`401`
+otherwise).
 """
 
 
@@ -120,7 +121,10 @@ def create_app(
             {"name": "health", "description": "liveness and load"},
         ],
         # the body cap answers any route before the route runs (app/api/limits.py)
-        responses={413: {"description": "the request body is larger than the server's max_body_bytes"}},
+        responses={
+            413: {"description": "the request body is larger than the server's max_body_bytes"},
+            503: {"description": "too many bodies are being read at once (max_inflight_body_bytes); Retry-After"},
+        },
     )
     install_handlers(app)
     for module in (health, methods, maps, plan, plans, repairs, scenarios):
@@ -147,7 +151,12 @@ def create_app(
 
 def _install_middleware(app: FastAPI, settings: Settings) -> None:
     """Outermost first: security headers, CORS (only if configured), the token, the body cap."""
-    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(
+        BodyLimit,
+        max_bytes=settings.max_body_bytes,
+        budget_bytes=settings.max_inflight_body_bytes,
+        retry_after_s=settings.retry_after_s,
+    )
     token = settings.token_value()
     if token is not None:
         app.add_middleware(TokenAuth, token=token)

@@ -236,3 +236,55 @@ def test_surrogates_and_oversized_texts_in_plan_events_are_422s(client):
     r = client.post(f"/api/plans/{job}/events", content=b'{"t": Infinity, "events": []}', headers=JSON)
     assert r.status_code == 422
     assert client.get(f"/api/plans/{job}").status_code == 200
+
+
+def _open_chunked(url: str, path: str = "/api/plans"):
+    """A request whose chunked body has begun and not ended (the server has admitted it and waits for more)."""
+    import socket
+
+    host, port = url.removeprefix("http://").split(":")
+    sock = socket.create_connection((host, int(port)), timeout=30)
+    head = (
+        f"POST {path} HTTP/1.1\r\nHost: {host}\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n"
+    )
+    sock.sendall(head.encode() + b'5\r\n{"a":\r\n')
+    return sock
+
+
+def test_bodies_in_flight_share_a_byte_budget_and_the_rest_wait_then_503(settings, service):
+    """16 concurrent 4 MiB bodies of the most object-heavy JSON took the API process to 3.4 GiB: bodies are
+    admitted while their bytes fit ``max_inflight_body_bytes`` together (a chunked one counts as the cap);
+    the others wait their turn, and after ``BUDGET_WAIT_S`` get a 503 with Retry-After. Bodiless requests pass."""
+    import httpx
+
+    from app.api import limits
+    from app.api.serving import serve_in_thread
+
+    budget = settings.model_copy(update={"max_body_bytes": 65_536, "max_inflight_body_bytes": 65_536})
+    old_wait, limits.BUDGET_WAIT_S = limits.BUDGET_WAIT_S, 1.0
+    try:
+        with serve_in_thread(create_app(budget, service=service)) as url:
+            held = _open_chunked(url)  # holds the whole budget
+            try:
+                assert httpx.get(f"{url}/api/health", timeout=5).status_code == 200
+                r = httpx.post(f"{url}/api/plans", json=tiny(), timeout=10)
+                assert r.status_code == 503 and r.headers["retry-after"] == "3", r.text
+                assert "bodies" in r.json()["detail"]
+                import threading
+
+                got: list[int] = []
+                waiter = threading.Thread(
+                    target=lambda: got.append(httpx.post(f"{url}/api/plans", json=tiny(), timeout=10).status_code)
+                )
+                waiter.start()
+                import time
+
+                time.sleep(0.3)
+                held.sendall(b"0\r\n\r\n")  # the held body ends (malformed: a 422), its bytes go back
+                held.recv(65536)
+                waiter.join(timeout=10)
+                assert got == [202]  # the waiting request went in as soon as the budget had room
+            finally:
+                held.close()
+    finally:
+        limits.BUDGET_WAIT_S = old_wait
