@@ -36,6 +36,11 @@ class Settings(BaseSettings):
     job_history_cells: int = Field(
         64 * 1024 * 1024, ge=1, description="most map cells the kept finished jobs' scenarios hold together"
     )
+    job_history_bytes: int = Field(
+        192 * 1024 * 1024,
+        ge=1,
+        description="most bytes the kept finished jobs' maps and plans hold together (the newest is always kept)",
+    )
     stop_grace_s: float = Field(
         1.0, ge=0, description="a job past its time limit by more than max(10 %, this) is killed (its best plan kept)"
     )

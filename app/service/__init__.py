@@ -11,7 +11,8 @@ best plan), and the service kills a worker that overruns it by max(10 %, ``stop_
 one; the best plan that worker had reported (``SolveContext.offer``; validated in the worker) is kept. A
 worker found dead before a job is sent to it is replaced, and a job whose worker died before starting it goes to
 another. Finished jobs keep a summary and their :class:`~planner.result.PlanResult` (with diagnostics) for
-``GET /api/plans/{id}``, for ``job_ttl_s`` (10 min) and at most ``job_history`` of them.
+``GET /api/plans/{id}``, for ``job_ttl_s`` (10 min) and at most ``job_history`` of them holding at most
+``job_history_cells`` map cells and ``job_history_bytes`` of maps and plans together.
 
 The pool is pluggable (the :class:`Pool` protocol): :class:`ProcessPool` here, ``app.dask_backend.DaskPool`` on
 a Dask cluster.

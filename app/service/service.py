@@ -35,6 +35,16 @@ def _cells(job: Job) -> int:
     return h * w
 
 
+def _kept_bytes(job: Job) -> int:
+    """What a finished job holds in memory, roughly: its map (occupancy, terrain) and its plan's trajectories
+    (a plan can hold far more than its map: a robot's trajectory has a sample a cell it drives through)."""
+    grid = job.scenario.grid
+    held = grid.occupancy.nbytes + (grid.heightmap.nbytes if grid.heightmap is not None else 0)
+    if job.result is not None:
+        held += sum(t.samples.nbytes for t in job.result.trajectories)
+    return held
+
+
 def kill_after_s(time_limit_s: float, grace_s: float) -> float:
     """Seconds after its start at which a job's worker is killed: the limit plus max(10 %, ``grace_s``)."""
     return time_limit_s + max((OVERRUN - 1.0) * time_limit_s, grace_s)
@@ -338,20 +348,24 @@ class PlanningService:
         return (job, job.view())
 
     def _evict(self) -> None:
-        """Drop finished jobs older than ``job_ttl_s``, and the oldest finished ones beyond ``job_history`` jobs
-        or ``job_history_cells`` map cells (their scenarios), so the memory kept is bounded whatever was asked."""
+        """Drop finished jobs older than ``job_ttl_s``, and the oldest finished ones beyond ``job_history`` jobs,
+        ``job_history_cells`` map cells or ``job_history_bytes`` of maps and plans, so the memory kept is bounded
+        whatever was asked. The newest finished job stays whatever its size: its client has yet to read it."""
         self._evicted_at = time.monotonic()
         s = self.settings
+        final = [j for j in self._jobs.values() if j.final]
+        newest = max(final, key=lambda j: j.finished or 0.0, default=None)
         excess = len(self._jobs) - s.job_history
-        cells = sum(_cells(j) for j in self._jobs.values() if j.final)
+        cells = sum(_cells(j) for j in final)
+        held = sum(_kept_bytes(j) for j in final)
         expired = time.time() - s.job_ttl_s
-        for jid, job in list(self._jobs.items()):
-            if not job.final:
-                continue
-            if excess > 0 or cells > s.job_history_cells or (job.finished is not None and job.finished < expired):
-                del self._jobs[jid]
+        for job in final:
+            over = excess > 0 or cells > s.job_history_cells or (held > s.job_history_bytes and job is not newest)
+            if over or (job.finished is not None and job.finished < expired):
+                del self._jobs[job.id]
                 excess -= 1
                 cells -= _cells(job)
+                held -= _kept_bytes(job)
 
     @staticmethod
     def _notify(events: list[tuple[Job, JobView]]) -> None:

@@ -276,3 +276,29 @@ def test_the_map_cells_of_kept_jobs_are_bounded(arena):
         while len(svc.jobs()) > 2 and time.monotonic() - t0 < 10:
             time.sleep(0.1)
         assert [v.id for v in svc.jobs()] == [j.id for j in jobs[-2:]]  # the oldest went first
+
+
+def test_the_bytes_of_kept_plans_are_bounded_and_the_newest_stays():
+    """A 1 x 900 000 corridor is under a MiB of map but its plan is 21 MB of trajectory (a sample a cell): kept
+    jobs were bounded by count and map cells only, so such plans piled up by the gigabyte."""
+    corridor = Scenario(
+        "corridor", GridMap(np.zeros((1, 3000), dtype=bool), 1.0), (Robot("a", (0.5, 0.5), (2999.5, 0.5), 0.35),)
+    )
+    plan_bytes = 3000 * 3 * 8
+    settings = Settings(workers=1, queue_size=8, job_history_bytes=int(2.5 * plan_bytes))
+    with PlanningService(settings, make_registry=make_registry) as svc:
+        assert svc.wait_ready(timeout=300)
+        jobs = []
+        for _ in range(4):
+            jobs.append(svc.submit(corridor, "independent"))
+            assert jobs[-1].wait(timeout=60) and jobs[-1].view().result.solved
+        t0 = time.monotonic()
+        while len(svc.jobs()) > 2 and time.monotonic() - t0 < 10:
+            time.sleep(0.1)
+        assert [v.id for v in svc.jobs()] == [j.id for j in jobs[-2:]]  # the oldest went first
+    with PlanningService(Settings(workers=1, job_history_bytes=1), make_registry=make_registry) as svc:
+        assert svc.wait_ready(timeout=300)
+        job = svc.submit(corridor, "independent")
+        assert job.wait(timeout=60)
+        time.sleep(1.5)  # an eviction round or more
+        assert svc.get(job.id).view().result.solved  # alone over the budget, and still there to be read
