@@ -11,13 +11,14 @@ import asyncio
 import logging
 from typing import Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from ...service import JobState, ServiceUnavailable
 from ..convert import plan_to_dict, scenario_from_request
 from ..deps import CatalogDep, ServiceDep, SettingsDep
+from ..documents import documents_of, is_large, plan_document, response
 from ..jobs import wait_final
 from ..models import PlanOut, ScenarioIn
 from .plans import BUSY
@@ -35,7 +36,12 @@ log = logging.getLogger(__name__)
     summary="Plan a scenario and return the plan (small problems)",
 )
 async def plan(
-    body: ScenarioIn, service: ServiceDep, settings: SettingsDep, catalog: CatalogDep, diagnostics: bool = False
+    body: ScenarioIn,
+    request: Request,
+    service: ServiceDep,
+    settings: SettingsDep,
+    catalog: CatalogDep,
+    diagnostics: bool = False,
 ) -> Any:
     """The plan JSON, whatever its status (`solved`, `infeasible`, `unsolved` or `timeout`): a plan that cannot be
     made is an answer, not an error. The scenario's `time_limit_s` bounds the planning, capped by the server."""
@@ -54,4 +60,10 @@ async def plan(
     if view.state is JobState.FAILED or view.result is None:
         log.error("planning job %s failed: %s", view.id, view.error)
         return JSONResponse({"detail": view.error or "internal error"}, status_code=500)
-    return plan_to_dict(view.result, diagnostics=diagnostics)
+    result = view.result
+    if is_large(result):  # written a chunk at a time, one such answer at a time (app/api/documents.py)
+        data = await run_in_threadpool(
+            documents_of(request).build, lambda: plan_document(result, diagnostics=diagnostics)
+        )
+        return response(data)
+    return plan_to_dict(result, diagnostics=diagnostics)

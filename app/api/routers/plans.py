@@ -13,7 +13,7 @@ from ..convert import job_to_dict, scenario_from_request
 from ..deps import CatalogDep, ServiceDep
 from ..jobs import wait_final
 from ..models import JobCreatedOut, JobOut, JobSummaryOut, MessageOut, ScenarioIn
-from .repairs import version_view, versions_of
+from .repairs import version_answer, version_view, versions_of
 
 router = APIRouter(tags=["plans"])
 
@@ -55,9 +55,9 @@ def list_jobs(service: ServiceDep) -> list[dict[str, Any]]:
 )
 def get_job(
     job_id: str, request: Request, service: ServiceDep, diagnostics: bool = False, version: int | None = None
-) -> dict[str, Any]:
+) -> Any:
     """The newest version of the plan (see `POST /api/plans/{id}/events`), or `?version=k`."""
-    return version_view(request, service, job_id, version, diagnostics=diagnostics)
+    return version_answer(request, service, job_id, version, diagnostics=diagnostics)
 
 
 @router.delete(

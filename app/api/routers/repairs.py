@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import json
 import threading
 from collections.abc import AsyncIterator, Callable
@@ -30,6 +31,7 @@ from planner.replan import FleetState, RepairJob, scenario_after
 from ...service import FINAL, Job, JobState, JobView, PlanningService, UnknownJob
 from ..convert import job_to_dict
 from ..deps import ServiceDep
+from ..documents import documents_of, is_large, plan_document, response
 from ..models import MessageOut, free_form_texts
 
 __all__ = ["PlanVersions", "VersionConflict", "router", "versions_of"]
@@ -170,7 +172,27 @@ def post_events(plan_id: str, body: EventsIn, request: Request, response: Respon
 def version_view(request: Request, service: PlanningService, plan_id: str, version: int | None, **kw: Any) -> dict:
     """``GET /api/plans/{id}``'s body for a version (used by :mod:`.plans`)."""
     k, job_id = versions_of(request).job_id(service, plan_id, version)
-    out = job_to_dict(service.get(job_id).view(), **kw)
+    return _versioned(job_to_dict(service.get(job_id).view(), **kw), plan_id, k, job_id)
+
+
+def version_answer(
+    request: Request, service: PlanningService, plan_id: str, version: int | None, *, diagnostics: bool = False
+) -> dict | Response:
+    """``GET /api/plans/{id}``'s answer: :func:`version_view`, or, for a finished large plan, its bytes written
+    once and kept (``app/api/documents.py``)."""
+    k, job_id = versions_of(request).job_id(service, plan_id, version)
+    view = service.get(job_id).view()
+    if view.state is not JobState.DONE or not is_large(view.result) or view.result is None:
+        return _versioned(job_to_dict(view, diagnostics=diagnostics), plan_id, k, job_id)
+    result = view.result
+    around = _versioned(job_to_dict(dataclasses.replace(view, result=None)), plan_id, k, job_id)
+    data = documents_of(request).kept(
+        (job_id, plan_id, k, diagnostics), lambda: plan_document(result, diagnostics=diagnostics, around=around)
+    )
+    return response(data)
+
+
+def _versioned(out: dict, plan_id: str, k: int, job_id: str) -> dict:
     out["id"] = plan_id
     out["version"] = k
     if job_id != plan_id:
