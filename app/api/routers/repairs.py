@@ -75,20 +75,31 @@ class PlanVersions:
         return k, chain[k].job_id
 
     def scenario_of(self, service: PlanningService, plan_id: str, k: int) -> Scenario:
-        """The scenario version k's plan solves."""
+        """The scenario version k's plan solves (k: the newest version; older ones keep no scenario)."""
         chain = self.chain(service, plan_id)
+        if k != len(chain) - 1:
+            raise ValueError(f"only the newest version ({len(chain) - 1}) of plan {plan_id!r} keeps its scenario")
         v = chain[k]
         job = service.get(v.job_id)
         if v.parent_scenario is None:
             return job.scenario
         return scenario_after(v.parent_scenario, v.events, job.view().result)
 
-    def add(self, plan_id: str, version: _Version) -> int:
+    def add(self, plan_id: str, version: _Version, service: PlanningService | None = None) -> int:
+        """Append a version. Only the newest is ever repaired, so the one before it lets its scenario go; and
+        chains whose newest job ``service`` no longer knows (past its TTL) are dropped: what is kept stays
+        bounded by the service's own job history."""
         with self._lock:
             chain = self._versions.setdefault(plan_id, [_Version(plan_id, None, ())])
+            if len(chain) > 1:
+                chain[-1] = dataclasses.replace(chain[-1], parent_scenario=None, events=())
             chain.append(version)
             k = len(chain) - 1
             listeners = list(self._listeners.get(plan_id, ()))
+            if service is not None:
+                known = {v.id for v in service.jobs()}
+                for other in [pid for pid, c in self._versions.items() if c[-1].job_id not in known]:
+                    del self._versions[other]
         for fn in listeners:
             fn(k, version.job_id)
         return k
@@ -144,7 +155,7 @@ def _submit_repair(service: PlanningService, versions: PlanVersions, plan_id: st
     FleetState(scenario, view.result).check(float(body.t), events)  # bad events: 422 now, not a failed job
     repair = RepairJob(scenario, view.result, float(body.t), events)
     job = service.submit(scenario, view.method, time_limit_s=view.time_limit_s or None, repair=repair)
-    return versions.add(plan_id, _Version(job.id, scenario, events))
+    return versions.add(plan_id, _Version(job.id, scenario, events), service)
 
 
 @router.post(

@@ -113,3 +113,31 @@ def test_the_stream_reports_new_versions_and_their_end(settings, service):
         assert kinds[0] == "done" and seen[0][1]["version"] == 0  # the newest version as it was
         assert ("version", {"version": 1, "job": seen[kinds.index("version")][1]["job"]}) in seen
         assert seen[-1] == ("done", {"version": 1, "status": "done", "plan_status": "solved"})
+
+
+def test_versions_keep_one_scenario_a_plan_and_forget_plans_the_service_forgot(client):
+    """Every version kept the scenario it was repaired from, for good (chains outlived their jobs): repairs on a
+    large map grew the API process by a map a repair. Only the newest version's repair needs one."""
+    from app.api.routers.repairs import versions_of
+
+    plan_id = client.post("/api/plans", json=tiny()).json()["id"]
+    _done(client, plan_id)
+    for k in range(4):
+        t = 0.5 + 0.1 * k
+        r = client.post(
+            f"/api/plans/{plan_id}/events", json={"t": t, "events": [{"kind": "delay", "robot": "a", "duration": 0.1}]}
+        )
+        assert r.status_code == 202, r.text
+        assert _done(client, plan_id)["plan"]["status"] == "solved"
+    versions = versions_of(client)._versions[plan_id]
+    assert len(versions) == 5 and [v.parent_scenario is not None for v in versions] == [False] * 4 + [True]
+    assert client.get(f"/api/plans/{plan_id}?version=2").json()["version"] == 2  # older versions still answer
+    service = client.app.state.service
+    for v in versions:  # the service lets the jobs go (their TTL)
+        del service._jobs[v.job_id]
+    other = client.post("/api/plans", json=tiny()).json()["id"]
+    _done(client, other)
+    client.post(
+        f"/api/plans/{other}/events", json={"t": 0.5, "events": [{"kind": "delay", "robot": "a", "duration": 0.1}]}
+    )
+    assert plan_id not in versions_of(client)._versions
