@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, Strict, StringConstraints
+from pydantic import BaseModel, ConfigDict, Field, Strict, StringConstraints, model_validator
 
 __all__ = [
     "CatalogEntryOut",
@@ -72,6 +72,28 @@ Row = Annotated[str, StringConstraints(max_length=MAX_ROW)]
 Num = Annotated[float, Strict()]  # a JSON number (an integer is fine); not a string, not a boolean
 Point = Annotated[list[Num], Field(min_length=2, max_length=2, description="world [x, y] in m")]
 _STRICT = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
+# pydantic reports every bad item of a list and every unknown key: a 4 MiB body of 1.3 million wrongly typed rows
+# made 1.3 million errors (520 MB for one request). Lists stop at their first bad item (`fail_fast`), and
+# `_Request` makes an object with more keys than fields one error; the 422 still names the first bad field.
+_FIRST = Field(fail_fast=True)
+
+
+class _Request(BaseModel):
+    """A request model: strict types, no unknown keys, and a bounded number of errors (see ``_FIRST``)."""
+
+    model_config = _STRICT
+
+    @model_validator(mode="before")
+    @classmethod
+    def _few_keys(cls, data: Any) -> Any:
+        if isinstance(data, dict) and len(data) > len(cls.model_fields):
+            unknown = [k for k in data if k not in cls.model_fields]
+            shown = ", ".join(repr(str(k)[:40]) for k in unknown[:3])
+            raise ValueError(
+                f"{len(unknown)} unknown keys ({shown}, ...); the fields are {', '.join(cls.model_fields)}"
+            )
+        return data
+
 
 TINY_SCENARIO: dict[str, Any] = {
     "name": "swap",
@@ -96,22 +118,24 @@ FILE_SCENARIO: dict[str, Any] = {
 
 
 # ---------------------------------------------------------------------------------------------- requests
-class MapIn(BaseModel):
+class MapIn(_Request):
     """Exactly one of ``path`` (a shipped map file, see ``GET /api/maps``) or ``rows`` (inline ASCII, MovingAI
     characters: ``.`` free, ``@`` obstacle; ``rows[r]`` is grid row r)."""
 
     model_config = ConfigDict(**_STRICT, json_schema_extra={"examples": [TINY_SCENARIO["map"], FILE_SCENARIO["map"]]})
 
     path: FileName | None = Field(None, description="map file name: .map, ROS .yaml, or a .npy terrain")
-    rows: list[Row] | None = Field(None, description="inline rows of MovingAI characters")
+    rows: Annotated[list[Row], _FIRST] | None = Field(None, description="inline rows of MovingAI characters")
     resolution: Num = Field(1.0, gt=0, description="m per cell (ROS maps: from the .yaml)")
     origin: Point | None = Field(None, description="world [x, y] of the corner of cell (0, 0); default [0, 0]")
-    heightmap: FileName | list[list[Num]] | None = Field(None, description="a .npy file, or inline rows of heights (m)")
+    heightmap: FileName | Annotated[list[Annotated[list[Num], _FIRST]], _FIRST] | None = Field(
+        None, description="a .npy file, or inline rows of heights (m)"
+    )
     height_scale: Num = Field(1.0, gt=0, description="m per unit of a PNG heightmap")
     max_slope: Num | None = Field(None, gt=0, description="rad: steeper cells become obstacles")
 
 
-class RobotIn(BaseModel):
+class RobotIn(_Request):
     """A disc robot. ``radius`` defaults to 0.35 · the map resolution."""
 
     model_config = _STRICT
@@ -123,7 +147,7 @@ class RobotIn(BaseModel):
     speed: Num = Field(1.0, gt=0, description="cruise speed, m/s")
 
 
-class WeightsIn(BaseModel):
+class WeightsIn(_Request):
     """Cost weights: f_pp = ρ + α·(d, s, t), f_vp = ρ + β·(d, t_idle, p), Γ = γ1·max T + γ2·Σ I."""
 
     model_config = _STRICT
@@ -134,7 +158,7 @@ class WeightsIn(BaseModel):
     gamma: Annotated[list[Num], Field(min_length=2, max_length=2)] = [1.0, 1.0]
 
 
-class OptionsIn(BaseModel):
+class OptionsIn(_Request):
     """Method parameters (docs/conventions.md, "Method options"); absent: the method's default."""
 
     model_config = _STRICT
@@ -144,21 +168,23 @@ class OptionsIn(BaseModel):
     max_jumps: Annotated[int, Strict()] | None = Field(None, ge=1, description="hill climbing: neighbours a cycle")
 
 
-class ScenarioIn(BaseModel):
+class ScenarioIn(_Request):
     """Scenario JSON (../shared/interfaces.md): the body of planning requests and saved scenarios."""
 
     model_config = ConfigDict(**_STRICT, json_schema_extra={"examples": [TINY_SCENARIO, FILE_SCENARIO]})
 
     name: Name = "scenario"
     map: MapIn
-    robots: list[RobotIn] = Field(min_length=1)
+    robots: list[RobotIn] = Field(min_length=1, fail_fast=True)
     method: MethodName = Field("auto", description="a name from GET /api/methods")
     time_limit_s: Num = Field(10.0, gt=0, description="s; the server caps it (max_time_limit_s)")
     seed: Annotated[int, Strict()] = Field(0, ge=0, le=2**63 - 1)
     weights: WeightsIn | None = None
     safety_margin: Num = Field(0.05, ge=0, description="m kept on top of every radius")
     connectivity: Literal[4, 8] = Field(8, description="8: the disc model; 4: MAPF mode")
-    hidden_obstacles: list[Point] | None = Field(None, description="occupied in reality, not in the robots' map")
+    hidden_obstacles: Annotated[list[Point], _FIRST] | None = Field(
+        None, description="occupied in reality, not in the robots' map"
+    )
     sensor_range: Num = Field(2.0, gt=0, description="m at which a hidden obstacle is seen")
     options: OptionsIn | None = Field(None, description="method parameters: objective, max_cycles, max_jumps")
 

@@ -288,3 +288,34 @@ def test_bodies_in_flight_share_a_byte_budget_and_the_rest_wait_then_503(setting
                 held.close()
     finally:
         limits.BUDGET_WAIT_S = old_wait
+
+
+@pytest.mark.parametrize(
+    "doc",
+    [
+        tiny(map={"rows": [1] * 1_300_000}),
+        tiny(map={"rows": ["......"], "heightmap": [["x"]] * 700_000}),
+        tiny(robots=[{"id": 1, "start": "s", "goal": "g"}] * 200_000),
+        tiny(hidden_obstacles=[["x", "y"]] * 300_000),
+        {**tiny(), **{f"k{i}": 0 for i in range(300_000)}},
+        tiny(map={"rows": ["......"], **{f"k{i}": 0 for i in range(300_000)}}),
+    ],
+    ids=["rows", "heightmap", "robots", "hidden", "extra keys", "extra map keys"],
+)
+def test_a_body_of_a_million_bad_items_is_a_few_errors(doc):
+    """pydantic reports every bad item: a 4 MiB body of 1.3 million wrongly typed rows made 1.3 million errors
+    (520 MB in the API process, for one request). Lists now stop at their first bad item, and an object with
+    more keys than fields is one error."""
+    import tracemalloc
+
+    from pydantic import ValidationError
+
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValidationError) as err:
+            ScenarioIn.model_validate(doc)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert err.value.error_count() <= 4, err.value.errors()[:5]
+    assert peak < 20 * 1024 * 1024, peak
