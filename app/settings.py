@@ -53,7 +53,7 @@ class Settings(BaseSettings):
         12 * 1024 * 1024,
         ge=1024,
         description="request bodies read and parsed at once, in bytes together (at least one max_body_bytes); "
-        "more wait their turn, then 503",
+        "more wait their turn, then 429",
     )
     max_time_limit_s: float = Field(60.0, gt=0, description="cap on a request's time_limit_s")
     retry_after_s: int = Field(2, ge=1, description="Retry-After of a 429/503 when the queue is full")

@@ -7,9 +7,9 @@
 - **The budget.** Parsing multiplies a body's size (a 4 MiB JSON of a million empty lists becomes ~170 MB of
   Python objects, and a copy or two on the way to the scenario), so bodies are admitted only while their sizes
   fit ``max_inflight_body_bytes`` together (a chunked body counts as the cap); a request that does not fit waits
-  its turn, first come first served, for at most :data:`BUDGET_WAIT_S`, then gets a ``503`` with
-  ``Retry-After``. A body's bytes come back when its request has been answered. Requests without a body (polls,
-  health) never wait.
+  its turn, first come first served, for at most :data:`BUDGET_WAIT_S`, then gets a ``429`` with
+  ``Retry-After`` (as a full queue does). A body's bytes come back when its request has been answered.
+  Requests without a body (polls, health) never wait.
 
 Bodies that are admitted are then parsed by FastAPI as usual; the text, map and robot limits are checked next
 (``app/api/models.py``, ``app/api/convert.py``), all before the scenario is built.
@@ -29,7 +29,7 @@ __all__ = ["BUDGET_WAIT_S", "BodyBudget", "BodyLimit"]
 Scope = dict[str, Any]
 Message = dict[str, Any]
 
-BUDGET_WAIT_S = 10.0  # how long a request waits for room in the body budget before its 503
+BUDGET_WAIT_S = 10.0  # how long a request waits for room in the body budget before its 429
 
 
 class BodyBudget:
@@ -82,7 +82,7 @@ class BodyBudget:
 
 
 class BodyLimit:
-    """The cap (``413``, ``Connection: close``) and the budget (``503``, ``Retry-After``); see the module
+    """The cap (``413``, ``Connection: close``) and the budget (``429``, ``Retry-After``); see the module
     docstring. ``budget_bytes`` below ``max_bytes`` is raised to it (every allowed body must be able to fit)."""
 
     def __init__(self, app: Any, max_bytes: int, budget_bytes: int | None = None, retry_after_s: int = 2) -> None:
@@ -105,7 +105,7 @@ class BodyLimit:
             return
         if not await self.budget.acquire(need, BUDGET_WAIT_S):
             why = "too many request bodies are being read at once (the server's max_inflight_body_bytes); try again"
-            await send_detail(send, 503, why, ((b"retry-after", str(self.retry_after_s).encode()),))
+            await send_detail(send, 429, why, ((b"retry-after", str(self.retry_after_s).encode()),))
             return
         try:
             await self._capped(scope, receive, send)

@@ -42,7 +42,7 @@ Scenario and plan JSON follow fleetplan's interface contract: positions in metre
 seconds. Small problems plan synchronously (`POST /api/plan`); larger ones run as jobs (`POST /api/plans`, then
 poll `GET /api/plans/{id}`). Bad input is a `422` whose `detail[].loc` names the field (and `robot` the robot);
 a full queue is a `429` with `Retry-After`; a body over the server's `max_body_bytes` is a `413`, and a body
-that finds `max_inflight_body_bytes` taken by others for 10 s a `503` with `Retry-After`. A server with a token
+that finds `max_inflight_body_bytes` taken by others for 10 s a `429` with `Retry-After`. A server with a token
 (`FLEETPLAN_TOKEN`) wants `Authorization: Bearer <token>` on every `/api` call but `/api/health` (`401`
 otherwise).
 """
@@ -123,7 +123,7 @@ def create_app(
         # the body cap answers any route before the route runs (app/api/limits.py)
         responses={
             413: {"description": "the request body is larger than the server's max_body_bytes"},
-            503: {"description": "too many bodies are being read at once (max_inflight_body_bytes); Retry-After"},
+            429: {"description": "too many bodies are being read at once (max_inflight_body_bytes); Retry-After"},
         },
     )
     install_handlers(app)

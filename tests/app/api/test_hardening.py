@@ -251,10 +251,11 @@ def _open_chunked(url: str, path: str = "/api/plans"):
     return sock
 
 
-def test_bodies_in_flight_share_a_byte_budget_and_the_rest_wait_then_503(settings, service):
+def test_bodies_in_flight_share_a_byte_budget_and_the_rest_wait_then_429(settings, service):
     """16 concurrent 4 MiB bodies of the most object-heavy JSON took the API process to 3.4 GiB: bodies are
     admitted while their bytes fit ``max_inflight_body_bytes`` together (a chunked one counts as the cap);
-    the others wait their turn, and after ``BUDGET_WAIT_S`` get a 503 with Retry-After. Bodiless requests pass."""
+    the others wait their turn, and after ``BUDGET_WAIT_S`` get a 429 with Retry-After (as a full queue);
+    bodiless requests pass."""
     import httpx
 
     from app.api import limits
@@ -268,7 +269,7 @@ def test_bodies_in_flight_share_a_byte_budget_and_the_rest_wait_then_503(setting
             try:
                 assert httpx.get(f"{url}/api/health", timeout=5).status_code == 200
                 r = httpx.post(f"{url}/api/plans", json=tiny(), timeout=10)
-                assert r.status_code == 503 and r.headers["retry-after"] == "3", r.text
+                assert r.status_code == 429 and r.headers["retry-after"] == "3", r.text
                 assert "bodies" in r.json()["detail"]
                 import threading
 
