@@ -32,8 +32,8 @@ def scenario_from_request(body: ScenarioIn, limits: Settings, map_dirs: Sequence
     ``limits``: the planning service's settings (``max_cells``, ``max_robots``); ``map_dirs``: where map files
     named in the request may be.
     """
+    _check_size(body, limits)  # on the model: a body's copy (below) of a map over the limits costs memory too
     data = body.model_dump(exclude_unset=True, exclude_none=True)  # null and absent both mean "the default"
-    _check_size(data, limits)
     spec = data["map"]
     if "path" in spec:
         _check_file(spec["path"], map_dirs, "map.path")
@@ -94,29 +94,27 @@ def saved_to_dict(saved: SavedScenario) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------------- checks
-def _check_size(data: dict[str, Any], settings: Settings) -> None:
+def _check_size(body: ScenarioIn, settings: Settings) -> None:
     """Refuse oversized requests before building the scenario (the service checks the built Scenario again).
     The body itself is at most ``max_body_bytes`` (``app/api/limits.py``) and its texts are bounded by the
-    models; building the scenario is then cheap (its placement checks look at a window around each start and
-    goal), and the expensive preprocessing happens in the worker, inside the job's time limit."""
-    for key in ("rows", "heightmap"):
-        rows = data["map"].get(key)
+    models; building the scenario is then cheap (its placement checks cost at most one distance transform of
+    the map), and the expensive preprocessing happens in the worker, inside the job's time limit."""
+    for field, rows in (("map", body.map.rows), ("map.heightmap", body.map.heightmap)):
         if isinstance(rows, list) and rows:
             cells = len(rows) * max(len(r) for r in rows)
             if cells > settings.max_cells:
                 raise InputError(
-                    f"the map has {cells} cells, this service plans on at most {settings.max_cells}",
-                    field="map" if key == "rows" else "map.heightmap",
+                    f"the map has {cells} cells, this service plans on at most {settings.max_cells}", field=field
                 )
-    hidden = data.get("hidden_obstacles") or ()
+    hidden = body.hidden_obstacles or ()
     if len(hidden) > settings.max_hidden_obstacles:
         raise InputError(
             f"{len(hidden)} hidden obstacles, this service takes at most {settings.max_hidden_obstacles}",
             field="hidden_obstacles",
         )
-    if len(data["robots"]) > settings.max_robots:
+    if len(body.robots) > settings.max_robots:
         raise InputError(
-            f"{len(data['robots'])} robots, this service plans for at most {settings.max_robots}", field="robots"
+            f"{len(body.robots)} robots, this service plans for at most {settings.max_robots}", field="robots"
         )
 
 

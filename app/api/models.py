@@ -68,7 +68,7 @@ Name = Annotated[str, StringConstraints(max_length=MAX_NAME)]
 RobotId = Annotated[str, StringConstraints(min_length=1, max_length=MAX_ID)]
 MethodName = Annotated[str, StringConstraints(max_length=MAX_METHOD)]
 FileName = Annotated[str, StringConstraints(max_length=MAX_PATH)]
-Row = Annotated[str, StringConstraints(max_length=MAX_ROW)]
+Row = Annotated[str, StringConstraints(min_length=1, max_length=MAX_ROW)]  # an empty row is never a map's
 Num = Annotated[float, Strict()]  # a JSON number (an integer is fine); not a string, not a boolean
 Point = Annotated[list[Num], Field(min_length=2, max_length=2, description="world [x, y] in m")]
 _STRICT = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
@@ -128,8 +128,8 @@ class MapIn(_Request):
     rows: Annotated[list[Row], _FIRST] | None = Field(None, description="inline rows of MovingAI characters")
     resolution: Num = Field(1.0, gt=0, description="m per cell (ROS maps: from the .yaml)")
     origin: Point | None = Field(None, description="world [x, y] of the corner of cell (0, 0); default [0, 0]")
-    heightmap: FileName | Annotated[list[Annotated[list[Num], _FIRST]], _FIRST] | None = Field(
-        None, description="a .npy file, or inline rows of heights (m)"
+    heightmap: FileName | Annotated[list[Annotated[list[Num], Field(min_length=1, fail_fast=True)]], _FIRST] | None = (
+        Field(None, description="a .npy file, or inline rows of heights (m)")
     )
     height_scale: Num = Field(1.0, gt=0, description="m per unit of a PNG heightmap")
     max_slope: Num | None = Field(None, gt=0, description="rad: steeper cells become obstacles")

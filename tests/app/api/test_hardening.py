@@ -300,8 +300,10 @@ def test_bodies_in_flight_share_a_byte_budget_and_the_rest_wait_then_429(setting
         tiny(hidden_obstacles=[["x", "y"]] * 300_000),
         {**tiny(), **{f"k{i}": 0 for i in range(300_000)}},
         tiny(map={"rows": ["......"], **{f"k{i}": 0 for i in range(300_000)}}),
+        tiny(map={"rows": [""] * 1_300_000}),
+        tiny(map={"rows": ["......"], "heightmap": [[]] * 1_300_000}),
     ],
-    ids=["rows", "heightmap", "robots", "hidden", "extra keys", "extra map keys"],
+    ids=["rows", "heightmap", "robots", "hidden", "extra keys", "extra map keys", "empty rows", "empty heights"],
 )
 def test_a_body_of_a_million_bad_items_is_a_few_errors(doc):
     """pydantic reports every bad item: a 4 MiB body of 1.3 million wrongly typed rows made 1.3 million errors
