@@ -36,6 +36,7 @@ from planner import FleetplanError, Registry, Scenario, default_registry
 from planner.warmup import warm_up
 
 from .service import PROGRESS_EVERY_S, Job
+from .service.jobs import cut
 
 __all__ = ["DaskExecutor", "DaskPool", "run_job"]
 
@@ -292,7 +293,7 @@ class DaskPool:
         try:
             self._inbox.put(future.result())
         except Exception as exc:  # the task raised (a planner bug) or its worker died for good
-            log.error("Dask planning job %s failed: %r", job_id, exc)
+            log.error("Dask planning job %s failed: %s", job_id, cut(repr(exc), 4000))
             self._inbox.put(("failed", job_id, f"internal error: {exc.__class__.__name__}: {exc}"))
 
     def _forget(self, job_id: str) -> None:

@@ -17,7 +17,17 @@ from typing import Any
 
 from planner import PlanResult, Scenario
 
-__all__ = ["FINAL", "Job", "JobState", "JobView"]
+__all__ = ["FINAL", "MAX_ERROR", "Job", "JobState", "JobView", "cut"]
+
+MAX_ERROR = 1000  # characters of a job's error kept (a planner's exception text may hold a whole input)
+
+
+def cut(text: str, limit: int = MAX_ERROR) -> str:
+    """``text`` cut to ``limit`` characters, its start and end kept."""
+    if len(text) <= limit:
+        return text
+    half = (limit - 9) // 2
+    return f"{text[:half]} [...] {text[-half:]}"
 
 
 class JobState(enum.StrEnum):

@@ -17,7 +17,7 @@ from planner import InputError, PlanResult, Registry, Scenario, Status, default_
 
 from ..settings import Settings
 from .errors import QueueFull, ServiceUnavailable, UnknownJob
-from .jobs import Job, JobState, JobView
+from .jobs import Job, JobState, JobView, cut
 from .pool import Pool, ProcessPool
 
 __all__ = ["CANCEL_GRACE_S", "MAX_LAUNCHES", "OVERRUN", "PlanningService", "kill_after_s"]
@@ -262,7 +262,7 @@ class PlanningService:
             if job.cancel_requested is not None:
                 return [self._finish(job, JobState.CANCELLED, result=result, error="cancelled")]
             return [self._finish(job, JobState.DONE, result=result)]
-        return [self._finish(job, JobState.FAILED, error=str(rest[0]))]
+        return [self._finish(job, JobState.FAILED, error=cut(str(rest[0])))]
 
     def _enforce_limits(self) -> list[tuple[Job, JobView]]:
         events = []

@@ -12,11 +12,14 @@ import os
 import queue
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from typing import Any
 
 from planner import FleetplanError, PlanResult, PlanViolation, Registry, Scenario, validate_plan
 from planner.warmup import warm_up
+
+from .jobs import cut
 
 __all__ = ["PROGRESS_EVERY_S", "IncumbentChecker", "worker_main"]
 
@@ -129,8 +132,9 @@ def worker_main(
             results.put(("failed", job_id, str(exc)))
         except Exception as exc:  # a planner bug must not take the worker down silently
             checker.drop()
-            logging.getLogger(__name__).exception("planning job %s crashed", job_id)
-            results.put(("failed", job_id, f"internal error: {exc.__class__.__name__}: {exc}"))
+            # the traceback, cut: an exception's text may hold a whole input (1 MB in was 2 MB of log)
+            logging.getLogger(__name__).error("planning job %s crashed: %s", job_id, cut(traceback.format_exc(), 4000))
+            results.put(("failed", job_id, cut(f"internal error: {exc.__class__.__name__}: {exc}")))
     close = getattr(executor, "close", None)
     if close:
         close()

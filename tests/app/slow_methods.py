@@ -36,6 +36,11 @@ def crashing(scenario, *, time_limit_s, seed, context=None):
     raise ZeroDivisionError("planner bug")
 
 
+def verbose_crash(scenario, *, time_limit_s, seed, context=None):
+    """A planner bug whose message holds a megabyte (e.g. the repr of an input array)."""
+    raise ValueError("planner bug: " + "x" * 1_000_000)
+
+
 def whoami(i: int) -> int:
     return os.getpid()
 
@@ -52,6 +57,7 @@ def make_registry() -> Registry:
     reg.add(MethodInfo("patient", patient, "waits for its deadline"))
     reg.add(MethodInfo("stubborn", stubborn, "never returns"))
     reg.add(MethodInfo("crashing", crashing, "raises"))
+    reg.add(MethodInfo("verbose-crash", verbose_crash, "raises with a megabyte of message"))
     reg.add(MethodInfo("overrunning", overrunning, "offers a plan, then never returns"))
     reg.add(MethodInfo("capped", independent.solve, "independent, for at most 2 robots", max_robots=2))
     reg.add(MethodInfo("fanout", fanout, "independent after candidates on the executor"))

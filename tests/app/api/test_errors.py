@@ -141,3 +141,42 @@ def test_field_paths_become_locations():
     assert field_loc("map.rows") == ["body", "map", "rows"]
     assert field_loc("hidden_obstacles[0]") == ["body", "hidden_obstacles", 0]
     assert field_loc(None) == ["body"]
+
+
+def test_a_500_neither_logs_nor_answers_a_whole_input(client, caplog):
+    """A planner bug whose message held a megabyte (1 MB in, 2 MB of log): the job's error, the 500's detail and
+    the log records are cut short."""
+    import logging
+    import time
+
+    caplog.set_level(logging.INFO)
+    r = client.post("/api/plan", json=tiny("verbose-crash"))
+    assert r.status_code == 500 and len(r.content) < 2000 and r.json()["detail"].startswith("internal error")
+    job = client.post("/api/plans", json=tiny("verbose-crash")).json()["id"]
+    t0 = time.monotonic()
+    while (view := client.get(f"/api/plans/{job}").json())["status"] != "failed":
+        assert time.monotonic() - t0 < 30
+        time.sleep(0.05)
+    assert len(view["error"]) < 2000
+    assert max(len(rec.getMessage()) for rec in caplog.records) < 5000
+
+
+def test_the_handler_of_an_unexpected_error_logs_a_bounded_traceback(caplog):
+    import logging
+
+    from fastapi import FastAPI
+    from fastapi.testclient import TestClient
+
+    from app.api.errors import install_handlers
+
+    app = FastAPI()
+    install_handlers(app)
+
+    @app.get("/boom")
+    def boom():
+        raise RuntimeError("input: " + "y" * 1_000_000)
+
+    caplog.set_level(logging.ERROR)
+    r = TestClient(app, raise_server_exceptions=False).get("/boom")
+    assert r.status_code == 500 and r.json() == {"detail": "internal error: RuntimeError"}
+    assert caplog.records and max(len(rec.getMessage()) for rec in caplog.records) < 5000
