@@ -1,12 +1,16 @@
-"""The probe set of the hardening issue against a real ``fleetplan serve`` in a subprocess (loopback, a free
-port, a token): an unauthenticated request is a 401; a 200 MB body, declared or streamed, is a 413 and the
-server's memory does not grow; an idle worker killed with SIGKILL does not fail the next ``POST /api/plan``;
-200 concurrent clients each get their job's plan with no 404 and no 5xx.
+"""The probe set of the hardening issue (14) against a real ``fleetplan serve`` in a subprocess (loopback, free
+ports, a token, the scene on): lone surrogates in every text field of every body route on one keep-alive
+connection; a foreign-origin websocket to the scene; a 200 MB body, declared or streamed, and five jobs with huge
+names; an idle worker killed with SIGKILL; hill climbing on 128 agents with a 2 s limit; 200 concurrent clients;
+a 1 x 1 048 576 map (the API's CPU, /api/health meanwhile); a 422's echo; the docs offline; and the server's
+memory under the largest inputs, sent one at a time and 16 at once, and under 8 reads of a large plan.
+``FLEETPLAN_PROBE_LOG=file`` collects the figures (README's reliability section quotes them).
 """
 
 from __future__ import annotations
 
 import asyncio
+import json
 import os
 import re
 import select
@@ -14,6 +18,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -28,6 +33,7 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 MB = 1024 * 1024
 RSS_GROWTH_BOUND = 64 * MB  # what a refused 200 MB body may add to the server's resident memory
 CLIENTS = 200
+SCENE: dict[str, int] = {}
 
 
 def rss(pid: int) -> int:
@@ -44,12 +50,14 @@ def record(line: str) -> None:
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    """``fleetplan serve`` on 127.0.0.1 with a token, 2 workers, no scene; yields (base URL, process)."""
+    """``fleetplan serve`` on 127.0.0.1 with a token, 2 workers and the scene; yields (base URL, process); the
+    scene's port goes to ``SCENE["port"]``."""
     tmp = tmp_path_factory.mktemp("probe")
     env = {
         **os.environ,
         "FLEETPLAN_TOKEN": TOKEN,
-        "FLEETPLAN_VIZ": "false",
+        "FLEETPLAN_VIZ_PORT": "0",
+        "FLEETPLAN_RECORDINGS_DIR": str(tmp / "recordings"),
         "FLEETPLAN_DB_PATH": str(tmp / "s.sqlite3"),
         "FLEETPLAN_WORKERS": "2",
         "FLEETPLAN_QUEUE_SIZE": "64",
@@ -64,9 +72,13 @@ def server(tmp_path_factory):
             line = proc.stdout.readline()
             if not line and proc.poll() is not None:
                 raise AssertionError(f"serve exited with {proc.returncode}")
+            scene = re.search(r"3D scene on http://127\.0\.0\.1:(\d+)", line)
+            if scene:
+                SCENE["port"] = int(scene.group(1))
             m = re.search(r"REST API on (http://127\.0\.0\.1:\d+)/api", line)
             url = m.group(1) if m else None
         assert url, "serve printed no banner"
+        threading.Thread(target=proc.stdout.read, daemon=True).start()  # keep its pipe drained
         t0 = time.monotonic()
         while time.monotonic() - t0 < 300:
             h = httpx.get(f"{url}/api/health").json()
@@ -232,7 +244,7 @@ def test_200_concurrent_clients_lose_no_job(server):
 
 def test_the_servers_memory_stays_bounded_under_the_largest_inputs(server):
     url, proc = server
-    one_row = tiny(map={"rows": ["." * 1_000_000]})  # 1 MB: a 1 x 1e6 map, within max_cells
+    one_row = tiny(map={"rows": ["." * 1_048_576]})  # 1 MiB: a 1 x 1 048 576 map, within max_cells
     too_big = tiny(map={"rows": ["." * 1000] * 4000})  # 4 MB: over max_cells
     nested = b"[" * 100_000 + b"]" * 100_000  # nested too deep for the JSON parser
     peak = rss(proc.pid)
@@ -245,7 +257,324 @@ def test_the_servers_memory_stays_bounded_under_the_largest_inputs(server):
         peak = max(peak, rss(proc.pid))
     assert set(codes) <= {202, 422, 429}, codes
     record(
-        f"largest inputs (1 MB map, 4 MB body over max_cells, 200 kB nesting): {sorted(set(codes))}; "
+        f"largest inputs (1 MiB map, 4 MB body over max_cells, 200 kB nesting): {sorted(set(codes))}; "
         f"server RSS peak {peak / MB:.0f} MiB"
     )
     assert peak < 1024 * MB
+
+
+# ---------------------------------------------------------------------------------------------- issue 14, rows 1-2
+SURROGATE = "\ud800"
+_BASE = {
+    "name": "n",
+    "method": "independent",
+    "map": {"rows": ["......", "......"]},
+    "robots": [{"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5]}],
+}
+
+
+def _with(path: list, value) -> dict:
+    doc = json.loads(json.dumps(_BASE))
+    target = doc
+    for key in path[:-1]:
+        target = target[key]
+    target[path[-1]] = value
+    return doc
+
+
+SURROGATE_BODIES = {
+    "name": _with(["name"], SURROGATE),
+    "method": _with(["method"], SURROGATE),
+    "map.rows[0]": _with(["map", "rows", 0], SURROGATE + "....."),
+    "robots[0].id": _with(["robots", 0, "id"], SURROGATE),
+    "map.path": {**_BASE, "map": {"path": SURROGATE}},
+    "map.heightmap": _with(["map", "heightmap"], SURROGATE),
+    "seed (a string)": _with(["seed"], SURROGATE),
+    "time_limit_s (a string)": _with(["time_limit_s"], SURROGATE),
+    "an unknown key": {**_BASE, SURROGATE: 1},
+    "a robot's unknown key": _with(["robots", 0, SURROGATE], 1),
+    "weights' key": _with(["weights"], {SURROGATE: 1}),
+    "options.objective": _with(["options"], {"objective": SURROGATE}),
+    "robots[0].start[1]": _with(["robots", 0, "start"], [0.5, SURROGATE]),
+    "hidden_obstacles": _with(["hidden_obstacles"], [[SURROGATE, 1]]),
+    "name and id, paired and lone": {**_with(["robots", 0, "id"], "\udfff"), "name": "a\U0001f600" + SURROGATE},
+}
+
+
+def test_lone_surrogates_in_every_text_field_of_every_body_route_on_one_keep_alive_connection(server):
+    """Issue 14 rows 1-2: a lone surrogate (sent as curl sends it, the escape \\ud800) is a 422 naming the field
+    on every body route; nothing is kept (the job list and the saved scenarios answer); the same keep-alive
+    connection carries the next request."""
+    import http.client
+
+    url, _ = server
+    conn = http.client.HTTPConnection("127.0.0.1", _port(url), timeout=30)
+    head = {**AUTH, "content-type": "application/json"}
+
+    def ask(method: str, path: str, body: bytes | None = None) -> tuple[int, bytes]:
+        conn.request(method, path, body=body, headers=head)
+        r = conn.getresponse()
+        return r.status, r.read()
+
+    _, saved = ask("POST", "/api/scenarios", json.dumps(_BASE).encode())
+    sid = json.loads(saved)["id"]
+    routes = [
+        ("POST", "/api/plan"),
+        ("POST", "/api/plans"),
+        ("POST", "/api/scenarios"),
+        ("PUT", f"/api/scenarios/{sid}"),
+    ]
+    codes: dict[int, int] = {}
+    for method, path in routes:
+        for field, doc in SURROGATE_BODIES.items():
+            body = json.dumps(doc).encode()  # ensure_ascii: the surrogate travels as the six bytes \ud800
+            status, answer = ask(method, path, body)
+            codes[status] = codes.get(status, 0) + 1
+            assert status == 422, (method, path, field, status, answer[:200])
+            assert json.loads(answer.decode("utf-8"))["detail"][0]["loc"][0] == "body", (field, answer[:200])
+            assert ask("GET", "/api/health")[0] == 200  # the same connection, at once
+    assert ask("GET", "/api/plans")[0] == 200 and ask("GET", "/api/scenarios")[0] == 200
+    conn.close()
+    n = sum(codes.values())
+    record(f"surrogates: {n} bodies on 4 routes x {len(SURROGATE_BODIES)} fields, one keep-alive connection: {codes}")
+
+
+# ---------------------------------------------------------------------------------------------- row 3
+def test_a_foreign_origin_cannot_open_the_scenes_websocket(server):
+    """Issue 14 row 3: a page of another site (Origin: http://evil.example) cannot drive the scene: its
+    websocket handshake is refused before any GUI message is read; the scene's own page gets in with the token."""
+    import websockets
+
+    port = SCENE["port"]
+
+    async def attempt(origin: str | None, path: str = "/") -> int | str:
+        try:
+            async with websockets.connect(
+                f"ws://127.0.0.1:{port}{path}", origin=origin, subprotocols=["viser-v1.1.1"], open_timeout=20
+            ):
+                return "open"
+        except websockets.exceptions.InvalidStatus as exc:
+            return exc.response.status_code
+
+    own = f"http://127.0.0.1:{port}"
+    got = {
+        "evil": asyncio.run(attempt("http://evil.example")),
+        "evil with the token": asyncio.run(attempt("http://evil.example", f"/?token={TOKEN}")),
+        "own without the token": asyncio.run(attempt(own)),
+        "own with the token": asyncio.run(attempt(own, f"/?token={TOKEN}")),
+    }
+    assert got == {"evil": 403, "evil with the token": 403, "own without the token": 401, "own with the token": "open"}
+    record(f"scene websocket: {got}")
+
+
+# ---------------------------------------------------------------------------------------------- row 5
+def test_five_jobs_with_huge_names_are_refused_and_keep_nothing(server):
+    url, proc = server
+    before = rss(proc.pid)
+    big = [_send_big_body(url, 100 * MB, chunked=False) for _ in range(5)]
+    body = json.dumps(tiny(name="x" * (4 * MB - 500))).encode()
+    near = [
+        httpx.post(f"{url}/api/plans", content=body, headers={**AUTH, "content-type": "application/json"}).status_code
+        for _ in range(5)
+    ]
+    listing = httpx.get(f"{url}/api/plans", headers=AUTH)
+    grown = rss(proc.pid) - before
+    assert big == [413] * 5 and near == [422] * 5 and listing.status_code == 200
+    assert grown < RSS_GROWTH_BOUND, grown
+    record(f"5 jobs named with 100 MB: {big}; with 4 MiB: {near}; server RSS +{grown / MB:.0f} MiB")
+
+
+# ---------------------------------------------------------------------------------------------- row 7
+def test_hill_climbing_on_128_agents_with_a_2_s_limit_keeps_the_plan_found(server):
+    """Issue 14 row 7: the job ends near its limit with a plan (the planner stops by itself, or, killed after
+    the grace, the best plan it had reported is kept), never with a plan thrown away."""
+    from planner import load_movingai_scenario, scenario_to_dict
+
+    url, _ = server
+    root = Path(__file__).resolve().parents[3] / "static_maps" / "movingai"
+    s = load_movingai_scenario(root / "random-32-32-10.map", root / "random-32-32-10-random-1.scen", 128)
+    doc = {**scenario_to_dict(s), "map": {"path": "movingai/random-32-32-10.map"}, "connectivity": s.connectivity}
+    seen = []
+    for seed in range(2):
+        t0 = time.monotonic()
+        body = {**doc, "method": "hill-climbing", "time_limit_s": 2.0, "seed": seed}
+        r = httpx.post(f"{url}/api/plan?diagnostics=true", json=body, headers=AUTH, timeout=60)
+        took = time.monotonic() - t0
+        assert r.status_code == 200, r.text[:300]
+        plan = r.json()
+        kept = bool((plan.get("diagnostics") or {}).get("stopped_after_limit"))
+        assert plan["status"] in ("solved", "timeout") and (plan["status"] == "solved" or not kept)
+        seen.append(f"{plan['status']}{' (kept past the kill)' if kept else ''} in {took:.1f} s")
+    record(f"hill climbing, 128 agents, time_limit_s 2, POST /api/plan: {'; '.join(seen)}")
+
+
+# ---------------------------------------------------------------------------------------------- row 9
+def test_a_1_x_1048576_map_costs_the_api_little_and_health_stays_fast(server):
+    url, proc = server
+    body = json.dumps(tiny(map={"rows": ["." * 1_048_576]})).encode()
+    latencies: list[float] = []
+    done = threading.Event()
+
+    def poll() -> None:
+        with httpx.Client(timeout=60) as c:
+            while not done.is_set():
+                t0 = time.monotonic()
+                c.get(f"{url}/api/health")
+                latencies.append(time.monotonic() - t0)
+                time.sleep(0.05)
+
+    cpu0 = sum(psutil.Process(proc.pid).cpu_times()[:2])
+    poller = threading.Thread(target=poll)
+    poller.start()
+    try:
+        time.sleep(0.2)
+        r = httpx.post(
+            f"{url}/api/plans", content=body, headers={**AUTH, "content-type": "application/json"}, timeout=60
+        )
+        time.sleep(0.2)
+    finally:
+        done.set()
+        poller.join()
+    cpu = sum(psutil.Process(proc.pid).cpu_times()[:2]) - cpu0
+    assert r.status_code in (202, 429), r.text[:200]
+    assert cpu < 3.0, cpu  # was 6.7-14 s before any planning started
+    record(
+        f"1 x 1 048 576 map: {r.status_code}; API-process CPU {cpu:.2f} s; /api/health meanwhile max "
+        f"{max(latencies) * 1e3:.0f} ms ({len(latencies)} polls)"
+    )
+
+
+# ---------------------------------------------------------------------------------------------- rows 10-11
+def test_a_422_echoes_no_megabyte(server):
+    url, _ = server
+    mb = "z" * MB
+    sizes = []
+    for doc in (
+        tiny(seed=mb),
+        tiny(time_limit_s=mb),
+        tiny(robots=[{"id": "a", "start": [0.5, mb], "goal": [5.5, 0.5]}]),
+        {**tiny(), mb: 1},
+    ):
+        r = httpx.post(f"{url}/api/plan", json=doc, headers=AUTH, timeout=60)
+        assert r.status_code == 422 and len(r.content) < 2000, (r.status_code, len(r.content))
+        sizes.append(len(r.content))
+    record(f"1 MB strings in 4 echoed places: 422s of {sizes} bytes")
+
+
+def test_the_docs_need_nothing_but_this_server(server):
+    url, _ = server
+    for page in ("/docs", "/redoc"):
+        html = httpx.get(f"{url}{page}").text
+        assert not re.findall(r"(?:src|href)=\"https?://", html), page
+        assets = re.findall(r"(?:src|href)=\"(/[^\"]+)\"", html)
+        assert assets and all(httpx.get(f"{url}{a}").status_code == 200 for a in assets), assets
+    record("/docs, /redoc: every script and style from this server")
+
+
+# ---------------------------------------------------------------------------------------------- memory
+def test_a_huge_radius_is_a_quick_422_and_costs_no_memory(server):
+    url, proc = server
+    before = rss(proc.pid)
+    t0 = time.monotonic()
+    r = httpx.post(
+        f"{url}/api/plan",
+        json=tiny(robots=[{"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5], "radius": 3000.0}]),
+        headers=AUTH,
+    )
+    took = time.monotonic() - t0
+    assert r.status_code == 422 and "inflated obstacle" in r.text
+    assert took < 2.0 and rss(proc.pid) - before < RSS_GROWTH_BOUND
+    record(f"a robot radius of 3 km on a 3 x 6 map: 422 in {took:.2f} s (was 1.5 GiB and 56 s at 1.5 km)")
+
+
+def _peak_while(pid: int, work) -> tuple[int, object]:
+    peak = [rss(pid)]
+    done = threading.Event()
+
+    def sample() -> None:
+        while not done.is_set():
+            peak[0] = max(peak[0], rss(pid))
+            time.sleep(0.01)
+
+    sampler = threading.Thread(target=sample)
+    sampler.start()
+    try:
+        out = work()
+    finally:
+        done.set()
+        sampler.join()
+    return peak[0], out
+
+
+def test_16_of_the_most_object_heavy_bodies_at_once_stay_under_1_gib(server):
+    """Parsing multiplies a body ~40x: 16 concurrent 4 MiB bodies took the API process to 3.4 GiB. Bodies in
+    flight now share a byte budget (the rest wait, then 429) and a million bad items is a few errors."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    url, proc = server
+    head = {**AUTH, "content-type": "application/json"}
+    rows = 1024
+    bodies = {
+        "nested lists": b'{"map":{"rows":["......"]},"robots":[{"id":"a","start":[0.5,0.5],"goal":[5.5,0.5]}],'
+        b'"weights":{"alpha":[' + b"[0]," * 1_000_000 + b"[0]]}}",
+        "65 536 hidden obstacles": json.dumps(
+            tiny(
+                map={"rows": ["." * rows] * rows},
+                hidden_obstacles=[[c + 0.5, r + 2.5] for r in range(64) for c in range(rows)],
+            )
+        ).encode(),
+        "a million bad rows": json.dumps(tiny(map={"rows": [1] * 1_300_000})).encode(),
+    }
+    figures = []
+    for name, body in bodies.items():
+        assert len(body) <= 4 * MB, (name, len(body))
+
+        def post_16(body: bytes = body) -> list[int]:
+            with ThreadPoolExecutor(16) as pool:
+                return list(
+                    pool.map(
+                        lambda _: httpx.post(f"{url}/api/plans", content=body, headers=head, timeout=120).status_code,
+                        range(16),
+                    )
+                )
+
+        peak, codes = _peak_while(proc.pid, post_16)
+        assert set(codes) <= {202, 422, 429} and peak < 1024 * MB, (name, codes, peak / MB)
+        figures.append(f"{name}: {sorted(set(codes))} peak {peak / MB:.0f} MiB")
+    record("16 concurrent 4 MiB bodies: " + "; ".join(figures))
+
+
+def test_8_reads_of_a_large_plan_at_once_cost_it_once(server):
+    """A 1 x 300 000 corridor's plan has 300 000 samples: 8 concurrent GETs grew the API process by 600 MB and
+    stalled /api/health 9 s; its answer is now written once, a chunk at a time."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    url, proc = server
+    n = 300_000
+    doc = tiny(
+        map={"rows": ["." * n]}, robots=[{"id": "a", "start": [0.5, 0.5], "goal": [n - 0.5, 0.5]}], time_limit_s=60
+    )
+    job = httpx.post(f"{url}/api/plans", json=doc, headers=AUTH, timeout=60).json()["id"]
+    t0 = time.monotonic()
+    while {j["id"]: j["status"] for j in httpx.get(f"{url}/api/plans", headers=AUTH).json()}[job] != "done":
+        assert time.monotonic() - t0 < 120  # (the summaries: the plan itself is first read below)
+        time.sleep(0.5)
+    before = rss(proc.pid)
+
+    def get(_: int) -> tuple[int, int]:
+        r = httpx.get(f"{url}/api/plans/{job}", headers=AUTH, timeout=120)
+        return r.status_code, len(r.content)
+
+    def get_8() -> list[tuple[int, int]]:
+        with ThreadPoolExecutor(8) as pool:
+            return list(pool.map(get, range(8)))
+
+    t0 = time.monotonic()
+    peak, answers = _peak_while(proc.pid, get_8)
+    took = time.monotonic() - t0
+    assert len(set(answers)) == 1 and answers[0][0] == 200
+    assert peak - before < 200 * MB, (peak - before) / MB
+    record(
+        f"8 concurrent GETs of a {n}-sample plan ({answers[0][1] / MB:.1f} MiB): {took:.1f} s, "
+        f"server RSS +{(peak - before) / MB:.0f} MiB"
+    )
