@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ._dstar_core import edge_cost
 from .grid import FREE, NO_HEADING, cuts_corner, jit_cell_centre, jit_padded_cell, neighbour
@@ -445,6 +445,24 @@ def backward_steps(kind, wp, dirs, msteps, goal_cell, goal_steps):
     with moves of ``msteps[d]`` steps and ``goal_steps`` steps from the goal cell's centre to the exact goal."""
     n = kind.size
     dist = np.full(n, INF_STEPS, dtype=np.int64)
+    unit = True
+    for d in dirs:
+        unit &= msteps[d] == 1
+    if unit:  # every move one step: breadth-first, the same distances without a heap
+        queue = np.empty(n, dtype=np.int64)
+        dist[goal_cell] = goal_steps
+        queue[0] = goal_cell
+        head, tail = 0, 1
+        while head < tail:
+            u = queue[head]
+            head += 1
+            for d in dirs:
+                v = _move_allowed(kind, wp, u, d)
+                if v >= 0 and dist[v] == INF_STEPS:
+                    dist[v] = dist[u] + 1
+                    queue[tail] = v
+                    tail += 1
+        return dist
     keys = np.empty(n * 8 + 1, dtype=np.int64)
     subs = np.empty(n * 8 + 1, dtype=np.int64)
     vals = np.empty(n * 8 + 1, dtype=np.int64)
@@ -464,6 +482,14 @@ def backward_steps(kind, wp, dirs, msteps, goal_cell, goal_steps):
                 dist[v] = nd
                 size = _heap_push(keys, subs, vals, size, nd, v, v)
     return dist
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def backward_steps_many(kind, wp, dirs, msteps, goal_cells, goal_steps, out):
+    """``out[i]`` = :func:`backward_steps` to goal ``goal_cells[i]`` (robots of one clearance and speed), one
+    search per robot spread over the cores (rows are independent: the result does not depend on it)."""
+    for i in prange(goal_cells.size):
+        out[i] = backward_steps(kind, wp, dirs, msteps, goal_cells[i], goal_steps[i])
 
 
 @njit(cache=True, nogil=True)

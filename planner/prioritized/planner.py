@@ -7,7 +7,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -160,6 +160,7 @@ class PrioritizedPlanner:
         self._hc: dict[int, npt.NDArray[np.float64]] = {}
         self._terrain = _TerrainCost.of(scenario)
         self.lower_bounds = np.zeros(self.n_robots, dtype=np.int64)
+        self._heuristics(planned)
         for i in planned:
             self.lower_bounds[i] = self._heuristic(i)[self._lattice_robot(i).start_node]
         for i in np.flatnonzero(self.lower_bounds >= core.INF_STEPS):
@@ -210,12 +211,34 @@ class PrioritizedPlanner:
         return vertex_swap_exact(self.scenario, self.margin)
 
     def _heuristic(self, i: int) -> npt.NDArray[np.int64]:
+        """``(ncp + 2,)`` robot ``i``'s exact number of steps to its goal from every padded cell, then from its
+        exact start and its exact goal (the virtual nodes)."""
         if i not in self._h:
-            r = self._lattice_robot(i)
-            h = core.backward_steps(self._kind(r.clearance), self._wp, self._dirs, r.msteps, r.goal_cell, r.goal_steps)
-            h_start = h[r.start_cell] + r.start_steps if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
-            self._h[i] = np.concatenate([h, [h_start, 0]]).astype(np.int64)
+            self._heuristics([i])
         return self._h[i]
+
+    def _heuristics(self, robots: Iterable[int]) -> None:
+        """Compute the missing heuristics of ``robots`` (see :meth:`_heuristic`): one parallel call per
+        clearance and speed (1000 robots' searches were 4 s on one core, one by one)."""
+        groups: dict[tuple[float, bytes], list[int]] = {}
+        for i in robots:
+            if i not in self._h:
+                r = self._lattice_robot(i)
+                groups.setdefault((r.clearance, r.msteps.tobytes()), []).append(i)
+        ncp = self._ncp
+        for members in groups.values():
+            rs = [self._lattice_robot(i) for i in members]
+            block = np.empty((len(rs), ncp + 2), dtype=np.int64)
+            core.backward_steps_many(
+                self._kind(rs[0].clearance), self._wp, self._dirs, rs[0].msteps,
+                np.array([r.goal_cell for r in rs], dtype=np.int64),
+                np.array([r.goal_steps for r in rs], dtype=np.int64), block[:, :ncp],
+            )  # fmt: skip
+            for k, (i, r) in enumerate(zip(members, rs, strict=True)):
+                h = block[k]
+                h[ncp] = h[r.start_cell] + r.start_steps if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
+                h[ncp + 1] = 0
+                self._h[i] = h
 
     def _cost_to_go(self, i: int) -> npt.NDArray[np.float64]:
         """``(ncp + 2,)`` robot ``i``'s admissible cost-to-go (s) of the terrain-weighted search."""

@@ -341,3 +341,40 @@ def test_reserving_trajectories_in_bulk_files_what_one_by_one_does():
         assert table(bulk) == table(single)
         assert np.array_equal(bulk.ent_robot[: bulk.n_ent], single.ent_robot[: single.n_ent])
         assert np.array_equal(bulk.ent_next[: bulk.n_ent], single.ent_next[: single.n_ent])
+
+
+@pytest.mark.parametrize("connectivity", [4, 8])
+@pytest.mark.parametrize("unit", [True, False])
+def test_backward_steps_equal_scipy_dijkstra_on_the_move_graph(connectivity, unit):
+    """The heuristic's two searches (breadth-first when every move is one step, else a heap), one robot at a
+    time and batched over the cores, against scipy's Dijkstra on the same moves."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from planner.grid import BLOCKED, FREE, OUTSIDE, directions
+
+    rng = np.random.default_rng(connectivity + 10 * unit)
+    h, w = 14, 17
+    wp = w + 2
+    kind = np.full((h + 2) * wp, OUTSIDE, dtype=np.uint8)
+    inner = (rng.random((h, w)) < 0.25).astype(np.uint8)
+    kind.reshape(h + 2, wp)[1:-1, 1:-1] = np.where(inner == 1, BLOCKED, FREE)
+    dirs = directions(connectivity)
+    msteps = np.ones(8, dtype=np.int64) if unit else np.array([2, 3, 2, 3, 2, 3, 2, 3], dtype=np.int64)
+    rows, cols, vals = [], [], []
+    for u in np.flatnonzero(kind == FREE):
+        for d in dirs:
+            v = core._move_allowed(kind, wp, u, d)
+            if v >= 0:
+                rows.append(u), cols.append(v), vals.append(msteps[d])
+    graph = coo_matrix((vals, (rows, cols)), shape=(kind.size, kind.size)).tocsr()
+    goals = rng.choice(np.flatnonzero(kind == FREE), size=5, replace=False).astype(np.int64)
+    extra = np.array([0, 1, 0, 2, 0], dtype=np.int64)
+    batch = np.empty((goals.size, kind.size), dtype=np.int64)
+    core.backward_steps_many(kind, wp, dirs, msteps, goals, extra, batch)
+    for k, (g, e) in enumerate(zip(goals, extra, strict=True)):
+        ref = dijkstra(graph, indices=int(g)) + e
+        one = core.backward_steps(kind, wp, dirs, msteps, int(g), int(e))
+        reach = np.isfinite(ref)
+        assert (one[reach] == ref[reach]).all() and (one[~reach] == core.INF_STEPS).all()
+        assert (batch[k] == one).all()
