@@ -228,7 +228,7 @@ def _add_edge(a, b, hnb, eto, enext, cnt):
 def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
     """Successor configuration of node H under the constraints of low-level node L: the best (least
     edge cost + h) of ``pibt_num`` randomised PIBT runs, written to ``best``. False when every run failed."""
-    nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt = gr
+    nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt, scat = gr
     qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark = ws
     N = goals.size
     base = H * N
@@ -257,7 +257,7 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
             qto[a] = w
             ln = lpar[ln]
         if ok:
-            code = _configure(order, mode, flg_swap, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now,
+            code = _configure(order, mode, flg_swap, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now,
                               occ_next, touched, nt, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy,
                               rad, woff, margin, mark)  # fmt: skip
             ok = code == 0
@@ -431,14 +431,14 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
 def pibt_step(q, order, gr, ws, rng):
     """One step of PIBT alone (no search) from configuration ``q`` in agent ``order``; the next
     configuration is left in ``ws[1]``. False when PIBT fails or its result is not collision-free."""
-    nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt = gr
+    nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt, scat = gr
     qf, qto, _, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark = ws
     N = q.size
     for i in range(N):
         qf[i] = q[i]
         occ_now[q[i]] = i
     qto[:] = NIL
-    code = _configure(order, mode, flg_swap, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, occ_next,
+    code = _configure(order, mode, flg_swap, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, occ_next,
                       touched, 0, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff,
                       margin, mark)  # fmt: skip
     for i in range(N):

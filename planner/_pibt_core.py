@@ -29,7 +29,7 @@ def _rand(rng):
 
 
 # ---------------------------------------------------------------------------------------------- PIBT
-# gr = (nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt): the problem
+# gr = (nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt, scat): the problem
 # ws = (qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark)
 # The hot functions take these arrays one by one: unpacking a tuple in every call costs more than the work.
 BMAX = 16  # unassigned robots one disc move may have to push away
@@ -120,7 +120,7 @@ def _weighted_candidates(i, v, base, m, nbr, deg, wt, cand, keys, rng):
 
 @njit(cache=True, inline="always")
 def _init_agent(
-    i, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng, flg_swap
+    i, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng, flg_swap
 ):
     """Agent i's candidate next vertices: the neighbours it may enter and its own, nearest to its goal first
     (ties at random); reversed when a swap must be emulated. Weighted (``wt``, see :func:`step_cost`): a move's
@@ -133,11 +133,12 @@ def _init_agent(
     if wt is not None:  # a compile-time branch: None compiles the time search alone
         n = _weighted_candidates(i, v, base, m, nbr, deg, wt, cand, keys, rng)
     else:
+        guide = scat[i, v] if scat.shape[0] > 0 else -1  # SUO's guide move (planner._suo_core) goes first
         for k in range(deg[v]):
             if (m >> k) & 1:
                 u = nbr[v, k]
                 cand[base + n] = u
-                keys[n] = dist[i, u] + _rand(rng)
+                keys[n] = -1.0 if k == guide else dist[i, u] + _rand(rng)
                 n += 1
         cand[base + n] = v
         keys[n] = dist[i, v] + _rand(rng)
@@ -182,8 +183,8 @@ def _reserve(u, i, occ_next, touched, nt):
 
 
 @njit(cache=True, nogil=True)
-def _pibt_mapf(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt, cand, ncand,
-               kidx, swp, stack, keys, rng, flg_swap):  # fmt: skip
+def _pibt_mapf(order, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt, cand,
+               ncand, kidx, swp, stack, keys, rng, flg_swap):  # fmt: skip
     """PIBT (priority inheritance with backtracking) under vertex and swap conflicts for every agent not yet in
     ``qto``, in ``order``, without recursion (an explicit stack). Returns (success, number of touched vertices).
     One function for the whole loop: a call per agent with this many arrays would cost more than its work."""
@@ -192,8 +193,8 @@ def _pibt_mapf(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now,
         i0 = order[k0]
         if qto[i0] != NIL:
             continue
-        _init_agent(i0, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng,
-                    flg_swap)  # fmt: skip
+        _init_agent(i0, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp,
+                    keys, rng, flg_swap)  # fmt: skip
         sp = 1
         stack[0] = i0
         ret = -1  # result of the agent just popped: -1 none, 0 failed, 1 succeeded
@@ -217,8 +218,8 @@ def _pibt_mapf(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now,
                     nt = _reserve(u, i, occ_next, touched, nt)
                     qto[i] = u
                     if j != NIL and u != qf[i] and qto[j] == NIL:
-                        _init_agent(j, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx,
-                                    swp, keys, rng, flg_swap)  # fmt: skip
+                        _init_agent(j, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, cand, ncand,
+                                    kidx, swp, keys, rng, flg_swap)  # fmt: skip
                         stack[sp] = j
                         sp += 1
                         pushed = True
@@ -283,8 +284,8 @@ def _disc_check(i, u, qf, qto, occ_now, blk, vx, vy, rad, woff, margin):
 
 
 @njit(cache=True, nogil=True)
-def _pibt_disc(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack, keys,
-               rng, blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, trail, mark):  # fmt: skip
+def _pibt_disc(order, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack,
+               keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, trail, mark):  # fmt: skip
     """PIBT for disc robots (every agent not yet in ``qto``, in ``order``): a move is checked against every
     assigned robot's move by exact geometry, and every unassigned robot that could not stay put beside it
     inherits the priority, in turn. A move may push several robots, so a candidate whose pushed robots cannot
@@ -297,8 +298,8 @@ def _pibt_disc(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now,
         i0 = order[k0]
         if qto[i0] != NIL:
             continue
-        _init_agent(i0, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys, rng,
-                    flg_swap)  # fmt: skip
+        _init_agent(i0, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp,
+                    keys, rng, flg_swap)  # fmt: skip
         sp = 1
         stack[0] = i0
         ret = -1
@@ -339,8 +340,8 @@ def _pibt_disc(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now,
                 if qto[j] != NIL:  # planned meanwhile, against this move
                     bcur[i] += 1
                     continue
-                _init_agent(j, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, keys,
-                            rng, flg_swap)  # fmt: skip
+                _init_agent(j, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx,
+                            swp, keys, rng, flg_swap)  # fmt: skip
                 stack[sp] = j
                 sp += 1
                 pushed = True
@@ -383,17 +384,19 @@ def _valid(mode, qf, qto, occ_now, occ_next, vx, vy, rad, woff, margin):
 
 
 @njit(cache=True, nogil=True)
-def _configure(order, mode, flg_swap, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt,
-               cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, mark):  # fmt: skip
+def _configure(order, mode, flg_swap, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, occ_next,
+               touched, nt, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin,
+               mark):  # fmt: skip
     """PIBT for every agent not yet in ``qto``, in ``order``, then the independent check; occ_next is cleared.
     Returns 0 when qto is a collision-free successor of qf, 1 when PIBT failed, 2 when its result was not
     collision-free (a bug the check caught)."""
     if mode == 0:
-        ok, nt = _pibt_mapf(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, occ_next, touched, nt,
-                            cand, ncand, kidx, swp, stack, keys, rng, flg_swap)  # fmt: skip
+        ok, nt = _pibt_mapf(order, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, occ_next,
+                            touched, nt, cand, ncand, kidx, swp, stack, keys, rng, flg_swap)  # fmt: skip
     else:
-        ok = _pibt_disc(order, nbr, deg, dist, wt, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack,
-                        keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, touched, mark)  # fmt: skip
+        ok = _pibt_disc(order, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx,
+                        swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, touched,
+                        mark)  # fmt: skip
     code = 1
     if ok:
         code = 0 if _valid(mode, qf, qto, occ_now, occ_next, vx, vy, rad, woff, margin) else 2

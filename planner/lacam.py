@@ -41,6 +41,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _lacam_core as core
+from . import _suo_core as suo_core
 from ._pibt_core import BMAX
 from ._spacetime_core import _too_close
 from .base import SolveContext
@@ -64,6 +65,19 @@ PIBT_NUM = 1  # PIBT runs per successor (LaCAM3 uses 10 threads; measured: one i
 P_RESTART = 0.001  # chance to restart from the initial configuration on a rediscovery (LaCAM3: RANDOM_INSERT_PROB1)
 P_RANDOM = 0.01  # after a solution: chance to continue from a random stack entry (LaCAM3: RANDOM_INSERT_PROB2)
 _INITIAL_NODES = 1024
+#: SUO guide paths (planner._suo_core): at most this many steps longer than the shortest (LaCAM3's
+#: SCATTER_MARGIN), rounds over all agents, A* expansions per guide, and the (vertex, step) states above which
+#: the collision table would cost too much memory (then no guides)
+SUO_MARGIN = 10
+SUO_ROUNDS = 2
+SUO_EXPANSIONS = 50_000
+SUO_MAX_STATES = 40_000_000
+#: a collision's weight in steps (0: fewest collisions first, as LaCAM3). Measured on warehouse-20-40-10-2-1
+#: with 1000 agents (CPU s of SUO, first solution's SOC; 292317 without guides): fewest first, one round
+#: 4.4 s, 210378; weight 2, one round 2.0 s, 210711; two rounds 2.9 s, 202580
+SUO_WEIGHT = 2
+SUO_SHARE = 0.25  # of the time to the deadline, at most (checked between chunks of agents)
+_SUO_CHUNK = 64
 _UNREACHABLE = 1 << 60  # weighted cost-to-go of a vertex that cannot reach the goal (far above any sum)
 
 
@@ -122,6 +136,8 @@ class LaCAM:
         pibt_num: PIBT runs per successor, the best (least cost + heuristic) kept.
         memory_bytes: bound of the explored-configuration table.
         swap: LaCAM3's swap emulation in PIBT (in disc mode the pulled robot's move is checked like any other).
+        suo: MAPF mode without terrain costs: PIBT follows LaCAM3's space-utilisation guide paths
+            (:mod:`planner._suo_core`, computed once, at the first :meth:`run`).
     """
 
     def __init__(
@@ -132,6 +148,7 @@ class LaCAM:
         pibt_num: int = PIBT_NUM,
         memory_bytes: int = MEMORY_BYTES,
         swap: bool = True,
+        suo: bool = True,
     ) -> None:
         if collision_model not in (None, MAPF, DISC):
             raise ValueError(f"collision_model must be {MAPF!r} or {DISC!r}, got {collision_model!r}")
@@ -152,6 +169,11 @@ class LaCAM:
         self.start_distance = self.dist[np.arange(self.n), self.starts]
         self.cost_unit = 1.0  # seconds per unit of g on terrain (time search: g counts agent-steps)
         self.wt = self._terrain_costs()
+        self.suo = bool(suo) and self.mode == MAPF and self.wt is None
+        self.scat = np.zeros((0, 0), dtype=np.int8)  # SUO's guide move per agent and vertex (none yet)
+        self.suo_stats: dict[str, Any] = {}
+        #: SUO's guide paths: (N, T) vertex at every step, and each guide's number of steps
+        self.guide_paths: tuple[npt.NDArray[np.int32], npt.NDArray[np.int64]] | None = None
 
     @property
     def _cost_bytes(self) -> int:
@@ -393,6 +415,8 @@ class LaCAM:
             "rq": np.empty(hcap, np.int32),
             "inq": np.zeros(hcap, np.uint8),
         }
+        if self.suo and not self.suo_stats:
+            self._guides(seed, t0 + SUO_SHARE * max(deadline - t0, 0.0))
         ws = self._workspace()
         gr = self._problem()
         cnt = np.zeros(core.N_COUNTERS, np.int64)
@@ -453,6 +477,7 @@ class LaCAM:
             "table_bytes": int(sum(a.nbytes for a in tree.values())),
             "distance_table_bytes": int(self.dist.nbytes + self._cost_bytes),
             "refinement_stopped": "another portfolio member had a plan" if stopped else None,
+            "suo": self.suo_stats or None,
         }
         return Outcome(
             configs,
@@ -464,6 +489,56 @@ class LaCAM:
             int(tree["hg"][goal]) if goal >= 0 else None,
             stats,
         )
+
+    def _guides(self, seed: int, until: float) -> None:
+        """Compute SUO's guide paths (see :mod:`planner._suo_core`) into :attr:`scat`, rounds until ``until``
+        (``time.monotonic()``), ``SUO_ROUNDS`` or no collision left."""
+        t0 = time.monotonic()
+        N, V = self.n, self.n_vertices
+        T = int(self.start_distance.max()) + SUO_MARGIN + 1
+        if V * T > SUO_MAX_STATES or N > suo_core.MAX_AGENTS:
+            self.suo_stats = {"skipped": f"{N} agents, {V} vertices x {T} steps: above SUO's bounds"}
+            return
+        ct = np.zeros(V * T, dtype=np.int32)
+        paths = np.zeros((N, T), dtype=np.int32)
+        plen = np.zeros(N, dtype=np.int64)
+        xs = _rng(seed + 0x5C)
+        for i in range(N):
+            m_of = self.emask[self.group[i]]
+            plen[i] = suo_core.shortest_path(self.starts[i], self.nbr, self.deg, m_of, self.dist[i], xs, paths[i])
+        rest = np.full(V, T, dtype=np.int64)  # the step from which an agent rests at this vertex, its goal
+        suo_core.mark_all(ct, T, paths, plen, self.goals, rest)
+        cap = SUO_EXPANSIONS * (self.nbr.shape[1] + 1) + 1
+        work = (
+            np.empty(cap, np.int32), np.empty(cap, np.int64), np.empty(cap, np.int32), np.empty(cap, np.int64),
+            np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(T, np.int32),
+        )  # fmt: skip
+        stamp = np.zeros(V * T, dtype=np.int32)
+        gen = np.int32(1)
+        order_rng = np.random.default_rng(seed)
+        history = []
+        late = False
+        for _ in range(SUO_ROUNDS):
+            order = order_rng.permutation(N).astype(np.int64)
+            total = 0
+            for c0 in range(0, N, _SUO_CHUNK):  # the deadline is checked between chunks of agents
+                part, gen = suo_core.suo_round(
+                    order[c0 : c0 + _SUO_CHUNK], self.nbr, self.deg, self.emask, self.group, self.dist, self.starts,
+                    self.goals, SUO_MARGIN, SUO_WEIGHT, ct, rest, T, paths, plen, SUO_EXPANSIONS, work, stamp, gen,
+                )  # fmt: skip
+                total += int(part)
+                if time.monotonic() >= until:
+                    late = True
+                    break
+            if late:
+                break
+            history.append(total)
+            if total == 0 or (len(history) > 1 and history[-1] >= history[-2]):
+                break
+        self.scat = np.full((N, V), suo_core.NO_GUIDE, dtype=np.int8)
+        suo_core.guidance(self.nbr, self.deg, paths, plen, self.scat)
+        self.guide_paths = (paths, plen)
+        self.suo_stats = {"collisions": history, "seconds": round(time.monotonic() - t0, 3), "cut_short": late}
 
     def _workspace(self) -> tuple[np.ndarray, ...]:
         N, V = self.n, self.n_vertices
@@ -490,7 +565,7 @@ class LaCAM:
     def _problem(self) -> tuple:
         return (
             self.nbr, self.deg, self.dist, self.goals, self.emask, self.group, self.vx, self.vy, self.rad,
-            self.woff, float(self.margin), 0 if self.mode == MAPF else 1, self.swap, self.wt,
+            self.woff, float(self.margin), 0 if self.mode == MAPF else 1, self.swap, self.wt, self.scat,
         )  # fmt: skip
 
     def pibt_rollout(self, steps: int, *, seed: int = 0) -> tuple[npt.NDArray[np.int32], bool]:

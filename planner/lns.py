@@ -56,7 +56,7 @@ log = logging.getLogger(__name__)
 
 METHOD = "lns"
 PRIORITIZED = "prioritized"
-HEURISTICS = ("random", "agent", "intersection")
+HEURISTICS = ("random", "agent", "intersection", "goal")
 REPAIR_HEURISTICS = ("collision", "random-colliding")
 DEFAULT_NEIGHBORHOOD = 8
 DEFAULT_INITIAL_SHARE = 0.5
@@ -73,6 +73,7 @@ _MIN_WEIGHT = 1e-3
 #: agents. Cut off, the neighbourhood is rejected like any other that does not improve (docs/lns.md).
 _SIPP_EXPANSIONS = 20_000
 _EPS = 1e-9
+_GOAL_CANDIDATES = 32  # goal-based: the most delayed robots searched for one whose goal is passed late
 
 
 # ---------------------------------------------------------------------------------------------- storage
@@ -272,6 +273,7 @@ class LNSSearch:
         self.stats = _Stats()
         self._visits: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]] | None = None
         self._tabu: list[int] = []
+        self._goal_tabu: list[int] = []
         self._intersections: npt.NDArray[np.int64] | None = None
         self.first_solution_s: float | None = None
         #: soft searches tried in turn: (expansion limit, penalty per collision; 0: fewest collisions first)
@@ -401,6 +403,44 @@ class LNSSearch:
         o, K = int(self.store.toff[a]), int(self.store.tK[a])
         return self._fill([a], self._robots_at(self.store.cells[o : o + K + 1]))
 
+    def _late_passers(self, a: int) -> npt.NDArray[np.int64]:
+        """The robots that drive over robot ``a``'s goal cell at or after ``a``'s earliest arrival, latest
+        pass first: while they keep their trajectories, ``a`` cannot finish before the last of them."""
+        g = int(self.p._lattice_robot(a).goal_cell)
+        ptr, rob = self._visit_index()
+        lb, st = int(self.p.lower_bounds[a]), self.store
+        found, last = [], []
+        for j in rob[ptr[g] : ptr[g + 1]]:
+            j = int(j)
+            if j == a or not self.allowed[j]:
+                continue
+            o, K = int(st.toff[j]), int(st.tK[j])
+            at = np.flatnonzero(st.cells[o + min(lb, K + 1) : o + K + 1] == g)
+            if at.size:
+                found.append(j)
+                last.append(int(at[-1]))
+        order = np.argsort(-np.asarray(last, dtype=np.int64), kind="stable")
+        return np.asarray(found, dtype=np.int64)[order]
+
+    def _goal_based(self) -> tuple[list[int], int | None]:
+        """Goal-based (a variant of agent-based for the goal-holding delays): the most delayed robot that
+        others pass at its goal after it could have arrived, with those robots, then robots on its path.
+        Returns the neighbourhood and the robot to replan first (it takes its goal early; the others go
+        around or wait). Without such a robot: agent-based."""
+        delays = self.store.tK - self.p.lower_bounds
+        by_delay = np.argsort(-delays, kind="stable")
+        tabu = np.asarray(self._goal_tabu, dtype=np.int64)
+        ok = (delays[by_delay] > 0) & ~np.isin(by_delay, tabu) & self.allowed[by_delay]
+        for a in by_delay[ok][:_GOAL_CANDIDATES]:
+            a = int(a)
+            passers = self._late_passers(a)
+            if passers.size:
+                self._goal_tabu = ([*self._goal_tabu, a])[-min(_TABU, max(1, self.n // 2)) :]
+                chosen = [a, *(int(j) for j in passers[: self.size - 1])]
+                return self._fill(chosen, self._robots_at(self._cells(a))), a
+        self._goal_tabu = []
+        return self._agent_based(), None
+
     def _intersection_cells(self) -> npt.NDArray[np.int64]:
         cells = self._intersections
         if cells is None:
@@ -435,14 +475,18 @@ class LNSSearch:
             frontier = nxt
         return self._fill(chosen, [])
 
-    def _neighborhood(self, heuristic: str) -> npt.NDArray[np.int64]:
+    def _neighborhood(self, heuristic: str) -> tuple[npt.NDArray[np.int64], int | None]:
+        """The robots to replan and the one to replan first (None: all in a random order)."""
+        first = None
         if heuristic == "agent":
             chosen = self._agent_based()
         elif heuristic == "intersection":
             chosen = self._intersection_based()
+        elif heuristic == "goal":
+            chosen, first = self._goal_based()
         else:
             chosen = self._fill([], [])
-        return np.array(sorted(chosen), dtype=np.int64)
+        return np.array(sorted(chosen), dtype=np.int64), first
 
     def _pick(self, weights: dict[str, float]) -> str:
         names = list(weights)
@@ -458,8 +502,9 @@ class LNSSearch:
         o, K = int(self.store.toff[i]), int(self.store.tK[i])
         return self.store.cells[o : o + K + 1]
 
-    def _replan(self, nbhd: npt.NDArray[np.int64], old_value: float) -> bool:
-        """Replan ``nbhd`` against the others; keep the new paths if the objective improves."""
+    def _replan(self, nbhd: npt.NDArray[np.int64], old_value: float, first: int | None = None) -> bool:
+        """Replan ``nbhd`` against the others (``first`` first, the rest in a random order); keep the new
+        paths if the objective improves."""
         old = [self.paths[i] for i in nbhd]
         visits = self._visits
         sipp = self.sipp
@@ -470,6 +515,8 @@ class LNSSearch:
             self.hard.build(self.store, self._others(nbhd))
         replanned = []
         order = self.rng.permutation(nbhd)
+        if first is not None:
+            order = np.concatenate([[first], order[order != first]])
         lb = self.p.lower_bounds
         soc = self.objective is Objective.SOC
         budget = int(self.store.tK[nbhd].sum()) - 1
@@ -522,8 +569,8 @@ class LNSSearch:
             if self.ctx.expired() or not (self.store.tK - self.p.lower_bounds).any():
                 break  # time is up, or every robot arrives as early as it could alone: optimal
             h = self._pick(self.weights)
-            nbhd = self._neighborhood(h)
-            accepted = self._replan(nbhd, best)
+            nbhd, first = self._neighborhood(h)
+            accepted = self._replan(nbhd, best, first)
             done += 1
             self.stats.iterations += 1
             self.stats.uses[h] = self.stats.uses.get(h, 0) + 1

@@ -187,3 +187,56 @@ def test_in_a_portfolio_lacam_stops_refining_once_a_rival_has_a_plan():
     assert rival.diagnostics["cost"] == rival.diagnostics["first_cost"]
     alone = lacam_solve(s, time_limit_s=1.0, seed=0, context=SolveContext(rival_solved=lambda: False).start(1.0))
     assert alone.solved and alone.diagnostics["refinement_stopped"] is None
+
+
+# Two equal routes round a wall: b drives the top row to its goal at the top right; a, from the middle of the
+# left end to the middle of the right end, would pass b's goal after b rests there if it took the top route.
+TWO_ROUTES = ["@@@@@@@@@@@@@", "@...........@", "@.@@@@@@@@@.@", "@...........@", "@@@@@@@@@@@@@"]
+
+
+def test_suo_guides_avoid_a_goal_that_another_robot_rests_on():
+    s = scenario(TWO_ROUTES, [("a", (1, 2), (11, 2)), ("b", (1, 1), (11, 1))], connectivity=4, safety_margin=0.0)
+    for seed in range(8):  # the shortest paths' ties are drawn at random: some seeds start on the top route
+        lc = LaCAM(s)
+        lc._guides(seed, math.inf)
+        paths, plen = lc.guide_paths
+        assert lc.suo_stats["collisions"][-1] == 0
+        a = paths[0, : plen[0] + 1]
+        assert int(lc.goals[1]) not in a.tolist()
+        assert plen[0] == lc.start_distance[0]  # the other route is as short
+        # the guidance leads PIBT along a's guide: every move it names is the guide's next vertex
+        for t in range(plen[0]):
+            k = lc.scat[0, a[t]]
+            assert k >= 0 and lc.nbr[a[t], k] == a[t + 1]
+
+
+def test_suo_guides_are_walks_within_the_margin_and_cut_collisions():
+    from planner.lacam import SUO_MARGIN
+
+    s = load_movingai_scenario(
+        "static_maps/movingai/room-32-32-4.map", "static_maps/movingai/room-32-32-4-random-1.scen", 128
+    )
+    lc = LaCAM(s)
+    lc._guides(0, math.inf)
+    paths, plen = lc.guide_paths
+    hist = lc.suo_stats["collisions"]
+    assert len(hist) >= 1 and hist == sorted(hist, reverse=True)
+    for i in range(lc.n):
+        p = paths[i, : plen[i] + 1]
+        assert p[0] == lc.starts[i] and p[-1] == lc.goals[i]
+        assert lc.start_distance[i] <= plen[i] <= lc.start_distance[i] + SUO_MARGIN
+        m = lc.emask[lc.group[i]]
+        for u, v in zip(p[:-1], p[1:], strict=True):
+            if u != v:
+                k = int(np.flatnonzero(lc.nbr[u, : lc.deg[u]] == v)[0])
+                assert (int(m[u]) >> k) & 1
+    # and the plan LaCAM finds with them is a valid one
+    plan = solve(s, method="lacam", time_limit_s=10.0, seed=0)
+    assert plan.status is Status.SOLVED and plan.diagnostics["suo"]["collisions"] == hist
+
+
+def test_without_suo_there_is_no_guidance():
+    s = scenario(TWO_ROUTES, [("a", (1, 2), (11, 2)), ("b", (1, 1), (11, 1))], connectivity=4, safety_margin=0.0)
+    lc = LaCAM(s, suo=False)
+    out = lc.run(time.monotonic() + 5, seed=0)
+    assert out.configs is not None and lc.scat.size == 0 and out.stats["suo"] is None
