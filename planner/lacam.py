@@ -136,8 +136,9 @@ class LaCAM:
         pibt_num: PIBT runs per successor, the best (least cost + heuristic) kept.
         memory_bytes: bound of the explored-configuration table.
         swap: LaCAM3's swap emulation in PIBT (in disc mode the pulled robot's move is checked like any other).
-        suo: MAPF mode without terrain costs: PIBT follows LaCAM3's space-utilisation guide paths
-            (:mod:`planner._suo_core`, computed once, at the first :meth:`run`).
+        suo: without terrain costs, PIBT tries LaCAM3's space-utilisation guide moves first
+            (:mod:`planner._suo_core`, computed once, at the first :meth:`run`). In disc mode too: the guides'
+            collisions are the graph's (vertex, swap), a preference only; PIBT's disc checks decide.
     """
 
     def __init__(
@@ -169,7 +170,7 @@ class LaCAM:
         self.start_distance = self.dist[np.arange(self.n), self.starts]
         self.cost_unit = 1.0  # seconds per unit of g on terrain (time search: g counts agent-steps)
         self.wt = self._terrain_costs()
-        self.suo = bool(suo) and self.mode == MAPF and self.wt is None
+        self.suo = bool(suo) and self.wt is None
         self.scat = np.zeros((0, 0), dtype=np.int8)  # SUO's guide move per agent and vertex (none yet)
         self.suo_stats: dict[str, Any] = {}
         #: SUO's guide paths: (N, T) vertex at every step, and each guide's number of steps
