@@ -107,6 +107,21 @@ def visits(at_all, toff, tK, n_robots, n_cells):
     return ptr, out
 
 
+@njit(cache=True, nogil=True)
+def late_passes(at_all, toff, tK, owner, lb):
+    """``last[a]``: the last step at which another robot is in robot a's goal cell at or after a's earliest
+    arrival ``lb[a]`` (-1: nobody passes it then). ``owner[c]``: the robot whose goal cell c is (-1: none)."""
+    n = toff.size
+    last = np.full(n, -1, dtype=np.int64)
+    for j in range(n):
+        o = toff[j]
+        for t in range(tK[j] + 1):
+            a = owner[at_all[o + t]]
+            if a >= 0 and a != j and t >= lb[a] and t > last[a]:
+                last[a] = t
+    return last
+
+
 # ---------------------------------------------------------------------------------------------- counting
 @njit(cache=True, nogil=True)
 def piece_hits(mode, x0, y0, x1, y1, k, ri, skip, A, P, rec, n_rec):

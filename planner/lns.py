@@ -274,6 +274,8 @@ class LNSSearch:
         self._visits: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]] | None = None
         self._tabu: list[int] = []
         self._goal_tabu: list[int] = []
+        self._owner: npt.NDArray[np.int64] | None = None
+        self._last_pass: npt.NDArray[np.int64] | None = None  # lcore.late_passes of the current store
         self._intersections: npt.NDArray[np.int64] | None = None
         self.first_solution_s: float | None = None
         #: soft searches tried in turn: (expansion limit, penalty per collision; 0: fewest collisions first)
@@ -290,6 +292,7 @@ class LNSSearch:
         self.store.set(i, pos, at)
         self.lengths[i] = path.length
         self._visits = None
+        self._last_pass = None
 
     def load(self, paths: list[LatticePath]) -> None:
         """Start from these (collision-free) trajectories."""
@@ -430,16 +433,29 @@ class LNSSearch:
         delays = self.store.tK - self.p.lower_bounds
         by_delay = np.argsort(-delays, kind="stable")
         tabu = np.asarray(self._goal_tabu, dtype=np.int64)
-        ok = (delays[by_delay] > 0) & ~np.isin(by_delay, tabu) & self.allowed[by_delay]
+        st = self.store
+        if self._last_pass is None:
+            self._last_pass = lcore.late_passes(st.cells, st.toff, st.tK, self._goal_owner(), self.p.lower_bounds)
+        d = delays[by_delay]
+        ok = (d > 0) & (self._last_pass[by_delay] >= 0) & ~np.isin(by_delay, tabu) & self.allowed[by_delay]
         for a in by_delay[ok][:_GOAL_CANDIDATES]:
             a = int(a)
             passers = self._late_passers(a)
-            if passers.size:
+            if passers.size:  # (a passer that may not be replanned does not count)
                 self._goal_tabu = ([*self._goal_tabu, a])[-min(_TABU, max(1, self.n // 2)) :]
                 chosen = [a, *(int(j) for j in passers[: self.size - 1])]
                 return self._fill(chosen, self._robots_at(self._cells(a))), a
         self._goal_tabu = []
         return self._agent_based(), None
+
+    def _goal_owner(self) -> npt.NDArray[np.int64]:
+        """``(ncp,)`` the robot whose goal cell each padded cell is (-1: none)."""
+        if self._owner is None:
+            owner = np.full(self.p._ncp, -1, dtype=np.int64)
+            for i in range(self.n):
+                owner[self.p._lattice_robot(i).goal_cell] = i
+            self._owner = owner
+        return self._owner
 
     def _intersection_cells(self) -> npt.NDArray[np.int64]:
         cells = self._intersections
@@ -506,7 +522,7 @@ class LNSSearch:
         """Replan ``nbhd`` against the others (``first`` first, the rest in a random order); keep the new
         paths if the objective improves."""
         old = [self.paths[i] for i in nbhd]
-        visits = self._visits
+        visits = (self._visits, self._last_pass)
         sipp = self.sipp
         if sipp is not None:
             for i in nbhd:
@@ -554,7 +570,7 @@ class LNSSearch:
         for i, path in zip(nbhd, old, strict=True):
             if self.paths[int(i)] is not path:
                 self._set(int(i), path)
-        self._visits = visits
+        self._visits, self._last_pass = visits
 
     def refine(self) -> None:
         """Improve the current (collision-free) trajectories until the deadline or ``max_iterations``."""
@@ -653,7 +669,7 @@ class LNSSearch:
             h = self._pick(self.repair_weights)
             nbhd = self._repair_neighborhood(h, graph)
             old = [self.paths[int(i)] for i in nbhd]
-            visits = self._visits
+            visits = (self._visits, self._last_pass)
             self.soft.build(self.store, self._others(nbhd))
             # Perturbation: sometimes one robot leaves its start late. Best responses alone can cycle when
             # two robots must give way to each other (one waits while the other dodges).
@@ -696,6 +712,12 @@ class LNSSearch:
 
 
 # ---------------------------------------------------------------------------------------------- plans
+def warm_up() -> None:
+    """Load the goal-based neighbourhood's kernel (:func:`planner._lns_core.late_passes`) on a tiny input."""
+    z = np.zeros(1, dtype=np.int64)
+    lcore.late_passes(z, z, z, np.full(1, -1, dtype=np.int64), z)
+
+
 def lattice_paths(planner: PrioritizedPlanner, plan: PlanResult) -> list[LatticePath] | None:
     """The plan's trajectories as paths on the planner's lattice (scenario order), or None when a sample is
     off the lattice (a time not a whole number of steps, a point neither a cell centre nor its exact end)."""
@@ -844,17 +866,9 @@ def solve(
         raise ValueError(f"initial_share must be in (0, 1], got {initial_share!r}")
     if not 0 <= initial_refine_share < 1:
         raise ValueError(f"initial_refine_share must be in [0, 1), got {initial_refine_share!r}")
-    try:
-        planner = PrioritizedPlanner(scenario)
-    except NoPathError as exc:
-        return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
-    search = LNSSearch(
-        planner, objective=objective, seed=seed, context=ctx, neighborhood_size=neighborhood_size,
-        max_iterations=max_iterations,
-    )  # fmt: skip
     diag: dict[str, Any] = {"initial_method": initial}
-    paths = None
-    if initial != PRIORITIZED:
+    first: PlanResult | None = None
+    if initial != PRIORITIZED:  # before LNS's own set-up: the two never hold their tables at the same time
         if has_first_solution_mode(first_planner):
             anytime = initial_refine_share > 0
             sub = ctx.sub((initial_refine_share if anytime else 1.0) * ctx.time_left(), 0.0, 0.0)
@@ -863,6 +877,19 @@ def solve(
         else:
             sub = ctx.sub(initial_share * ctx.time_left(), 0.0, 0.0)
             first = first_planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
+    try:
+        planner = PrioritizedPlanner(scenario)
+    except NoPathError as exc:
+        if first is not None and first.solved:  # the initial method's own moves reach every goal: keep its plan
+            out = first.with_diagnostics(**diag, lns=f"no refinement: {exc}")
+            return replace(out, method=METHOD, note=f"lns returned the plan of {initial} unrefined ({exc})")
+        return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
+    search = LNSSearch(
+        planner, objective=objective, seed=seed, context=ctx, neighborhood_size=neighborhood_size,
+        max_iterations=max_iterations,
+    )  # fmt: skip
+    paths = None
+    if first is not None:
         paths = lattice_paths(planner, first) if first.solved else None
         diag["initial_status"] = first.status.value
         if first.solved and first.metrics is not None:

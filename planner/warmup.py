@@ -107,6 +107,7 @@ def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None =
         search.warm_up()
     if "lns" in names:
         sipp.warm_up()  # LNS's MAPF-mode replanner (a tiny plan may be optimal at once: no replan)
+        lns.warm_up()  # and the goal-based neighbourhood's kernel (a few iterations may never draw it)
     if registry is None and methods is None:
         _warm_repair_and_validation()
         _warm_plan_repair()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from pathlib import Path
@@ -226,7 +227,7 @@ def test_suo_guides_are_walks_within_the_margin_and_cut_collisions():
         assert p[0] == lc.starts[i] and p[-1] == lc.goals[i]
         assert lc.start_distance[i] <= plen[i] <= lc.start_distance[i] + SUO_MARGIN
         m = lc.emask[lc.group[i]]
-        for u, v in zip(p[:-1], p[1:], strict=True):
+        for u, v in itertools.pairwise(p):
             if u != v:
                 k = int(np.flatnonzero(lc.nbr[u, : lc.deg[u]] == v)[0])
                 assert (int(m[u]) >> k) & 1

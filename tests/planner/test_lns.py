@@ -12,6 +12,7 @@ from hypothesis import HealthCheck, assume, given, settings
 
 from planner import (
     PlanResult,
+    SolveContext,
     Status,
     Trajectory,
     lacam,
@@ -305,3 +306,29 @@ def _lacam_registry(**kw):
     reg = Registry()
     reg.add(MethodInfo("lacam", functools.partial(lacam.solve, **kw), "lacam, fixed parameters"))
     return reg
+
+
+# a waits above a one-cell opening into the corridor while b, planned first, drives along the corridor over a's
+# goal (the opening's lower end) at step 3; b could go round by the lower corridor, two steps longer.
+CHOKE = ["@@@@@@@@@", "@@@@.@@@@", "@.......@", "@.......@", "@@@@@@@@@"]
+CHOKE_ROBOTS = [("a", (4, 1), (4, 2)), ("b", (1, 2), (7, 2)), ("c", (1, 3), (1, 3))]  # c: a neighbourhood
+# holds all robots but one, so a third robot, parked out of the way
+
+
+def test_goal_based_neighbourhood_takes_the_late_passers_of_a_delayed_robots_goal():
+    s = scenario(CHOKE, CHOKE_ROBOTS, **MAPF)
+    p = PrioritizedPlanner(s)
+    order = p.plan_order((2, 1, 0))  # b before a: straight along the corridor
+    search = lns.LNSSearch(p, objective="soc", seed=0, context=SolveContext().start(10.0))
+    search.load(list(order.paths))
+    st = search.store
+    assert p.lower_bounds.tolist() == [1, 6, 0] and st.tK.tolist() == [4, 6, 0]  # a waits for b to pass
+    last = lcore.late_passes(st.cells, st.toff, st.tK, search._goal_owner(), p.lower_bounds)
+    assert last.tolist() == [3, -1, -1]  # b is on a's goal at step 3; nobody is on b's after step 6
+    assert search._late_passers(0).tolist() == [1]
+    nbhd, first = search._goal_based()
+    assert first == 0 and sorted(nbhd) == [0, 1]
+    # replanned with a first, a takes its goal at once and b goes round by the lower corridor
+    before = search.value()
+    assert search._replan(np.array(sorted(nbhd), dtype=np.int64), before, first)
+    assert st.tK.tolist() == [1, 8, 0] and search.value() == before - 1.0
