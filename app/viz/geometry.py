@@ -21,6 +21,8 @@ import trimesh
 from planner import GridMap
 from planner.geometry import polyline_arclength
 
+from .options import ColourBy
+
 __all__ = [
     "PALETTE",
     "Pick",
@@ -135,14 +137,16 @@ def ground_height(grid: GridMap, xy: npt.ArrayLike, corners: npt.NDArray[np.floa
     )
 
 
-def terrain_mesh(grid: GridMap, color_by: str = "height") -> trimesh.Trimesh:
+def terrain_mesh(grid: GridMap, colour_by: ColourBy | str = ColourBy.HEIGHT) -> trimesh.Trimesh:
     """The ground as one triangle mesh over the cell corners, vertex-coloured by height or slope.
 
-    A flat map gives a flat grey floor of the map's extent (two triangles). ``color_by`` is ``"height"`` or
-    ``"slope"``.
+    A flat map gives a flat grey floor of the map's extent (two triangles). ``colour_by``: a
+    :class:`~app.viz.options.ColourBy` or its value (``"height"``, ``"slope"``).
     """
-    if color_by not in ("height", "slope"):
-        raise ValueError(f"color_by must be 'height' or 'slope', got {color_by!r}")
+    try:
+        colour_by = ColourBy(colour_by)
+    except ValueError:
+        raise ValueError(f"colour_by must be one of {[c.value for c in ColourBy]}, got {colour_by!r}") from None
     h, w = grid.shape
     if grid.heightmap is None:  # one quad is enough for a flat floor
         (x0, y0), (x1, y1) = grid.extent
@@ -157,7 +161,7 @@ def terrain_mesh(grid: GridMap, color_by: str = "height") -> trimesh.Trimesh:
     idx = np.arange((h + 1) * (w + 1)).reshape(h + 1, w + 1)
     a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
     faces = np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])  # counter-clockwise: +Z up
-    if color_by == "height":
+    if colour_by is ColourBy.HEIGHT:
         span = float(np.ptp(zc))
         colors = _ramp((zc.ravel() - zc.min()) / span if span > 0 else np.zeros(zc.size), _HEIGHT_RAMP)
     else:

@@ -25,7 +25,7 @@ from planner import GridMap, Scenario
 
 from . import geometry as geo
 from .diagram import Diagram, region_prism_mesh, schedule_points_3d
-from .options import PathStyle
+from .options import ColourBy, PathStyle
 from .timeline import MotionState
 
 __all__ = ["DiagramLayer", "MapLayer", "MarkerLayer", "PathLayer", "RobotLayer", "StateColors", "scene_scale"]
@@ -100,11 +100,11 @@ class MapLayer:
         self.corners: npt.NDArray[np.float64] | None = None
         self.sizes: dict[str, float] = {}
 
-    def draw_map(self, grid: GridMap, color_by: str = "height") -> None:
+    def draw_map(self, grid: GridMap, colour_by: ColourBy = ColourBy.HEIGHT) -> None:
         self.grid = grid
         self.corners = geo.corner_heights(grid)
         self.sizes = scene_scale(grid)
-        self.scene.add_mesh_trimesh("/map/ground", geo.terrain_mesh(grid, color_by), cast_shadow=False)
+        self.scene.add_mesh_trimesh("/map/ground", geo.terrain_mesh(grid, colour_by), cast_shadow=False)
         (x0, y0), (x1, y1) = grid.extent
         self.scene.add_grid(
             "/map/grid",

@@ -21,6 +21,7 @@ of one discovers it, the cells enter the map, and the robots replan from that mo
 from __future__ import annotations
 
 import contextlib
+import enum
 import logging
 import queue
 import threading
@@ -53,11 +54,28 @@ from planner.result import Trajectory, compute_metrics
 
 from .timeline import MotionState, Playback, Segment, Timeline, TrajectoryBundle
 
-__all__ = ["Frame", "Notice", "SceneState", "Session"]
+__all__ = ["Frame", "Notice", "ReplanReason", "SceneState", "Session"]
 
 log = logging.getLogger(__name__)
 
 MAX_TICK_S = 0.25  # a stalled animation thread must not make the robots jump
+
+
+class ReplanReason(enum.StrEnum):
+    """Why the session splices a new plan: it decides between an immediate repair and a service job, and what
+    a robot cut off from its goal does (an edit is undone; after a discovery or a re-plan it waits)."""
+
+    LOAD = "load"  # a scenario was loaded: plan it from t = 0
+    REPLAN = "replan"  # the re-plan button: from the current time
+    REPLAN_FROM_START = "replan0"  # the re-plan button for the whole run from t = 0
+    EDIT = "edit"  # the user added or removed an obstacle
+    GOAL = "goal"  # the user moved a goal
+    SENSED = "sensed"  # a robot discovered a hidden obstacle
+
+    @property
+    def is_edit(self) -> bool:
+        """The user changed the map or a goal (undone when it would cut a robot off its goal)."""
+        return self in (ReplanReason.EDIT, ReplanReason.GOAL)
 
 
 @dataclass(frozen=True)
@@ -153,7 +171,7 @@ class Session:
         if self._thread is None:
             self._thread = threading.Thread(target=self._work, name="fleetplan-scene-session", daemon=True)
             self._thread.start()
-            self._post(self._do_replan, "load")
+            self._post(self._do_replan, ReplanReason.LOAD)
         return self
 
     def close(self) -> None:
@@ -195,7 +213,7 @@ class Session:
     def replan(self, *, from_start: bool = False) -> None:
         """Re-plan from the current time (or, ``from_start``, the whole run from t = 0) with the current method
         and weights."""
-        self._post(self._do_replan, "replan0" if from_start else "replan")
+        self._post(self._do_replan, ReplanReason.REPLAN_FROM_START if from_start else ReplanReason.REPLAN)
 
     def find_plan(self, job_id: str | None = None) -> tuple[JobView, Scenario]:
         """A finished, solved job of the planning service (the REST API's jobs) and its scenario: ``job_id``, or
@@ -341,7 +359,7 @@ class Session:
         )
         self._version += 1
         events = [Sensed(tuple(cells), rid) for rid, cells in by_robot.items()]
-        self._post(self._do_replan, "sensed", None, events)
+        self._post(self._do_replan, ReplanReason.SENSED, None, events)
 
     # ------------------------------------------------------------------ the worker
     def _post(self, fn: Callable[..., None], *args: Any) -> None:
@@ -387,7 +405,7 @@ class Session:
             self._version += 1
         if old is not None and old.job_id is not None:
             self._cancel(old.job_id)
-        self._do_replan("load")
+        self._do_replan(ReplanReason.LOAD)
 
     def _do_show_plan(self, scenario: Scenario, result: PlanResult, method: str | None) -> None:
         with self._lock:
@@ -421,7 +439,7 @@ class Session:
                 undo = lambda: w.added.discard(cell)  # noqa: E731
                 event = BlockCells((cell,))
             self._version += 1
-        self._do_replan("edit", undo, [event])
+        self._do_replan(ReplanReason.EDIT, undo, [event])
 
     def _do_move_goal(self, robot_id: str, xy: tuple[float, float]) -> None:
         with self._lock:
@@ -440,9 +458,11 @@ class Session:
             def undo() -> None:
                 w.goals[robot_id] = old
 
-        self._do_replan("goal", undo, [SetGoal(robot_id, w.goals[robot_id])])
+        self._do_replan(ReplanReason.GOAL, undo, [SetGoal(robot_id, w.goals[robot_id])])
 
-    def _do_replan(self, why: str, undo: Callable[[], None] | None = None, events: Sequence[Event] = ()) -> None:
+    def _do_replan(
+        self, why: ReplanReason, undo: Callable[[], None] | None = None, events: Sequence[Event] = ()
+    ) -> None:
         """Splice a new plan at the current time: an edit or a discovery is repaired here at once; loading and
         the re-plan button (or an edit while such a plan is on its way) plan through a service job."""
         with self._lock:
@@ -451,12 +471,12 @@ class Session:
             gen = self._gen
             old = w.pending
             t = w.clock.hold if w.clock.hold is not None else w.clock.t
-            from_start = why == "replan0" or (
-                why in ("edit", "goal") and t >= w.timeline.end > 0 and w.pending is None
+            from_start = why is ReplanReason.REPLAN_FROM_START or (
+                why.is_edit and t >= w.timeline.end > 0 and w.pending is None
             )  # on request, or an edit after the run ended: plan the whole run again (a service job from t = 0)
             if from_start:
                 t = w.clock.t = 0.0
-                why = "replan" if why == "replan0" else why
+                why = ReplanReason.REPLAN if why is ReplanReason.REPLAN_FROM_START else why
                 self._fleet = None
             w.clock.hold = t
             for cell in [c for c, (td, _) in w.discovered.items() if td > t]:
@@ -464,9 +484,9 @@ class Session:
             fleet, base, weights = self._fleet, self._base, w.weights
         if old is not None and old.job_id is not None:
             self._cancel(old.job_id)
-        park = why in ("sensed", "replan")
+        park = why in (ReplanReason.SENSED, ReplanReason.REPLAN)
         same_weights = fleet is not None and fleet.scenario.weights == weights
-        if fleet is not None and old is None and same_weights and why in ("sensed", "edit", "goal"):
+        if fleet is not None and old is None and same_weights and (why is ReplanReason.SENSED or why.is_edit):
             self._repair_now(gen, fleet, base, t, why, undo, events)
             return
         try:
@@ -475,7 +495,7 @@ class Session:
             self._abandon(gen, undo, "Cannot replan", _edit_message(exc, why))
             return
         except NoPathError as exc:
-            if undo is not None and why in ("edit", "goal"):
+            if undo is not None and why.is_edit:
                 self._abandon(gen, undo, "Edit undone", f"{exc}: the edit would cut a robot off its goal")
                 return
             with self._lock:
@@ -509,12 +529,12 @@ class Session:
         fleet: FleetState,
         base: float,
         t: float,
-        why: str,
+        why: ReplanReason,
         undo: Callable[[], None] | None,
         events: Sequence[Event],
     ) -> None:
         """Repair the plan in force from ``t`` (the library's plan repair, in this worker thread)."""
-        fleet.park_unreachable = why == "sensed"  # an edit that cuts a robot off is undone instead
+        fleet.park_unreachable = why is ReplanReason.SENSED  # an edit that cuts a robot off is undone instead
         try:
             res = fleet.repair(max(0.0, t - base), events)
         except InputError as exc:
@@ -693,6 +713,8 @@ def _coordination(result: PlanResult) -> CoordinationDiagnostics | None:
     return diag if isinstance(diag, CoordinationDiagnostics) else None
 
 
-def _edit_message(exc: InputError, why: str) -> str:
-    what = {"edit": "the obstacle was not added", "goal": "the goal was not moved"}.get(why, "no new plan")
+def _edit_message(exc: InputError, why: ReplanReason) -> str:
+    what = {ReplanReason.EDIT: "the obstacle was not added", ReplanReason.GOAL: "the goal was not moved"}.get(
+        why, "no new plan"
+    )
     return f"{exc}; {what}"

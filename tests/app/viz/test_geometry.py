@@ -42,7 +42,7 @@ def test_terrain_mesh_covers_the_map_and_is_coloured():
     assert len(np.unique(cols, axis=0)) > 2  # height ramp, not one colour
     slope = geo.terrain_mesh(g, "slope").visual.vertex_colors
     assert not np.array_equal(slope, m.visual.vertex_colors)
-    with pytest.raises(ValueError, match="color_by"):
+    with pytest.raises(ValueError, match="colour_by"):
         geo.terrain_mesh(g, "rainbow")
 
 
