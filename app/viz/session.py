@@ -49,8 +49,7 @@ from planner import (
 from planner.coordination import CoordinationDiagnostics
 from planner.events import BlockCells, Event, FreeCells, Sensed, SetGoal
 from planner.paths import plan_paths
-from planner.replan import FleetState, sense
-from planner.result import Trajectory, compute_metrics
+from planner.replan import FleetState, plan_suffix, sense
 
 from .timeline import MotionState, Playback, Segment, Timeline, TrajectoryBundle
 
@@ -275,7 +274,7 @@ class Session:
     def _dstar(self) -> Mapping[str, DStarLite]:
         """The robots' D* Lite searches (kept across repairs by the fleet state)."""
         fleet = self._fleet
-        return fleet._dstar if fleet is not None else {}
+        return fleet.searches if fleet is not None else {}
 
     def state(self) -> SceneState:
         with self._lock:
@@ -551,15 +550,7 @@ class Session:
             return
         info = res.diagnostics["repair"]
         t_fleet = float(info["t"])
-        suffix = [_from(tr, t_fleet) for tr in res.trajectories]
-        result = PlanResult(
-            Status.SOLVED,
-            res.method,
-            None,
-            tuple(suffix),
-            compute_metrics(suffix, fleet.scenario.weights, info["planning_time_s"]),
-            res.diagnostics,
-        )
+        result = plan_suffix(res, t_fleet, fleet.scenario.weights, info["planning_time_s"])
         if info["parked"]:
             self._notify_parked(info["parked"])
         with self._lock:
@@ -697,15 +688,6 @@ class Session:
     def _notify(self, level: str, title: str, body: str) -> None:
         with self._lock:
             self._notices.append(Notice(level, title, body))
-
-
-def _from(traj: Trajectory, t: float) -> Trajectory:
-    """The part of a trajectory from ``t`` on, with ``t`` as time 0 (a segment's plan)."""
-    samples = traj.samples
-    tail = samples[samples[:, 0] > t + 1e-9].copy()
-    tail[:, 0] -= t
-    head = np.array([[0.0, *traj.position_at(t)]])
-    return Trajectory(traj.robot_id, traj.radius, traj.speed, np.vstack([head, tail]))
 
 
 def _coordination(result: PlanResult) -> CoordinationDiagnostics | None:

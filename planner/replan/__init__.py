@@ -26,9 +26,9 @@ plan in force and one incremental D* Lite search per robot (Koenig & Likhachev 2
 5. The new trajectories are spliced at t: up to t each robot's samples are the old ones.
 
 The package, one idea a module: :mod:`~planner.replan.fleet` (:class:`FleetState`, steps 1-5),
-:mod:`~planner.replan.states` (robot states at t, splicing, sensing), :mod:`~planner.replan.strategies` (the
-strategies and :class:`RepairInfo`), :mod:`~planner.replan.entry` (:func:`repair`, :func:`scenario_after`,
-:class:`RepairJob`).
+:mod:`~planner.replan.states` (robot states at t, splicing, a plan's part from t, sensing),
+:mod:`~planner.replan.strategies` (the strategies and :class:`RepairInfo`), :mod:`~planner.replan.entry`
+(:func:`repair`, :func:`scenario_after`, :class:`RepairJob`).
 
 Time-0 of the repair scenario is t. Exceptions are typed: :class:`~planner.events.EventError` (an event that
 does not fit), :class:`NotRepairable` (no solved plan to repair); "cannot plan" is a non-solved result.
@@ -41,7 +41,7 @@ from .fleet import START_RETRY_STEPS as START_RETRY_STEPS
 from .fleet import FleetState, NotRepairable
 from .states import _segment_square_distance as _segment_square_distance
 from .states import _unchecked as _unchecked
-from .states import sense, splice
+from .states import plan_suffix, sense, splice, suffix
 from .strategies import (
     Recoordinate,
     RepairInfo,
@@ -69,8 +69,10 @@ __all__ = [
     "default_strategies",
     "event_from_dict",
     "events_from_list",
+    "plan_suffix",
     "repair",
     "scenario_after",
     "sense",
     "splice",
+    "suffix",
 ]

@@ -9,6 +9,7 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from types import MappingProxyType
 
 import numpy as np
 import numpy.typing as npt
@@ -18,9 +19,9 @@ from ..costgrid import CostGrid
 from ..dstar import DStarLite, with_endpoints
 from ..errors import InputError, NoPathError, PlanViolation, ScenarioError
 from ..events import AddRobot, BlockCells, Delay, Event, EventError, FreeCells, RemoveRobot, Sensed, SetGoal, Stop
-from ..geometry import segment_clearance
+from ..geometry import polyline_arclength, segment_clearance
 from ..maps import GridMap
-from ..paths import make_dstar, polyline_arclength
+from ..paths import make_dstar
 from ..result import PlanResult, Status, Trajectory, compute_metrics
 from ..scenario import DEFAULT_RADIUS_FRACTION, Robot, Scenario
 from ..validate import validate_plan
@@ -118,6 +119,12 @@ class FleetState:
         self._strategies = tuple(strategies) if strategies is not None else None
         self._dstar: dict[str, DStarLite] = {}
         self._samples: _FleetSamples | None = None  # self.plan's trajectories in one array
+
+    @property
+    def searches(self) -> Mapping[str, DStarLite]:
+        """The robots' D* Lite searches by id, kept across repairs (read-only; built by :meth:`prepare` or the
+        first repair)."""
+        return MappingProxyType(self._dstar)
 
     def _plan_samples(self) -> _FleetSamples:
         if self._samples is None or self._samples.trajectories != self.plan.trajectories:

@@ -16,8 +16,8 @@ from .. import _trajectory_core as core
 from ..errors import InputError
 from ..events import EventError
 from ..maps import GridMap
-from ..result import Trajectory
-from ..scenario import Robot, Scenario
+from ..result import PlanResult, Status, Trajectory, compute_metrics
+from ..scenario import Robot, Scenario, Weights
 
 _EPS_T = 1e-9
 
@@ -57,6 +57,23 @@ def splice(old: Trajectory, t: float, new: Trajectory | None, *, hold_from: floa
         rows.append(tail)
     samples = np.vstack([np.asarray(r, dtype=np.float64).reshape(-1, 3) for r in rows])
     return Trajectory(old.robot_id, old.radius, old.speed, samples)
+
+
+def suffix(traj: Trajectory, t: float) -> Trajectory:
+    """The part of ``traj`` from ``t`` on, with ``t`` as time 0 (what :func:`splice` joins on at t)."""
+    samples = traj.samples
+    tail = samples[samples[:, 0] > t + _EPS_T].copy()
+    tail[:, 0] -= t
+    head = np.array([[0.0, *traj.position_at(t)]])
+    return Trajectory(traj.robot_id, traj.radius, traj.speed, np.vstack([head, tail]))
+
+
+def plan_suffix(plan: PlanResult, t: float, weights: Weights, planning_time_s: float) -> PlanResult:
+    """A solved plan from ``t`` on (every trajectory's :func:`suffix`), its metrics measured on that part with
+    ``weights``; the diagnostics are the plan's."""
+    trajs = tuple(suffix(tr, t) for tr in plan.trajectories)
+    metrics = compute_metrics(trajs, weights, planning_time_s)
+    return PlanResult(Status.SOLVED, plan.method, None, trajs, metrics, plan.diagnostics)
 
 
 # ---------------------------------------------------------------------------------------------- states

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner import InputError, PlanResult, Robot, Scenario, Status, solve, validate_plan
+from planner import InputError, PlanResult, Robot, Scenario, Status, Weights, solve, validate_plan
 from planner.events import (
     AddRobot,
     BlockCells,
@@ -27,9 +27,11 @@ from planner.replan import (
     Reprioritize,
     ReprioritizeLNS,
     default_strategies,
+    plan_suffix,
     repair,
     sense,
     splice,
+    suffix,
 )
 from planner.result import Trajectory
 
@@ -338,6 +340,24 @@ def test_splice_holds_and_shifts():
     np.testing.assert_allclose(out.samples, [[0, 0, 0], [2, 2, 0], [4, 2, 2]])
     held = splice(old, 2.0, None, hold_from=1.0)
     np.testing.assert_allclose(held.samples, [[0, 0, 0], [1, 1, 0], [2, 1, 0]])
+
+
+def test_suffix_is_the_part_from_t_with_t_as_time_zero():
+    tr = Trajectory("a", 0.3, 1.0, np.array([[0.0, 0.0, 0.0], [2.0, 2.0, 0.0], [3.0, 2.0, 0.0], [5.0, 2.0, 2.0]]))
+    np.testing.assert_allclose(suffix(tr, 1.0).samples, [[0, 1, 0], [1, 2, 0], [2, 2, 0], [4, 2, 2]])
+    np.testing.assert_allclose(suffix(tr, 2.0).samples, [[0, 2, 0], [1, 2, 0], [3, 2, 2]])  # no repeated sample
+    np.testing.assert_allclose(suffix(tr, 6.0).samples, [[0, 2, 2]])  # after its arrival: at the goal
+
+
+def test_plan_suffix_measures_the_part_from_t():
+    a = Trajectory("a", 0.3, 1.0, np.array([[0.0, 0.0, 0.0], [4.0, 4.0, 0.0]]))
+    b = Trajectory("b", 0.3, 1.0, np.array([[0.0, 0.0, 2.0], [1.0, 0.0, 2.0], [3.0, 2.0, 2.0]]))
+    plan = PlanResult(Status.SOLVED, "m", None, (a, b), None, {"repair": {"t": 1.0}})
+    out = plan_suffix(plan, 1.0, Weights(gamma=(1.0, 1.0)), 0.25)
+    assert out.solved and out.method == "m" and out.diagnostics == {"repair": {"t": 1.0}}
+    assert [t.arrival_time for t in out.trajectories] == [3.0, 2.0]
+    m = out.metrics
+    assert (m.makespan, m.sum_of_costs, m.planning_time_s) == (3.0, 5.0, 0.25)
 
 
 def test_segment_square_distance_matches_dense_sampling():
