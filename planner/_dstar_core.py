@@ -19,9 +19,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .grid import BLOCKED, DC, DR, FREE, NO_HEADING, OUTSIDE, cuts_corner, neighbour
+from .grid import BLOCKED, DC, DR, FREE, NO_HEADING, OUTSIDE, SQRT2, cuts_corner, jit_move_length, neighbour
 
-SQRT2 = np.sqrt(2.0)
 INF = np.inf
 
 
@@ -33,8 +32,7 @@ def edge_cost(kind, slope, wp, u, d, h, res, rho, a1, a2, a3):
     v = neighbour(u, d, wp)
     if kind[v] == OUTSIDE:
         return INF
-    diag = (d & 1) == 1
-    length = res * SQRT2 if diag else res
+    length = jit_move_length(d, res)
     c = a1 * length + a2 * length * 0.5 * (slope[u] + slope[v])
     if h < NO_HEADING and a3 != 0.0:
         t = abs(h - d)

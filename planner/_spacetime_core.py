@@ -47,7 +47,16 @@ import numpy as np
 from numba import njit
 
 from ._dstar_core import edge_cost
-from .grid import FREE, NO_HEADING, cuts_corner, jit_cell_centre, jit_padded_cell, neighbour
+from .grid import (
+    FREE,
+    NO_HEADING,
+    cuts_corner,
+    jit_cell_centre,
+    jit_move_length,
+    jit_padded_cell,
+    jit_padded_index,
+    neighbour,
+)
 
 INF_STEPS = np.int64(1) << np.int64(40)
 EMPTY = np.int64(-1)
@@ -214,7 +223,7 @@ def register_many(
             for k in range(p.shape[0]):
                 col = np.int64(math.floor((p[k, 0] - ox) / res))
                 row = np.int64(math.floor((p[k, 1] - oy) / res))
-                cells[k] = (row + 1) * wp + (col + 1)
+                cells[k] = jit_padded_index(row, col, wp)
             added += register_mapf(js[a], cells, hkeys, hvals, rest_head, rest_robot, rest_next, n_rest + a, nb)
         else:
             added += register_disc(
@@ -498,7 +507,7 @@ def backward_cost(kind, slope, wp, dirs, res, a2, inv_speed, scale, goal_cell, g
 def _move_cost(kind, slope, wp, u, d, h, res, a2, a3, inv_speed, scale):
     """Cost (s) of the grid move from ``u`` in direction ``d`` entered with heading ``h``: the travel time at
     cruise speed plus ``scale`` times f_pp's slope and turn terms of the same edge."""
-    length = res * (1.4142135623730951 if d & 1 else 1.0)
+    length = jit_move_length(d, res)
     extra = edge_cost(kind, slope, wp, u, d, h, res, 1.0, 0.0, a2, a3)  # ρ: never added, u→v is allowed
     return length * inv_speed + scale * extra
 

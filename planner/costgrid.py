@@ -16,7 +16,17 @@ import numpy.typing as npt
 from scipy import sparse
 
 from . import _dstar_core as core
-from .grid import DIRECTIONS, FREE, NO_HEADING, OUTSIDE, directions, padded_cell, padded_index, padded_shape
+from .grid import (
+    BLOCKED,
+    DIRECTIONS,
+    FREE,
+    NO_HEADING,
+    OUTSIDE,
+    directions,
+    padded_cell,
+    padded_index,
+    padded_shape,
+)
 from .maps import GridMap, inflate_occupancy
 from .scenario import Scenario, Weights
 
@@ -63,7 +73,7 @@ class CostGrid:
         self.padded_height, self.padded_width = padded_shape(grid.shape)
         self._occ_padded = np.pad(np.array(grid.occupancy, dtype=bool), 1, constant_values=True)
         kind = np.full((self.padded_height, self.padded_width), OUTSIDE, dtype=np.uint8)
-        kind[1:-1, 1:-1] = inflate_occupancy(grid.occupancy, grid.resolution, self.clearance).astype(np.uint8)
+        kind[1:-1, 1:-1] = np.where(inflate_occupancy(grid.occupancy, grid.resolution, self.clearance), BLOCKED, FREE)
         self.kind = kind.ravel()
         self._footprint, self._reach = _footprint(self.clearance, self.resolution)
         slope = np.zeros((self.padded_height, self.padded_width))

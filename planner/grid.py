@@ -11,6 +11,7 @@ map cell never needs a bounds test. Kernels take their grid arrays in one style:
 - Directions d = 0..7: d·45° counter-clockwise from +x, ``(drow, dcol) = (DR[d], DC[d])``; odd d are the
   diagonals. 4-connected grids use the even ones (:func:`directions`).
 - No corner cutting: a diagonal move is only as free as its two side cells (:func:`cuts_corner`).
+- A move's length: the resolution, √2 times it on a diagonal (:func:`move_length`).
 - A cell's centre: ``(ox + (col + 0.5)·res, oy + (row + 0.5)·res)`` (:func:`cell_centre`).
 
 The plain functions broadcast over numpy arrays (Python callers); the ``jit_`` twins are the same functions
@@ -19,6 +20,7 @@ compiled for the kernels (``njit(inline="always")``: no call overhead in the hot
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -33,9 +35,11 @@ __all__ = [
     "FREE",
     "NO_HEADING",
     "OUTSIDE",
+    "SQRT2",
     "cell_centre",
     "cuts_corner",
     "directions",
+    "move_length",
     "neighbour",
     "padded_cell",
     "padded_index",
@@ -52,6 +56,8 @@ DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 DIRECTIONS = np.stack([DR, DC], axis=1)
 #: The heading index of "no heading yet" (a start), after the eight directions.
 NO_HEADING = 8
+#: √2, a diagonal move's length in cells.
+SQRT2 = math.sqrt(2.0)
 
 
 def directions(connectivity: int) -> npt.NDArray[np.int64]:
@@ -81,6 +87,11 @@ def cell_centre(row: Any, col: Any, origin_x: float, origin_y: float, resolution
     return origin_x + (col + 0.5) * resolution, origin_y + (row + 0.5) * resolution
 
 
+def move_length(d: int, resolution: float) -> float:
+    """Length (m) of a grid move in direction ``d``: ``resolution``, or ``√2 · resolution`` on a diagonal."""
+    return resolution * (SQRT2 if d & 1 else 1.0)
+
+
 def _neighbour(u: int, d: int, padded_width: int) -> int:
     """The padded cell one move from ``u`` in direction ``d``."""
     return u + DR[d] * padded_width + DC[d]
@@ -96,3 +107,4 @@ cuts_corner = njit(cache=True, inline="always")(_cuts_corner)
 jit_padded_index = njit(cache=True, inline="always")(padded_index)
 jit_padded_cell = njit(cache=True, inline="always")(padded_cell)
 jit_cell_centre = njit(cache=True, inline="always")(cell_centre)
+jit_move_length = njit(cache=True, inline="always")(move_length)

@@ -19,6 +19,7 @@ import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from .. import _spacetime_core as core
+from ..grid import move_length
 from ..scenario import Scenario
 
 MAX_STEPS_PER_CELL = 10
@@ -116,7 +117,7 @@ def choose_time_step(scenario: Scenario, steps_per_cell: int | None = None) -> t
     any robot by more than 2 % (or the least lossy q up to 10)."""
     res = scenario.grid.resolution
     vmax = max(r.speed for r in scenario.robots)
-    moves = [res] + ([res * math.sqrt(2.0)] if scenario.connectivity == 8 else [])
+    moves = [move_length(0, res)] + ([move_length(1, res)] if scenario.connectivity == 8 else [])  # d = 0, 1
     speeds = sorted({r.speed for r in scenario.robots})
 
     def loss(q: int) -> float:

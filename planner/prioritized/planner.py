@@ -18,7 +18,7 @@ from .. import _spacetime_core as core
 from ..costgrid import CostGrid, slope_priced
 from ..errors import NoPathError
 from ..geometry import polyline_length
-from ..grid import cell_centre, directions, padded_cell, padded_index, padded_shape
+from ..grid import cell_centre, directions, move_length, padded_cell, padded_index, padded_shape
 from ..objective import Objective
 from ..result import PlanResult, Trajectory
 from ..scenario import Robot, Scenario
@@ -180,7 +180,7 @@ class PrioritizedPlanner:
         clear = s.clearance(robot)
         self._kind(clear)
         wp, ncp = self._wp, self._ncp
-        msteps = np.array([_steps(res * (math.sqrt(2.0) if d & 1 else 1.0), robot.speed, tau) for d in range(8)])
+        msteps = np.array([_steps(move_length(d, res), robot.speed, tau) for d in range(8)])
         ends = []
         for p, virtual, given in ((robot.start, ncp, start_cell), (robot.goal, ncp + 1, None)):
             rc = g.world_to_cell(np.asarray(p, dtype=np.float64)) if given is None else np.array(given, dtype=np.int64)
@@ -398,7 +398,7 @@ class PrioritizedPlanner:
         """A lower bound (s) of the weighted cost of any action per lattice step: a wait costs τ a step, a move
         at least its travel time at cruise speed over its steps."""
         r, res = self._lattice_robot(i), self.scenario.grid.resolution
-        moves = [res * (math.sqrt(2.0) if d & 1 else 1.0) / (r.speed * int(r.msteps[d])) for d in self._dirs]
+        moves = [move_length(d, res) / (r.speed * int(r.msteps[d])) for d in self._dirs]
         return min([self.time_step, *moves])
 
     def _expand(self, i: int, path: LatticePath) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:

@@ -14,8 +14,10 @@ from planner.grid import (
     cell_centre,
     cuts_corner,
     directions,
+    jit_move_length,
     jit_padded_cell,
     jit_padded_index,
+    move_length,
     neighbour,
     padded_cell,
     padded_index,
@@ -46,6 +48,11 @@ def test_padded_index_and_its_inverse():
 def test_cell_centres_follow_the_conventions():
     assert cell_centre(0, 0, 0.0, 0.0, 1.0) == (0.5, 0.5)
     assert cell_centre(2, 1, 10.0, -4.0, 0.5) == (10.75, -2.75)  # x from the column, y from the row
+
+
+def test_a_move_is_one_resolution_long_and_a_diagonal_root_two():
+    assert [move_length(d, 0.5) for d in range(8)] == [0.5, 0.5 * np.sqrt(2.0)] * 4
+    assert jit_move_length(3, 2.0) == 2.0 * np.sqrt(2.0) and jit_move_length(6, 2.0) == 2.0
 
 
 def test_a_diagonal_never_cuts_a_blocked_corner():
