@@ -1,5 +1,5 @@
 """No import circles inside ``planner/`` or ``app/``: the modules' imports (read with ``ast``, including those
-inside functions and ``TYPE_CHECKING`` blocks) form a directed acyclic graph."""
+inside functions; not those under ``if TYPE_CHECKING:``, which never run) form a directed acyclic graph."""
 
 from __future__ import annotations
 
@@ -9,9 +9,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The one circle left, which issue 15 removes (panels set the scene's options through a typed callback):
-#: delete the entry when it lands. Any other circle fails the test.
-KNOWN: list[list[str]] = []  # import circles still to untangle (none)
+#: Import circles still to untangle, each a sorted list of modules (none: any circle fails the test).
+KNOWN: list[list[str]] = []
 
 
 def module_names(package: str) -> dict[str, Path]:
