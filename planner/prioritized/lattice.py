@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from .. import _spacetime_core as core
+from .. import _reservations_core as core
 from ..grid import move_length
 from ..scenario import Scenario
 
@@ -28,7 +28,7 @@ _STEP_EPS = 1e-9
 
 
 class CollisionModel(enum.StrEnum):
-    """How a robot avoids the higher-priority ones (both exact; see :mod:`planner._spacetime_core`)."""
+    """How a robot avoids the higher-priority ones (both exact; see :mod:`planner._reservations_core`)."""
 
     MAPF = "mapf"  # vertex and swap conflicts: 4-connected unit moves at cell centres, discs small enough
     DISC = "disc"  # the continuous distance of discs moving on straight segments
@@ -152,7 +152,7 @@ def pair_margin(scenario: Scenario) -> float:
 def vertex_swap_exact(scenario: Scenario, margin: float) -> bool:
     """Whether robots that move synchronously between 4-connected cell centres, one cell per step, collide
     exactly on a vertex conflict or a swap: 4-connected, every start and goal a cell centre, and
-    r_i + r_j + margin <= res/√2 for every pair (see :mod:`planner._spacetime_core`)."""
+    r_i + r_j + margin <= res/√2 for every pair (see :mod:`planner._reservations_core`)."""
     g = scenario.grid
     if scenario.connectivity != 4:
         return False

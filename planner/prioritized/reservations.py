@@ -1,5 +1,5 @@
 """The private obstacles of the robot being planned: the higher-priority robots' trajectories, filed in the
-arrays the compiled core (:mod:`planner._spacetime_core`) tests exactly against."""
+arrays the compiled core (:mod:`planner._reservations_core`) tests exactly against."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from .. import _spacetime_core as core
+from .. import _reservations_core as core
 from .. import _trajectory_core as trajectory_core
 from .lattice import _STEP_EPS, CollisionModel
 
