@@ -8,6 +8,7 @@ from fastapi.testclient import TestClient
 
 from app.api import create_app
 from planner import PlanResult, scenario_from_dict, solve, validate_plan
+from planner.coordination import CoordinationDiagnostics
 
 from .conftest import idle, tiny
 
@@ -46,6 +47,24 @@ def test_the_plan_json_is_the_cli_s(client):
 def test_diagnostics_on_request(client):
     plan = client.post("/api/plan", params={"diagnostics": True}, json=tiny()).json()
     assert plan["diagnostics"] == {"path_lengths": [5.0]}
+
+
+def test_coordination_diagnostics_are_the_planner_s_typed_record_in_json(client):
+    """The API sends CoordinationDiagnostics.to_json(); a client reads it back with from_json."""
+    body = tiny(
+        map={"rows": [".....", ".....", "....."]},
+        robots=[
+            {"id": "a", "start": [0.5, 1.5], "goal": [4.5, 1.5]},
+            {"id": "b", "start": [2.5, 0.5], "goal": [2.5, 2.5]},
+        ],
+        method="coordination",
+    )
+    plan = client.post("/api/plan", params={"diagnostics": True}, json=body).json()
+    assert plan["status"] == "solved"
+    lib = solve(scenario_from_dict(body)).diagnostics["coordination"]
+    sent = plan["diagnostics"]["coordination"]
+    assert sent == lib.to_json()
+    assert CoordinationDiagnostics.from_json(sent).robots == ("a", "b")
 
 
 def test_cannot_plan_is_an_answer_not_an_error(client):
