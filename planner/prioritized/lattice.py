@@ -18,7 +18,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from .. import _spacetime_core as core
+from .. import _reservations_core as core
+from ..grid import move_length
 from ..scenario import Scenario
 
 MAX_STEPS_PER_CELL = 10
@@ -27,7 +28,7 @@ _STEP_EPS = 1e-9
 
 
 class CollisionModel(enum.StrEnum):
-    """How a robot avoids the higher-priority ones (both exact; see :mod:`planner._spacetime_core`)."""
+    """How a robot avoids the higher-priority ones (both exact; see :mod:`planner._reservations_core`)."""
 
     MAPF = "mapf"  # vertex and swap conflicts: 4-connected unit moves at cell centres, discs small enough
     DISC = "disc"  # the continuous distance of discs moving on straight segments
@@ -116,7 +117,7 @@ def choose_time_step(scenario: Scenario, steps_per_cell: int | None = None) -> t
     any robot by more than 2 % (or the least lossy q up to 10)."""
     res = scenario.grid.resolution
     vmax = max(r.speed for r in scenario.robots)
-    moves = [res] + ([res * math.sqrt(2.0)] if scenario.connectivity == 8 else [])
+    moves = [move_length(0, res)] + ([move_length(1, res)] if scenario.connectivity == 8 else [])  # d = 0, 1
     speeds = sorted({r.speed for r in scenario.robots})
 
     def loss(q: int) -> float:
@@ -151,7 +152,7 @@ def pair_margin(scenario: Scenario) -> float:
 def vertex_swap_exact(scenario: Scenario, margin: float) -> bool:
     """Whether robots that move synchronously between 4-connected cell centres, one cell per step, collide
     exactly on a vertex conflict or a swap: 4-connected, every start and goal a cell centre, and
-    r_i + r_j + margin <= res/√2 for every pair (see :mod:`planner._spacetime_core`)."""
+    r_i + r_j + margin <= res/√2 for every pair (see :mod:`planner._reservations_core`)."""
     g = scenario.grid
     if scenario.connectivity != 4:
         return False
