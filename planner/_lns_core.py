@@ -211,7 +211,7 @@ def _lift(a0, g_free, best, tail, penalty):
 @njit(cache=True, nogil=True)
 def soft_astar(
     kind, wp, dirs, msteps, ox, oy, res,
-    start_node, start_cell, m0, goal_cell, goal_node, mg, sx, sy, gx, gy, ri, h,
+    start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
     mode, A, P, skip, max_expansions, penalty, k0,
 ):  # fmt: skip
     """The path of one robot with the fewest collisions with the table's robots (then the earliest
@@ -362,7 +362,7 @@ def soft_astar(
             ns += 1
         if u == ncp:
             succ[ns] = start_cell
-            succ_m[ns] = m0
+            succ_m[ns] = start_steps
             ns += 1
         elif u < ncp:
             for d in dirs:
@@ -373,7 +373,7 @@ def soft_astar(
                     ns += 1
             if u == goal_cell and goal_node == ncp + 1:
                 succ[ns] = ncp + 1
-                succ_m[ns] = mg
+                succ_m[ns] = goal_steps
                 ns += 1
         ux, uy = node_xy(u, ncp, wp, ox, oy, res, sx, sy, gx, gy)
         for a in range(ns):

@@ -44,6 +44,7 @@ from . import _spacetime_core as core
 from . import lacam, prioritized, priority_search
 from .base import Planner, SolveContext
 from .errors import NoPathError
+from .geometry import polyline_length
 from .grid import FREE, padded_index
 from .prioritized import CollisionModel, LatticePath, Objective, OrderResult, PrioritizedPlanner
 from .result import PlanResult, Status
@@ -753,7 +754,7 @@ def lattice_paths(planner: PrioritizedPlanner, plan: PlanResult) -> list[Lattice
         away = np.flatnonzero(nodes != r.goal_node)
         end = int(away[-1]) + 2 if away.size else 1
         nodes, steps, xy = nodes[:end], steps[:end], xy[:end]
-        out.append(LatticePath(nodes.astype(np.int64), steps, float(np.hypot(*np.diff(xy, axis=0).T).sum())))
+        out.append(LatticePath(nodes.astype(np.int64), steps, polyline_length(xy)))
     return out
 
 
