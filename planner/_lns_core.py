@@ -107,6 +107,21 @@ def visits(at_all, toff, tK, n_robots, n_cells):
     return ptr, out
 
 
+@njit(cache=True, nogil=True)
+def late_passes(at_all, toff, tK, owner, lb):
+    """``last[a]``: the last step at which another robot is in robot a's goal cell at or after a's earliest
+    arrival ``lb[a]`` (-1: nobody passes it then). ``owner[c]``: the robot whose goal cell c is (-1: none)."""
+    n = toff.size
+    last = np.full(n, -1, dtype=np.int64)
+    for j in range(n):
+        o = toff[j]
+        for t in range(tK[j] + 1):
+            a = owner[at_all[o + t]]
+            if a >= 0 and a != j and t >= lb[a] and t > last[a]:
+                last[a] = t
+    return last
+
+
 # ---------------------------------------------------------------------------------------------- counting
 @njit(cache=True, nogil=True)
 def piece_hits(mode, x0, y0, x1, y1, k, ri, skip, A, P, rec, n_rec):
@@ -196,7 +211,7 @@ def _lift(a0, g_free, best, tail, penalty):
 @njit(cache=True, nogil=True)
 def soft_astar(
     kind, wp, dirs, msteps, ox, oy, res,
-    start_node, start_cell, m0, goal_cell, goal_node, mg, sx, sy, gx, gy, ri, h,
+    start_node, start_cell, start_steps, goal_cell, goal_node, goal_steps, sx, sy, gx, gy, ri, h,
     mode, A, P, skip, max_expansions, penalty, k0,
 ):  # fmt: skip
     """The path of one robot with the fewest collisions with the table's robots (then the earliest
@@ -347,7 +362,7 @@ def soft_astar(
             ns += 1
         if u == ncp:
             succ[ns] = start_cell
-            succ_m[ns] = m0
+            succ_m[ns] = start_steps
             ns += 1
         elif u < ncp:
             for d in dirs:
@@ -358,7 +373,7 @@ def soft_astar(
                     ns += 1
             if u == goal_cell and goal_node == ncp + 1:
                 succ[ns] = ncp + 1
-                succ_m[ns] = mg
+                succ_m[ns] = goal_steps
                 ns += 1
         ux, uy = node_xy(u, ncp, wp, ox, oy, res, sx, sy, gx, gy)
         for a in range(ns):

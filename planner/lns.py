@@ -44,6 +44,7 @@ from . import _spacetime_core as core
 from . import lacam, prioritized, priority_search
 from .base import Planner, SolveContext
 from .errors import NoPathError
+from .geometry import polyline_length
 from .grid import FREE, padded_index
 from .prioritized import CollisionModel, LatticePath, Objective, OrderResult, PrioritizedPlanner
 from .result import PlanResult, Status
@@ -56,7 +57,7 @@ log = logging.getLogger(__name__)
 
 METHOD = "lns"
 PRIORITIZED = "prioritized"
-HEURISTICS = ("random", "agent", "intersection")
+HEURISTICS = ("random", "agent", "intersection", "goal")
 REPAIR_HEURISTICS = ("collision", "random-colliding")
 DEFAULT_NEIGHBORHOOD = 8
 DEFAULT_INITIAL_SHARE = 0.5
@@ -73,6 +74,7 @@ _MIN_WEIGHT = 1e-3
 #: agents. Cut off, the neighbourhood is rejected like any other that does not improve (docs/lns.md).
 _SIPP_EXPANSIONS = 20_000
 _EPS = 1e-9
+_GOAL_CANDIDATES = 32  # goal-based: the most delayed robots searched for one whose goal is passed late
 
 
 # ---------------------------------------------------------------------------------------------- storage
@@ -272,6 +274,9 @@ class LNSSearch:
         self.stats = _Stats()
         self._visits: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]] | None = None
         self._tabu: list[int] = []
+        self._goal_tabu: list[int] = []
+        self._owner: npt.NDArray[np.int64] | None = None
+        self._last_pass: npt.NDArray[np.int64] | None = None  # lcore.late_passes of the current store
         self._intersections: npt.NDArray[np.int64] | None = None
         self.first_solution_s: float | None = None
         #: soft searches tried in turn: (expansion limit, penalty per collision; 0: fewest collisions first)
@@ -288,6 +293,7 @@ class LNSSearch:
         self.store.set(i, pos, at)
         self.lengths[i] = path.length
         self._visits = None
+        self._last_pass = None
 
     def load(self, paths: list[LatticePath]) -> None:
         """Start from these (collision-free) trajectories."""
@@ -401,6 +407,57 @@ class LNSSearch:
         o, K = int(self.store.toff[a]), int(self.store.tK[a])
         return self._fill([a], self._robots_at(self.store.cells[o : o + K + 1]))
 
+    def _late_passers(self, a: int) -> npt.NDArray[np.int64]:
+        """The robots that drive over robot ``a``'s goal cell at or after ``a``'s earliest arrival, latest
+        pass first: while they keep their trajectories, ``a`` cannot finish before the last of them."""
+        g = int(self.p._lattice_robot(a).goal_cell)
+        ptr, rob = self._visit_index()
+        lb, st = int(self.p.lower_bounds[a]), self.store
+        found, last = [], []
+        for j in rob[ptr[g] : ptr[g + 1]]:
+            j = int(j)
+            if j == a or not self.allowed[j]:
+                continue
+            o, K = int(st.toff[j]), int(st.tK[j])
+            at = np.flatnonzero(st.cells[o + min(lb, K + 1) : o + K + 1] == g)
+            if at.size:
+                found.append(j)
+                last.append(int(at[-1]))
+        order = np.argsort(-np.asarray(last, dtype=np.int64), kind="stable")
+        return np.asarray(found, dtype=np.int64)[order]
+
+    def _goal_based(self) -> tuple[list[int], int | None]:
+        """Goal-based (a variant of agent-based for the goal-holding delays): the most delayed robot that
+        others pass at its goal after it could have arrived, with those robots, then robots on its path.
+        Returns the neighbourhood and the robot to replan first (it takes its goal early; the others go
+        around or wait). Without such a robot: agent-based."""
+        delays = self.store.tK - self.p.lower_bounds
+        by_delay = np.argsort(-delays, kind="stable")
+        tabu = np.asarray(self._goal_tabu, dtype=np.int64)
+        st = self.store
+        if self._last_pass is None:
+            self._last_pass = lcore.late_passes(st.cells, st.toff, st.tK, self._goal_owner(), self.p.lower_bounds)
+        d = delays[by_delay]
+        ok = (d > 0) & (self._last_pass[by_delay] >= 0) & ~np.isin(by_delay, tabu) & self.allowed[by_delay]
+        for a in by_delay[ok][:_GOAL_CANDIDATES]:
+            a = int(a)
+            passers = self._late_passers(a)
+            if passers.size:  # (a passer that may not be replanned does not count)
+                self._goal_tabu = ([*self._goal_tabu, a])[-min(_TABU, max(1, self.n // 2)) :]
+                chosen = [a, *(int(j) for j in passers[: self.size - 1])]
+                return self._fill(chosen, self._robots_at(self._cells(a))), a
+        self._goal_tabu = []
+        return self._agent_based(), None
+
+    def _goal_owner(self) -> npt.NDArray[np.int64]:
+        """``(ncp,)`` the robot whose goal cell each padded cell is (-1: none)."""
+        if self._owner is None:
+            owner = np.full(self.p._ncp, -1, dtype=np.int64)
+            for i in range(self.n):
+                owner[self.p._lattice_robot(i).goal_cell] = i
+            self._owner = owner
+        return self._owner
+
     def _intersection_cells(self) -> npt.NDArray[np.int64]:
         cells = self._intersections
         if cells is None:
@@ -435,14 +492,18 @@ class LNSSearch:
             frontier = nxt
         return self._fill(chosen, [])
 
-    def _neighborhood(self, heuristic: str) -> npt.NDArray[np.int64]:
+    def _neighborhood(self, heuristic: str) -> tuple[npt.NDArray[np.int64], int | None]:
+        """The robots to replan and the one to replan first (None: all in a random order)."""
+        first = None
         if heuristic == "agent":
             chosen = self._agent_based()
         elif heuristic == "intersection":
             chosen = self._intersection_based()
+        elif heuristic == "goal":
+            chosen, first = self._goal_based()
         else:
             chosen = self._fill([], [])
-        return np.array(sorted(chosen), dtype=np.int64)
+        return np.array(sorted(chosen), dtype=np.int64), first
 
     def _pick(self, weights: dict[str, float]) -> str:
         names = list(weights)
@@ -458,10 +519,11 @@ class LNSSearch:
         o, K = int(self.store.toff[i]), int(self.store.tK[i])
         return self.store.cells[o : o + K + 1]
 
-    def _replan(self, nbhd: npt.NDArray[np.int64], old_value: float) -> bool:
-        """Replan ``nbhd`` against the others; keep the new paths if the objective improves."""
+    def _replan(self, nbhd: npt.NDArray[np.int64], old_value: float, first: int | None = None) -> bool:
+        """Replan ``nbhd`` against the others (``first`` first, the rest in a random order); keep the new
+        paths if the objective improves."""
         old = [self.paths[i] for i in nbhd]
-        visits = self._visits
+        visits = (self._visits, self._last_pass)
         sipp = self.sipp
         if sipp is not None:
             for i in nbhd:
@@ -470,6 +532,8 @@ class LNSSearch:
             self.hard.build(self.store, self._others(nbhd))
         replanned = []
         order = self.rng.permutation(nbhd)
+        if first is not None:
+            order = np.concatenate([[first], order[order != first]])
         lb = self.p.lower_bounds
         soc = self.objective is Objective.SOC
         budget = int(self.store.tK[nbhd].sum()) - 1
@@ -507,7 +571,7 @@ class LNSSearch:
         for i, path in zip(nbhd, old, strict=True):
             if self.paths[int(i)] is not path:
                 self._set(int(i), path)
-        self._visits = visits
+        self._visits, self._last_pass = visits
 
     def refine(self) -> None:
         """Improve the current (collision-free) trajectories until the deadline or ``max_iterations``."""
@@ -522,8 +586,8 @@ class LNSSearch:
             if self.ctx.expired() or not (self.store.tK - self.p.lower_bounds).any():
                 break  # time is up, or every robot arrives as early as it could alone: optimal
             h = self._pick(self.weights)
-            nbhd = self._neighborhood(h)
-            accepted = self._replan(nbhd, best)
+            nbhd, first = self._neighborhood(h)
+            accepted = self._replan(nbhd, best, first)
             done += 1
             self.stats.iterations += 1
             self.stats.uses[h] = self.stats.uses.get(h, 0) + 1
@@ -606,7 +670,7 @@ class LNSSearch:
             h = self._pick(self.repair_weights)
             nbhd = self._repair_neighborhood(h, graph)
             old = [self.paths[int(i)] for i in nbhd]
-            visits = self._visits
+            visits = (self._visits, self._last_pass)
             self.soft.build(self.store, self._others(nbhd))
             # Perturbation: sometimes one robot leaves its start late. Best responses alone can cycle when
             # two robots must give way to each other (one waits while the other dodges).
@@ -649,6 +713,12 @@ class LNSSearch:
 
 
 # ---------------------------------------------------------------------------------------------- plans
+def warm_up() -> None:
+    """Load the goal-based neighbourhood's kernel (:func:`planner._lns_core.late_passes`) on a tiny input."""
+    z = np.zeros(1, dtype=np.int64)
+    lcore.late_passes(z, z, z, np.full(1, -1, dtype=np.int64), z)
+
+
 def lattice_paths(planner: PrioritizedPlanner, plan: PlanResult) -> list[LatticePath] | None:
     """The plan's trajectories as paths on the planner's lattice (scenario order), or None when a sample is
     off the lattice (a time not a whole number of steps, a point neither a cell centre nor its exact end)."""
@@ -684,7 +754,7 @@ def lattice_paths(planner: PrioritizedPlanner, plan: PlanResult) -> list[Lattice
         away = np.flatnonzero(nodes != r.goal_node)
         end = int(away[-1]) + 2 if away.size else 1
         nodes, steps, xy = nodes[:end], steps[:end], xy[:end]
-        out.append(LatticePath(nodes.astype(np.int64), steps, float(np.hypot(*np.diff(xy, axis=0).T).sum())))
+        out.append(LatticePath(nodes.astype(np.int64), steps, polyline_length(xy)))
     return out
 
 
@@ -797,17 +867,9 @@ def solve(
         raise ValueError(f"initial_share must be in (0, 1], got {initial_share!r}")
     if not 0 <= initial_refine_share < 1:
         raise ValueError(f"initial_refine_share must be in [0, 1), got {initial_refine_share!r}")
-    try:
-        planner = PrioritizedPlanner(scenario)
-    except NoPathError as exc:
-        return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
-    search = LNSSearch(
-        planner, objective=objective, seed=seed, context=ctx, neighborhood_size=neighborhood_size,
-        max_iterations=max_iterations,
-    )  # fmt: skip
     diag: dict[str, Any] = {"initial_method": initial}
-    paths = None
-    if initial != PRIORITIZED:
+    first: PlanResult | None = None
+    if initial != PRIORITIZED:  # before LNS's own set-up: the two never hold their tables at the same time
         if has_first_solution_mode(first_planner):
             anytime = initial_refine_share > 0
             sub = ctx.sub((initial_refine_share if anytime else 1.0) * ctx.time_left(), 0.0, 0.0)
@@ -816,6 +878,19 @@ def solve(
         else:
             sub = ctx.sub(initial_share * ctx.time_left(), 0.0, 0.0)
             first = first_planner(scenario, time_limit_s=sub.time_left(), seed=seed, context=sub)
+    try:
+        planner = PrioritizedPlanner(scenario)
+    except NoPathError as exc:
+        if first is not None and first.solved:  # the initial method's own moves reach every goal: keep its plan
+            out = first.with_diagnostics(**diag, lns=f"no refinement: {exc}")
+            return replace(out, method=METHOD, note=f"lns returned the plan of {initial} unrefined ({exc})")
+        return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
+    search = LNSSearch(
+        planner, objective=objective, seed=seed, context=ctx, neighborhood_size=neighborhood_size,
+        max_iterations=max_iterations,
+    )  # fmt: skip
+    paths = None
+    if first is not None:
         paths = lattice_paths(planner, first) if first.solved else None
         diag["initial_status"] = first.status.value
         if first.solved and first.metrics is not None:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,7 +18,7 @@ from .. import _spacetime_core as core
 from ..costgrid import CostGrid, slope_priced
 from ..errors import NoPathError
 from ..geometry import polyline_length
-from ..grid import cell_centre, directions, padded_cell, padded_index, padded_shape
+from ..grid import cell_centre, directions, move_length, padded_cell, padded_index, padded_shape
 from ..objective import Objective
 from ..result import PlanResult, Trajectory
 from ..scenario import Robot, Scenario
@@ -160,6 +160,7 @@ class PrioritizedPlanner:
         self._hc: dict[int, npt.NDArray[np.float64]] = {}
         self._terrain = _TerrainCost.of(scenario)
         self.lower_bounds = np.zeros(self.n_robots, dtype=np.int64)
+        self._heuristics(planned)
         for i in planned:
             self.lower_bounds[i] = self._heuristic(i)[self._lattice_robot(i).start_node]
         for i in np.flatnonzero(self.lower_bounds >= core.INF_STEPS):
@@ -180,7 +181,7 @@ class PrioritizedPlanner:
         clear = s.clearance(robot)
         self._kind(clear)
         wp, ncp = self._wp, self._ncp
-        msteps = np.array([_steps(res * (math.sqrt(2.0) if d & 1 else 1.0), robot.speed, tau) for d in range(8)])
+        msteps = np.array([_steps(move_length(d, res), robot.speed, tau) for d in range(8)])
         ends = []
         for p, virtual, given in ((robot.start, ncp, start_cell), (robot.goal, ncp + 1, None)):
             rc = g.world_to_cell(np.asarray(p, dtype=np.float64)) if given is None else np.array(given, dtype=np.int64)
@@ -210,12 +211,34 @@ class PrioritizedPlanner:
         return vertex_swap_exact(self.scenario, self.margin)
 
     def _heuristic(self, i: int) -> npt.NDArray[np.int64]:
+        """``(ncp + 2,)`` robot ``i``'s exact number of steps to its goal from every padded cell, then from its
+        exact start and its exact goal (the virtual nodes)."""
         if i not in self._h:
-            r = self._lattice_robot(i)
-            h = core.backward_steps(self._kind(r.clearance), self._wp, self._dirs, r.msteps, r.goal_cell, r.goal_steps)
-            h_start = h[r.start_cell] + r.start_steps if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
-            self._h[i] = np.concatenate([h, [h_start, 0]]).astype(np.int64)
+            self._heuristics([i])
         return self._h[i]
+
+    def _heuristics(self, robots: Iterable[int]) -> None:
+        """Compute the missing heuristics of ``robots`` (see :meth:`_heuristic`): one parallel call per
+        clearance and speed (1000 robots' searches were 4 s on one core, one by one)."""
+        groups: dict[tuple[float, bytes], list[int]] = {}
+        for i in robots:
+            if i not in self._h:
+                r = self._lattice_robot(i)
+                groups.setdefault((r.clearance, r.msteps.tobytes()), []).append(i)
+        ncp = self._ncp
+        for members in groups.values():
+            rs = [self._lattice_robot(i) for i in members]
+            block = np.empty((len(rs), ncp + 2), dtype=np.int64)
+            core.backward_steps_many(
+                self._kind(rs[0].clearance), self._wp, self._dirs, rs[0].msteps,
+                np.array([r.goal_cell for r in rs], dtype=np.int64),
+                np.array([r.goal_steps for r in rs], dtype=np.int64), block[:, :ncp],
+            )  # fmt: skip
+            for k, (i, r) in enumerate(zip(members, rs, strict=True)):
+                h = block[k]
+                h[ncp] = h[r.start_cell] + r.start_steps if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS
+                h[ncp + 1] = 0
+                self._h[i] = h
 
     def _cost_to_go(self, i: int) -> npt.NDArray[np.float64]:
         """``(ncp + 2,)`` robot ``i``'s admissible cost-to-go (s) of the terrain-weighted search."""
@@ -398,7 +421,7 @@ class PrioritizedPlanner:
         """A lower bound (s) of the weighted cost of any action per lattice step: a wait costs τ a step, a move
         at least its travel time at cruise speed over its steps."""
         r, res = self._lattice_robot(i), self.scenario.grid.resolution
-        moves = [res * (math.sqrt(2.0) if d & 1 else 1.0) / (r.speed * int(r.msteps[d])) for d in self._dirs]
+        moves = [move_length(d, res) / (r.speed * int(r.msteps[d])) for d in self._dirs]
         return min([self.time_step, *moves])
 
     def _expand(self, i: int, path: LatticePath) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
