@@ -10,7 +10,7 @@ deeper first among equals. A collision is entering a vertex at a step another gu
 per vertex and step, the count in the low ``_CBITS`` bits and the last agent entered above them), swapping
 with that agent along an edge, or entering another agent's goal once it rests there (``rest``). Rounds
 replan every agent against the others' current guides.
-Private: :mod:`planner.lacam` calls :func:`suo_round` and :func:`guidance`.
+Private: :mod:`planner.suo` calls :func:`suo_round` and :func:`guidance`.
 """
 
 from __future__ import annotations

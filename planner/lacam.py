@@ -41,16 +41,17 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _lacam_core as core
-from . import _suo_core as suo_core
 from ._pibt_core import BMAX
 from ._spacetime_core import _too_close
 from .base import SolveContext
 from .costgrid import CostGrid, slope_priced
 from .grid import DC, DR, padded_index
 from .maps import obstacle_distance
-from .prioritized import CollisionModel, pair_margin, vertex_swap_exact
+from .prioritized import PARALLEL_ROBOTS, CollisionModel, pair_margin, vertex_swap_exact
 from .result import PlanResult, Status, Trajectory
 from .scenario import Scenario, Weights
+from .suo import SHARE as SUO_SHARE
+from .suo import guides, no_guidance
 
 __all__ = ["MEMORY_BYTES", "METHOD", "LaCAM", "Outcome", "solve"]
 
@@ -65,19 +66,6 @@ PIBT_NUM = 1  # PIBT runs per successor (LaCAM3 uses 10 threads; measured: one i
 P_RESTART = 0.001  # chance to restart from the initial configuration on a rediscovery (LaCAM3: RANDOM_INSERT_PROB1)
 P_RANDOM = 0.01  # after a solution: chance to continue from a random stack entry (LaCAM3: RANDOM_INSERT_PROB2)
 _INITIAL_NODES = 1024
-#: SUO guide paths (planner._suo_core): at most this many steps longer than the shortest (LaCAM3's
-#: SCATTER_MARGIN), rounds over all agents, A* expansions per guide, and the (vertex, step) states above which
-#: the collision table would cost too much memory (then no guides)
-SUO_MARGIN = 10
-SUO_ROUNDS = 2
-SUO_EXPANSIONS = 50_000
-SUO_MAX_STATES = 40_000_000
-#: a collision's weight in steps (0: fewest collisions first, as LaCAM3). Measured on warehouse-20-40-10-2-1
-#: with 1000 agents (CPU s of SUO, first solution's SOC; 292317 without guides): fewest first, one round
-#: 4.4 s, 210378; weight 2, one round 2.0 s, 210711; two rounds 2.9 s, 202580
-SUO_WEIGHT = 2
-SUO_SHARE = 0.25  # of the time to the deadline, at most (checked between chunks of agents)
-_SUO_CHUNK = 64
 _UNREACHABLE = 1 << 60  # weighted cost-to-go of a vertex that cannot reach the goal (far above any sum)
 
 
@@ -137,7 +125,7 @@ class LaCAM:
         memory_bytes: bound of the explored-configuration table.
         swap: LaCAM3's swap emulation in PIBT (in disc mode the pulled robot's move is checked like any other).
         suo: without terrain costs, PIBT tries LaCAM3's space-utilisation guide moves first
-            (:mod:`planner._suo_core`, computed once, at the first :meth:`run`). In disc mode too: the guides'
+            (:mod:`planner.suo`, computed once, at the first :meth:`run`). In disc mode too: the guides'
             collisions are the graph's (vertex, swap), a preference only; PIBT's disc checks decide.
     """
 
@@ -166,12 +154,17 @@ class LaCAM:
         self._build_graph()
         self._place_robots()
         self.dist = np.empty((self.n, self.n_vertices), dtype=np.int32)
-        core.bfs_all(self.nbr, self.deg, self.emask, self.free, self.group, self.goals, self.dist)
+        if self.n >= PARALLEL_ROBOTS:  # numba's threads cost ~15 ms a call: worth it for many searches only
+            core.bfs_all(self.nbr, self.deg, self.emask, self.free, self.group, self.goals, self.dist)
+        else:
+            for i in range(self.n):
+                g = self.group[i]
+                core.bfs_from(self.nbr, self.deg, self.emask[g], self.free[g], self.goals[i], self.dist[i])
         self.start_distance = self.dist[np.arange(self.n), self.starts]
         self.cost_unit = 1.0  # seconds per unit of g on terrain (time search: g counts agent-steps)
         self.wt = self._terrain_costs()
         self.suo = bool(suo) and self.wt is None
-        self.scat = np.zeros((0, 0), dtype=np.int8)  # SUO's guide move per agent and vertex (none yet)
+        self.scat = no_guidance()  # SUO's guide move per agent and vertex (none yet)
         self.suo_stats: dict[str, Any] = {}
         #: SUO's guide paths: (N, T) vertex at every step, and each guide's number of steps
         self.guide_paths: tuple[npt.NDArray[np.int32], npt.NDArray[np.int64]] | None = None
@@ -492,54 +485,15 @@ class LaCAM:
         )
 
     def _guides(self, seed: int, until: float) -> None:
-        """Compute SUO's guide paths (see :mod:`planner._suo_core`) into :attr:`scat`, rounds until ``until``
-        (``time.monotonic()``), ``SUO_ROUNDS`` or no collision left."""
-        t0 = time.monotonic()
-        N, V = self.n, self.n_vertices
-        T = int(self.start_distance.max()) + SUO_MARGIN + 1
-        if V * T > SUO_MAX_STATES or N > suo_core.MAX_AGENTS:
-            self.suo_stats = {"skipped": f"{N} agents, {V} vertices x {T} steps: above SUO's bounds"}
-            return
-        ct = np.zeros(V * T, dtype=np.int32)
-        paths = np.zeros((N, T), dtype=np.int32)
-        plen = np.zeros(N, dtype=np.int64)
-        xs = _rng(seed + 0x5C)
-        for i in range(N):
-            m_of = self.emask[self.group[i]]
-            plen[i] = suo_core.shortest_path(self.starts[i], self.nbr, self.deg, m_of, self.dist[i], xs, paths[i])
-        rest = np.full(V, T, dtype=np.int64)  # the step from which an agent rests at this vertex, its goal
-        suo_core.mark_all(ct, T, paths, plen, self.goals, rest)
-        cap = SUO_EXPANSIONS * (self.nbr.shape[1] + 1) + 1
-        work = (
-            np.empty(cap, np.int32), np.empty(cap, np.int64), np.empty(cap, np.int32), np.empty(cap, np.int64),
-            np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(T, np.int32),
+        """SUO's guide paths (:func:`planner.suo.guides`) into :attr:`scat`, until ``until`` at most."""
+        g = guides(
+            self.nbr, self.deg, self.emask, self.group, self.dist, self.starts, self.goals, self.start_distance,
+            _rng(seed + 0x5C), seed, until,
         )  # fmt: skip
-        stamp = np.zeros(V * T, dtype=np.int32)
-        gen = np.int32(1)
-        order_rng = np.random.default_rng(seed)
-        history = []
-        late = False
-        for _ in range(SUO_ROUNDS):
-            order = order_rng.permutation(N).astype(np.int64)
-            total = 0
-            for c0 in range(0, N, _SUO_CHUNK):  # the deadline is checked between chunks of agents
-                part, gen = suo_core.suo_round(
-                    order[c0 : c0 + _SUO_CHUNK], self.nbr, self.deg, self.emask, self.group, self.dist, self.starts,
-                    self.goals, SUO_MARGIN, SUO_WEIGHT, ct, rest, T, paths, plen, SUO_EXPANSIONS, work, stamp, gen,
-                )  # fmt: skip
-                total += int(part)
-                if time.monotonic() >= until:
-                    late = True
-                    break
-            if late:
-                break
-            history.append(total)
-            if total == 0 or (len(history) > 1 and history[-1] >= history[-2]):
-                break
-        self.scat = np.full((N, V), suo_core.NO_GUIDE, dtype=np.int8)
-        suo_core.guidance(self.nbr, self.deg, paths, plen, self.scat)
-        self.guide_paths = (paths, plen)
-        self.suo_stats = {"collisions": history, "seconds": round(time.monotonic() - t0, 3), "cut_short": late}
+        self.suo_stats = g.stats
+        if g.guidance is not None:
+            self.scat = g.guidance
+            self.guide_paths = (g.paths, g.steps)
 
     def _workspace(self) -> tuple[np.ndarray, ...]:
         N, V = self.n, self.n_vertices

@@ -31,6 +31,9 @@ __all__ = ["drop_stale_kernels", "tiny_cases", "warm_executor", "warm_up"]
 log = logging.getLogger(__name__)
 
 _LNS_ITERATIONS = 4  # LNS refinement iterations in the warm-up (it would otherwise refine until its limit)
+#: the limit of warm-up work that ends by itself (a few LNS iterations, prioritized planning, a repair): on a
+#: cold cache compiling takes most of it, and a 5 s limit cut the repair short before its kernels compiled
+_BOUNDED_S = 300.0
 
 
 def tiny_cases() -> list[Scenario]:
@@ -96,11 +99,12 @@ def warm_up(registry: Registry | None = None, *, methods: Sequence[str] | None =
         for name in names:
             try:
                 if name == "lns":  # anytime until its limit: a few iterations reach every kernel
-                    lns.solve(tiny, time_limit_s=5.0, seed=0, max_iterations=_LNS_ITERATIONS)
+                    lns.solve(tiny, time_limit_s=_BOUNDED_S, seed=0, max_iterations=_LNS_ITERATIONS)
                 else:
                     solve(tiny, method=name, time_limit_s=5.0, registry=reg)
             except FleetplanError as exc:  # a method that cannot take the tiny case is still warm
                 log.debug("warm-up of %s: %s", name, exc)
+    _warm_parallel()
     if registry is None and methods is None:
         prioritized.warm_up()
     if "coordination" in names or "auto" in names:
@@ -127,9 +131,26 @@ def _warm_repair_and_validation() -> None:
     (more than ``validate._SMALL_FLEET`` robots)."""
     from . import _validate_core, lns
 
-    lns.solve(repair_case(), time_limit_s=5.0, seed=0, initial="prioritized", max_iterations=_LNS_ITERATIONS)
+    lns.solve(repair_case(), time_limit_s=_BOUNDED_S, seed=0, initial="prioritized", max_iterations=_LNS_ITERATIONS)
     lo = np.zeros((1, 2, 2))
     _validate_core.candidate_windows(lo, lo + 1.0, np.ones(2, dtype=np.bool_), np.empty((4, 3), dtype=np.int64))
+
+
+def _warm_parallel() -> None:
+    """The searches spread over the cores (one per robot, for fleets of ``PARALLEL_ROBOTS`` or more, which the
+    tiny cases are not): the space-time heuristics and LaCAM's distance tables, on a 3×3 grid."""
+    from . import _lacam_core, _spacetime_core
+    from .grid import FREE, OUTSIDE, directions
+
+    kind = np.full(25, OUTSIDE, dtype=np.uint8)
+    kind.reshape(5, 5)[1:4, 1:4] = FREE
+    out = np.empty((1, 27), dtype=np.int64)[:, :25]  # as the planner passes it: a slice of its (n, ncp + 2) block
+    one = np.zeros(1, dtype=np.int64)
+    _spacetime_core.backward_steps_many(kind, 5, directions(4), np.ones(8, dtype=np.int64), one + 12, one, out)
+    nbr = np.zeros((1, 4), dtype=np.int32)
+    deg, group = np.zeros(1, dtype=np.int32), np.zeros(1, dtype=np.int32)
+    emask, free = np.zeros((1, 1), dtype=np.uint16), np.ones((1, 1), dtype=np.bool_)
+    _lacam_core.bfs_all(nbr, deg, emask, free, group, np.zeros(1, dtype=np.int32), np.empty((1, 1), np.int32))
 
 
 def _warm_plan_repair() -> None:
@@ -140,11 +161,11 @@ def _warm_plan_repair() -> None:
     from .replan import FleetState
 
     s = tiny_cases()[0]
-    plan = solve(s, method="prioritized", time_limit_s=5.0)
+    plan = solve(s, method="prioritized", time_limit_s=_BOUNDED_S)
     if plan.solved:
         fleet = FleetState(s, plan)
         fleet.prepare()
-        fleet.repair(0.5, [BlockCells(((1, 4),))], time_limit_s=5.0)
+        fleet.repair(0.5, [BlockCells(((1, 4),))], time_limit_s=_BOUNDED_S)
 
 
 def _warm_worker(_: int) -> None:

@@ -32,6 +32,7 @@ from .lattice import pair_margin as pair_margin
 from .method import METHOD as METHOD
 from .method import solve, warm_up
 from .planner import DEFAULT_MAX_EXPANSIONS as DEFAULT_MAX_EXPANSIONS
+from .planner import PARALLEL_ROBOTS as PARALLEL_ROBOTS
 from .planner import PrioritizedPlanner
 
 __all__ = [

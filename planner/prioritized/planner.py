@@ -39,6 +39,9 @@ log = logging.getLogger(__name__)
 
 
 DEFAULT_MAX_EXPANSIONS = 2_000_000  # per robot: about a second of search
+#: robots from which one search per robot is spread over the cores (numba ``prange``): starting numba's
+#: threads costs about 15 ms a call, more than a few searches on a small map
+PARALLEL_ROBOTS = 64
 
 
 _FAILURE_TEXT = {
@@ -229,11 +232,16 @@ class PrioritizedPlanner:
         for members in groups.values():
             rs = [self._lattice_robot(i) for i in members]
             block = np.empty((len(rs), ncp + 2), dtype=np.int64)
-            core.backward_steps_many(
-                self._kind(rs[0].clearance), self._wp, self._dirs, rs[0].msteps,
-                np.array([r.goal_cell for r in rs], dtype=np.int64),
-                np.array([r.goal_steps for r in rs], dtype=np.int64), block[:, :ncp],
-            )  # fmt: skip
+            kind = self._kind(rs[0].clearance)
+            if len(rs) >= PARALLEL_ROBOTS:
+                core.backward_steps_many(
+                    kind, self._wp, self._dirs, rs[0].msteps, np.array([r.goal_cell for r in rs], dtype=np.int64),
+                    np.array([r.goal_steps for r in rs], dtype=np.int64), block[:, :ncp],
+                )  # fmt: skip
+            else:  # numba's threads cost ~15 ms a call, more than a few searches
+                for k, r in enumerate(rs):
+                    h = core.backward_steps(kind, self._wp, self._dirs, r.msteps, r.goal_cell, r.goal_steps)
+                    block[k, :ncp] = h
             for k, (i, r) in enumerate(zip(members, rs, strict=True)):
                 h = block[k]
                 h[ncp] = h[r.start_cell] + r.start_steps if h[r.start_cell] < core.INF_STEPS else core.INF_STEPS

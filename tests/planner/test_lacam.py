@@ -212,7 +212,7 @@ def test_suo_guides_avoid_a_goal_that_another_robot_rests_on():
 
 
 def test_suo_guides_are_walks_within_the_margin_and_cut_collisions():
-    from planner.lacam import SUO_MARGIN
+    from planner.suo import MARGIN as SUO_MARGIN
 
     s = load_movingai_scenario(
         "static_maps/movingai/room-32-32-4.map", "static_maps/movingai/room-32-32-4-random-1.scen", 128
