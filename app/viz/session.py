@@ -635,6 +635,7 @@ class Session:
             w.pending = None
             w.clock.hold = None
             w.progress = 1.0
+            _show_splice(w.clock, p.t)
             reason = (result.reason if result is not None else None) or error or "no plan"
             starts = np.array([r.start for r in p.scenario.robots]) if p.starts is None else p.starts
             goals = np.array([r.goal for r in p.scenario.robots])
@@ -656,6 +657,7 @@ class Session:
         w.pending = None
         w.clock.hold = None
         w.progress = 1.0
+        _show_splice(w.clock, p.t)
         by_id = {tr.robot_id: tr for tr in result.trajectories}
         trajs = [by_id[i] for i in ids]
         seg = Segment(
@@ -677,6 +679,13 @@ class Session:
     def _notify(self, level: str, title: str, body: str) -> None:
         with self._lock:
             self._notices.append(Notice(level, title, body))
+
+
+def _show_splice(clock: Playback, t0: float) -> None:
+    """A paused clock short of a new plan's splice time moves to it, so the plan (its paths, metrics) is shown at
+    once; the splice can lie a little after the clicked time (a robot mid-move goes on to its next cell)."""
+    if not clock.playing and clock.t < t0:
+        clock.t = t0
 
 
 def _from(traj: Trajectory, t: float) -> Trajectory:

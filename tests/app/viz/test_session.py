@@ -226,7 +226,15 @@ def test_a_splice_where_two_robots_share_a_cell_waits_until_they_do_not(session_
     assert s.wait_idle(30)
     seg = s.state().timeline.current
     assert seg.result.solved and seg.t0 == pytest.approx(1.75)  # 0.1 s steps until they are in two cells
-    assert s.tick(0.0).t == pytest.approx(1.55)  # paused: the clock stays; playing, it would wait at 1.75
+    # paused, the clock moves on to the splice so that the new plan (paths, metrics) shows at once; it used to
+    # stay at 1.55 and show the old plan until one pressed play
+    f = s.tick(0.0)
+    assert f.t == pytest.approx(1.75) and f.segment is seg
+    s.play(True)
+    s.seek(1.55)
+    s.replan()  # playing, the clock waits at the splice time while the plan is made: not moved
+    assert s.wait_idle(30)
+    assert s.state().playback.t == pytest.approx(1.55)
 
 
 def test_a_robot_spliced_mid_move_does_not_drive_back_to_its_cell_centre(session_of, lanes):
