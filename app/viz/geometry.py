@@ -38,19 +38,20 @@ __all__ = [
 ]
 
 #: Distinct robot colours (RGB 0..255): the Tableau-10 set with its red replaced by teal, because red marks the
-#: stretches of paths in collision regions; more robots get evenly spread hues outside the red band.
+#: stretches of paths in collision regions, and the teal moved to the end (next to the blue it was hard to tell
+#: apart in the lit scene); more robots get evenly spread hues outside the red band.
 PALETTE = np.array(
     [
         [31, 119, 180],
         [255, 127, 14],
         [44, 160, 44],
-        [0, 128, 128],
         [148, 103, 189],
         [140, 86, 75],
         [227, 119, 194],
-        [23, 190, 207],
         [188, 189, 34],
+        [23, 190, 207],
         [127, 127, 127],
+        [0, 128, 128],
     ],
     dtype=np.uint8,
 )

@@ -38,6 +38,7 @@ HIDDEN_RGB = (150, 60, 200)
 CONFLICT_RGB = (230, 30, 30)
 CURVE_RGB = (30, 90, 200)
 SELECTED_RGB = (255, 210, 0)
+GOAL_LABEL_SCALE = 0.8  # goal labels are smaller than the robots' own
 LARGE_FLEET = 24  # above this many robots: thin paths, small goal markers, low-poly robots
 
 #: Status-light colour per :class:`MotionState` (moving, halted, arrived).
@@ -279,11 +280,14 @@ class MarkerLayer:
             self.labels.pop(rid).remove()
         for i, r in enumerate(scenario.robots):
             if r.id in wanted:
+                # hanging below the goal, a little smaller: a robot's own label stands above it, so the two do
+                # not cover each other when the robot reaches its goal
                 self.labels[r.id] = self.scene.add_label(
                     f"/markers/labels/{r.id}",
                     r.id,
-                    position=(goals[i, 0], goals[i, 1], self._z[i] + 2.6 * r.radius),
-                    anchor="bottom-center",
+                    position=(goals[i, 0], goals[i, 1], self._z[i]),
+                    anchor="top-center",
+                    font_screen_scale=GOAL_LABEL_SCALE,
                 )
         self._draw_handles(scenario, goals, on_goal)
 

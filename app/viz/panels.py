@@ -47,6 +47,10 @@ HELP = (
     "**Replan** plans from the current time.  \n"
     "**Open plan** shows a plan computed through the REST API (`POST /api/plans`): its job id, or the latest."
 )
+COLD_START = (
+    "The first start compiles them (a few minutes on 2 cores, first start only); later starts load them from "
+    "the cache in seconds. The plan follows at once."
+)
 STATE_NAMES = {MotionState.MOVING: "moving", MotionState.HALTED: "halted", MotionState.ARRIVED: "arrived"}
 TABLE_ROWS = 12
 STEP_S = 0.5  # one step forward/back
@@ -128,6 +132,8 @@ class Panels:
         self._on_record = on_record
         self._entries: list[Entry] = library.entries()
         self._library_at = time.monotonic()
+        self._started = time.monotonic()  # for the cold start's "loading the planners … after 1 min 20 s"
+        self._opened: tuple[Scenario, str] | None = None  # a plan opened from the API and its picker label
         self._last_seek = 0.0
         state = session.state()
         self.options = ViewOptions.for_fleet(state.scenario.n_robots)
@@ -205,7 +211,7 @@ class Panels:
             self.robot_labels = gui.add_checkbox("Name labels", o.robot_labels)
         self.robot.on_update(lambda e: self._set(selected=None if e.target.value == NO_ROBOT else str(e.target.value)))
         self.only_selected.on_update(lambda e: self._set(only_selected=bool(e.target.value)))
-        self.robot_filter.on_update(lambda e: self._set(robot_filter=str(e.target.value)))
+        self.robot_filter.on_update(lambda e: self._filter(str(e.target.value)))
         self.path_style.on_update(lambda e: self._set(path_style=PathStyle(str(e.target.value))))
         self.robot_labels.on_update(lambda e: self._set(robot_labels=bool(e.target.value)))
 
@@ -274,6 +280,16 @@ class Panels:
             self.options = new
             self._on_options(new)
 
+    def _filter(self, text: str) -> None:
+        """A new robot filter: the paths and name labels of the robots it shows get the defaults of a fleet that
+        size (a filter of 12 robots out of 100 draws their paths full and names them; an empty one goes back)."""
+        ids = [r.id for r in self.session.state().scenario.robots]
+        shown = ViewOptions(robot_filter=text).shown(ids)
+        sized = ViewOptions.for_fleet(sum(shown))
+        self._set(robot_filter=text, path_style=sized.path_style, robot_labels=sized.robot_labels)
+        self.path_style.value = sized.path_style.value
+        self.robot_labels.value = sized.robot_labels
+
     def select(self, robot_id: str | None) -> None:
         """A robot was clicked in the scene (or None)."""
         self.robot.value = NO_ROBOT if robot_id is None else robot_id
@@ -317,6 +333,7 @@ class Panels:
         except FleetplanError as exc:
             self.tell(event.client, "No plan to open", str(exc), "red")
             return
+        self._opened = (scenario, f"plan {view.id}: {scenario.name}")
         self.session.show_plan(scenario, view.result, view.method)
         self.tell(event.client, "Plan opened", f"job {view.id}: {scenario.name}, {view.method}", "green")
 
@@ -383,9 +400,10 @@ class Panels:
         """A scenario was (re)loaded: reflect its method, weights and terrain options, and start from the view
         defaults for its fleet (nothing of the previous scenario's selection, filter or gizmos carries over).
         Returns the new options."""
+        label = self._label_for(scenario)
         labels = [e.label for e in self._entries]
-        if scenario.name in labels:
-            self.scenario.value = scenario.name
+        self.scenario.options = labels if label in labels else [label, *labels]
+        self.scenario.value = label
         self.method.value = state.method
         self.alpha.value = state.weights.alpha
         self.beta.value = state.weights.beta
@@ -412,16 +430,24 @@ class Panels:
         self.legend.content = legend_html(bool(scenario.hidden_obstacles), False)
         return o
 
+    def _label_for(self, scenario: Scenario) -> str:
+        """The picker's entry for a loaded scenario: the saved entry picked for it, its shipped name, or its own
+        name (a plan opened from the API says which job it is), so the picker never names the previous one."""
+        if self._opened is not None and self._opened[0] is scenario:
+            return self._opened[1]
+        current = str(self.scenario.value)
+        entry = next((e for e in self._entries if e.label == current), None)
+        if entry is not None and entry.kind == "saved" and current.startswith(f"saved: {scenario.name}"):
+            return current
+        return scenario.name
+
     def show_plan(self, state: SceneState, frame: Frame) -> None:
         seg = frame.segment
         r = seg.result
         if r is None:
-            load = self.session.service.load
-            if load["ready"] < load["workers"]:
-                text = (
-                    f"*loading the compiled planners: {load['ready']} of {load['workers']} worker(s) ready "
-                    "(compiling them takes a minute on the first start only)…*"
-                )
+            warming = self.warming()
+            if warming is not None:
+                text = f"**{warming}**  \n*{COLD_START}*"
             else:
                 text = f"*planning with {state.method}…*"
         elif r.solved and r.metrics is not None:
@@ -471,6 +497,15 @@ class Panels:
             lines.append(f"no plan ({seg.result.status.value})")
         self.robot_info.content = "  \n".join(lines)
 
+    def warming(self) -> str | None:
+        """While the planning workers load (first start: compile) the planners: how far, and for how long."""
+        load = self.session.service.load
+        if load["ready"] >= load["workers"]:
+            return None
+        m, sec = divmod(int(time.monotonic() - self._started), 60)
+        took = f"{m} min {sec:02d} s" if m else f"{sec} s"
+        return f"loading the planners: {load['ready']} of {load['workers']} worker(s) ready after {took}"
+
     def show_progress(self, state: SceneState) -> None:
         """The job's progress, and playback widgets in step with the clock (another client may have moved it)."""
         pb = state.playback
@@ -484,7 +519,8 @@ class Panels:
     def show_clock(self, frame: Frame, ids: list[str]) -> None:
         if time.monotonic() - self._last_seek > SEEK_QUIET_S:
             self.time.value = float(min(round(frame.t, 2), self.time.max))
-        hold = " · *waiting for the new plan*" if frame.holding else ""
+        warming = self.warming() if frame.segment.result is None else None
+        hold = f" · **{warming}**" if warming else " · *waiting for the new plan*" if frame.holding else ""
         self.clock.content = f"t = **{frame.t:.2f} s** of {frame.end:.2f} s{hold}"
         counts = np.bincount(frame.states.astype(np.int64), minlength=3)
         lines = [

@@ -99,6 +99,7 @@ class SceneView:
         self._corners = np.zeros((1, 1))
         self._pick: _Pick | None = None
         self._diagram: Diagram | None = None
+        self._fit_with_diagram = False
         self._pair: PairImage | None = None
         self._panel_at = 0.0
         self._marked_t: float | None = None
@@ -194,18 +195,23 @@ class SceneView:
     def act(self, action: ViewAction, client: viser.ClientHandle | None) -> None:
         """A one-shot panel action for ``client`` (None: every client)."""
         clients = [client] if client is not None else list(self.server.get_clients().values())
-        s = self._scenario
-        if action in (ViewAction.FIT, ViewAction.TOP_DOWN) and s is not None:
-            for c in clients:
-                cam = c.camera
-                aspect = cam.image_width / cam.image_height if cam.image_height else 1.6
-                position, look_at = camera_pose(
-                    s.grid, s.n_robots, top_down=action is ViewAction.TOP_DOWN, fov=cam.fov, aspect=aspect
-                )
-                cam.position, cam.look_at = position, look_at
+        if action in (ViewAction.FIT, ViewAction.TOP_DOWN):
+            diagram = self.diagram3d.diagram is not None and self.options.diagram_3d
+            self._frame(clients, diagram=diagram, top_down=action is ViewAction.TOP_DOWN)
         elif action is ViewAction.SNAPSHOT:
             for c in clients:
                 threading.Thread(target=self._snapshot, args=(c,), name="fleetplan-snapshot", daemon=True).start()
+
+    def _frame(self, clients: list[viser.ClientHandle], *, diagram: bool, top_down: bool = False) -> None:
+        """Point each client's camera at the map (and the 3D diagram), for its own window's aspect."""
+        s = self._scenario
+        if s is None:
+            return
+        for c in clients:
+            cam = c.camera
+            aspect = cam.image_width / cam.image_height if cam.image_height else 1.6
+            position, look_at = camera_pose(s.grid, diagram=diagram, top_down=top_down, fov=cam.fov, aspect=aspect)
+            cam.position, cam.look_at = position, look_at  # in this order (viser moves look_at with position)
 
     def _on_record(self, request: RecordRequest, client: viser.ClientHandle | None) -> None:
         if client is None:
@@ -281,10 +287,11 @@ class SceneView:
 
     def _deliver(self, client: viser.ClientHandle, path: Path) -> None:
         try:
-            client.send_file_download(path.name, path.read_bytes())
+            # straight into the browser's downloads (without save_immediately viser only shows a link)
+            client.send_file_download(path.name, path.read_bytes(), save_immediately=True)
         except Exception:  # a client that just left keeps the file on disk only
             log.debug("download to a departed client dropped", exc_info=True)
-        self.panels.tell(client, "Saved", f"{path} (and sent to your browser)", "green")
+        self.panels.tell(client, "Saved", f"{path} (and in your browser's downloads)", "green")
 
     # ------------------------------------------------------------------ frames
     def step(self) -> Frame:
@@ -355,8 +362,10 @@ class SceneView:
         for client in self.server.get_clients().values():
             cam = client.camera
             offset = np.asarray(cam.position) - np.asarray(cam.look_at)
-            cam.look_at = at
+            # viser moves look_at along with a new position (the view direction is kept), so the position goes
+            # first; setting look_at first made the camera drift off the robot and turn a little every update
             cam.position = at + offset
+            cam.look_at = at
 
     def _redraw(self, state: SceneState, frame: Frame, opts_version: int) -> None:
         s = state.scenario
@@ -403,15 +412,16 @@ class SceneView:
         self.robots.draw(radii, self._colors, xyz)
         if s.hidden_obstacles:
             self.robots.draw_sensors(s.sensor_range, xyz)
-        self._set_camera(s.grid, s.n_robots)
+        self._set_camera(s.grid)
+        self._fit_with_diagram = True  # the first plan may bring a 3D diagram: the camera is framed again for it
         self._segment = None
 
-    def _set_camera(self, grid: GridMap, n_robots: int) -> None:
-        position, look_at = camera_pose(grid, n_robots)
+    def _set_camera(self, grid: GridMap, *, diagram: bool = False) -> None:
+        position, look_at = camera_pose(grid, diagram=diagram)
         cam = self.server.initial_camera
         cam.position = tuple(position)
         cam.look_at = tuple(look_at)
-        self.act(ViewAction.FIT, None)  # every connected client, for its own window size
+        self._frame(list(self.server.get_clients().values()), diagram=diagram)  # each for its own window size
 
     def _draw_changes(self, state: SceneState, frame: Frame) -> None:
         show_hidden = self.options.hidden
@@ -452,6 +462,8 @@ class SceneView:
             selected=ids.index(opts.selected) if opts.selected in ids else None,
         )
         self._draw_diagram(diagram, note, s)
+        if seg.result is not None:
+            self._fit_with_diagram = False
         self.panels.run(lambda: self.panels.show_plan(state, frame))
         self._segment = seg
 
@@ -471,6 +483,8 @@ class SceneView:
         cols = np.array([self._colors[index[rid]] if rid in index else (90, 90, 90) for rid in diagram.robot_ids])
         if diagram.n == 3:
             self.diagram3d.draw(diagram, s.grid, cols.astype(np.uint8), show_3d)
+            if self._fit_with_diagram and show_3d:  # the scenario's first plan: frame the map and the diagram
+                self._set_camera(s.grid, diagram=True)
         else:
             self.diagram3d.clear()
         text = (
@@ -489,16 +503,21 @@ class SceneView:
 
 
 def camera_pose(
-    grid: GridMap, n_robots: int, *, top_down: bool = False, fov: float = np.deg2rad(75.0), aspect: float = 1.6
+    grid: GridMap,
+    *,
+    diagram: bool = False,
+    top_down: bool = False,
+    fov: float = np.deg2rad(75.0),
+    aspect: float = 1.6,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """A camera ``(position, look_at)`` that frames the whole map (and the 3D coordination diagram behind it
-    for 3 robots) in the part of the window left of the panel, or looks straight down (``top_down``).
+    """A camera ``(position, look_at)`` that frames the whole map (and, with ``diagram``, the 3D coordination
+    diagram behind it) in the part of the window left of the panel, or looks straight down (``top_down``).
 
     ``fov`` is the vertical field of view (rad, viser's default) and ``aspect`` the window's width / height;
     the panel covers the right ~26 % of it. Grid maps are seen from 72° above the horizon, steep enough that
     1 m walls do not hide the 1 m lanes between them (corridor-bay); terrain from 50°, to show its relief."""
     (x0, y0), (x1, y1) = grid.extent
-    diagram = n_robots == 3 and not top_down
+    diagram = diagram and not top_down
     if diagram:  # frame the 3D coordination diagram behind the map too
         y1 += 0.8 * max(x1 - x0, y1 - y0)
     tan_half = np.tan(0.5 * fov)
@@ -528,14 +547,22 @@ def camera_pose(
     return aim + dist * back, aim
 
 
-def render_frame(client: viser.ClientHandle, timeout: float = 120.0) -> npt.NDArray[np.uint8]:
-    """The client's view as an ``(H, W, 3)`` uint8 image, rendered by its browser at its canvas size (even
-    sides, as video codecs want)."""
+def render_frame(
+    client: viser.ClientHandle, timeout: float = 120.0, *, crop_panel: bool = True
+) -> npt.NDArray[np.uint8]:
+    """The client's view as an ``(H, W, 3)`` uint8 image, rendered by its browser at its canvas size, without
+    the right :data:`PANEL_SHARE` of it that the panel covers on screen (``crop_panel``: the camera presets
+    frame the map left of the panel, so a recording would otherwise end in an empty strip). Sides are even, as
+    video codecs want."""
     cam = client.camera
     h, w = int(cam.image_height), int(cam.image_width)
     h, w = max(2, h - h % 2), max(2, w - w % 2)
     img = client.get_render(h, w, transport_format="jpeg", timeout=timeout)
-    return np.ascontiguousarray(img[..., :3])
+    keep = img.shape[1]
+    if crop_panel:
+        keep = max(2, round(keep * (1.0 - PANEL_SHARE)))
+        keep -= keep % 2
+    return np.ascontiguousarray(img[:, :keep, :3])
 
 
 def _wait_for(cond: Callable[[], bool], timeout: float) -> None:

@@ -87,6 +87,13 @@ def test_robot_colours_are_distinct():
     np.testing.assert_array_equal(geo.robot_colors(3), geo.PALETTE[:3])
 
 
+def test_a_small_fleets_colours_are_far_apart():
+    """The shipped scenarios have 2 to 9 robots: office's 4 once had a blue and a teal one could not tell apart."""
+    c = geo.robot_colors(6).astype(float)
+    d = np.linalg.norm(c[:, None] - c[None], axis=2)[np.triu_indices(6, 1)]
+    assert d.min() > 75  # (blue and teal: 61)
+
+
 def test_cylinder_stands_on_the_ground_with_unit_radius():
     v, f = geo.cylinder_mesh()
     np.testing.assert_allclose(v[:, 2].min(), 0.0, atol=1e-12)

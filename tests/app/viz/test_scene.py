@@ -12,6 +12,7 @@ from app.catalog import MapCatalog, catalog_dirs
 from app.store import ScenarioStore
 from app.viz.layers import ADDED_RGB, StateColors
 from app.viz.library import ScenarioLibrary
+from app.viz.options import PathStyle
 from app.viz.scene import SceneView
 from app.viz.session import Session
 from app.viz.timeline import MotionState
@@ -301,13 +302,38 @@ def test_clicking_a_robot_selects_it_and_the_panel_tells_its_arrival_and_method(
     assert "idle 0.00 s" in info  # a free lane: no waiting
 
 
+def _elevation(position, look_at) -> float:
+    d = np.asarray(position, dtype=float) - np.asarray(look_at, dtype=float)
+    return float(np.degrees(np.arcsin(d[2] / np.linalg.norm(d))))
+
+
+def test_the_camera_frames_the_3d_diagram_only_when_one_is_drawn(server, view_of, three):
+    """crossing's 3 robots planned by hill climbing (auto's choice) have no 3D diagram: the camera used to leave
+    room for one anyway, and the map filled half the window."""
+    view, session = view_of(three, method="independent")
+    view.step()
+    assert view.diagram3d.diagram is None
+    cam = server.initial_camera
+    assert _elevation(cam.position, cam.look_at) == pytest.approx(72.0, abs=0.5)  # the map alone
+    session.load(three.replace(name="three-again"))  # fake-coordination: a 3D diagram with its first plan
+    assert session.wait_idle(30)
+    view.step()
+    assert view.diagram3d.diagram is not None
+    assert _elevation(cam.position, cam.look_at) == pytest.approx(55.0, abs=0.5)
+    moved = (cam.position, cam.look_at)
+    session.replan()  # later plans leave the camera alone
+    assert session.wait_idle(30)
+    view.step()
+    np.testing.assert_allclose(cam.position, moved[0])
+
+
 def test_the_camera_frames_every_shipped_map(server):
     from app.viz.scene import camera_pose
 
     catalog = MapCatalog(catalog_dirs())
     for name in catalog.scenario_names():
         scen = ScenarioLibrary(catalog, ScenarioStore(":memory:")).resolve(name)
-        pos, look = camera_pose(scen.grid, scen.n_robots)
+        pos, look = camera_pose(scen.grid, diagram=scen.n_robots == 3)
         fwd = (look - pos) / np.linalg.norm(look - pos)
         right = np.cross(fwd, [0, 0, 1.0])
         right /= np.linalg.norm(right)
@@ -322,8 +348,80 @@ def test_the_camera_frames_every_shipped_map(server):
         assert np.all(np.abs(v) <= 1.0) and np.all(u >= -1.0) and np.all(u <= 1.0 - 2 * 0.26 + 1e-6), name
         if scen.grid.heightmap is None and scen.n_robots != 3:
             assert np.degrees(np.arcsin(-fwd[2])) >= 70.0, name  # 1 m walls do not hide 1 m lanes
-    top, look = camera_pose(scen.grid, 2, top_down=True)
+    top, look = camera_pose(scen.grid, top_down=True)
     assert np.degrees(np.arcsin((top - look)[2] / np.linalg.norm(top - look))) > 89.0
+
+
+def test_goal_labels_hang_below_the_goals_and_robot_labels_stand_above_the_robots(server, view_of, lanes):
+    """arena-9's robots meet at their goals in the middle: a robot's label and its goal's label sat at the same
+    height there and covered each other."""
+    view, session = view_of(lanes)
+    session.seek(1e9)  # every robot at its goal
+    view.step()
+    goal, robot = node(server, "/markers/labels/a"), node(server, "/robots/labels/a")
+    assert goal.anchor == "top-center" and goal.position[2] == pytest.approx(0.0)
+    assert robot.anchor == "bottom-center" and robot.position[2] > 0.3
+    assert goal.font_screen_scale < robot.font_screen_scale
+    np.testing.assert_allclose(goal.position[:2], robot.position[:2])
+
+
+def test_a_filter_of_a_few_robots_of_a_large_fleet_draws_their_paths_full_and_names_them(server, view_of):
+    rows = ["." * 40] * 30
+    robots = tuple(Robot(f"r{i}", (0.5, i + 0.5), (39.5, i + 0.5), 0.35) for i in range(30))
+    fleet = Scenario("fleet30", grid_from_rows(rows), robots, method="independent")
+    view, _ = view_of(fleet)
+    view.step()
+    assert view.options.path_style is PathStyle.THIN and not view.options.robot_labels
+    assert _labels(server) == []
+    view.panels._filter("r1*")  # r1, r10 ... r19: 11 robots
+    view.step()
+    assert view.options.path_style is PathStyle.FULL and view.options.robot_labels
+    assert view.panels.path_style.value == "full" and view.panels.robot_labels.value
+    want = {"r1", *(f"r1{k}" for k in range(10))}
+    assert set(_labels(server)) == {f"/markers/labels/{i}" for i in want} | {f"/robots/labels/{i}" for i in want}
+    assert len(node(server, "/paths/lines").points) == 11 * 39  # full lines: drawn at full thickness
+    assert node(server, "/paths/lines").thickness == pytest.approx(view.map.sizes["thickness"])
+    view.panels._filter("")
+    view.step()
+    assert view.options.path_style is PathStyle.THIN and _labels(server) == []
+
+
+def test_a_plan_opened_from_the_api_is_named_in_the_picker(server, view_of, service, lanes, crossing):
+    view, session = view_of(lanes)
+    view.step()
+    assert view.panels.scenario.value == "lanes"
+    job = service.solve(crossing, "independent")
+    view.panels.job_id.value = job.id
+    view.panels._on_open_plan(SimpleNamespace(client=None))
+    assert session.wait_idle(30)
+    view.step()
+    label = f"plan {job.id}: cross"
+    assert view.panels.scenario.value == label and label in view.panels.scenario.options  # not "lanes" any more
+    view.panels.refresh_library(force=True)
+    assert view.panels.scenario.value == label
+
+
+def test_a_cold_start_says_the_planners_are_loading_and_for_how_long(server, view_of, lanes, monkeypatch):
+    from app.service import PlanningService
+    from app.viz.session import Frame
+    from app.viz.timeline import Segment, TrajectoryBundle
+
+    view, session = view_of(lanes)
+    starts = np.array([r.start for r in lanes.robots])
+    seg = Segment(0.0, TrajectoryBundle.static(starts, starts))  # no plan yet
+    frame = Frame(0.0, 0.0, starts, np.ones(2, np.int8), seg, frozenset(), True, 0)
+    warm = {"running": 0, "queued": 1, "workers": 2, "ready": 1}
+    monkeypatch.setattr(PlanningService, "load", property(lambda self: warm))
+    view.panels._started -= 75.0
+    view.panels.show_plan(session.state(), frame)
+    view.panels.show_clock(frame, ["a", "b"])
+    assert "loading the planners: 1 of 2 worker(s) ready after 1 min 15 s" in view.panels.metrics.content
+    assert "first start only" in view.panels.metrics.content
+    assert "loading the planners" in view.panels.clock.content  # at the top of the panel too
+    warm["ready"] = 2
+    view.panels.show_plan(session.state(), frame)
+    view.panels.show_clock(frame, ["a", "b"])
+    assert "planning with" in view.panels.metrics.content and "loading" not in view.panels.clock.content
 
 
 def test_the_panels_do_not_import_the_scene():
