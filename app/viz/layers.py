@@ -28,7 +28,17 @@ from .diagram import Diagram, region_prism_mesh, schedule_points_3d
 from .options import PathStyle
 from .timeline import MotionState
 
-__all__ = ["DiagramLayer", "MapLayer", "MarkerLayer", "PathLayer", "RobotLayer", "StateColors", "scene_scale"]
+__all__ = [
+    "DiagramLayer",
+    "MapLayer",
+    "MarkerLayer",
+    "PathLayer",
+    "RobotLayer",
+    "StateColors",
+    "diagram_box",
+    "diagram_placement",
+    "scene_scale",
+]
 
 
 OBSTACLE_RGB = (96, 102, 116)
@@ -487,6 +497,22 @@ def _sphere(subdivisions: int = 2) -> tuple[npt.NDArray[np.float64], npt.NDArray
     return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
 
 
+def diagram_placement(grid: GridMap) -> tuple[npt.NDArray[np.float64], float]:
+    """Where the 3D coordination diagram stands: its cube's corner ``origin`` and ``side`` (m), behind the map as
+    the default camera sees it (from -y), so both are in view."""
+    (x0, _), (x1, y1) = grid.extent
+    span = scene_scale(grid)["span"]
+    side = 0.6 * span
+    return np.array([0.5 * (x0 + x1) - 0.5 * side, y1 + 0.2 * span, 0.0]), side
+
+
+def diagram_box(grid: GridMap) -> npt.NDArray[np.float64]:
+    """``(8, 3)`` corners of a box round the 3D diagram and its labels (the camera frames it)."""
+    origin, side = diagram_placement(grid)
+    lo, hi = origin, origin + np.array([1.0, 1.15, 1.15]) * side  # the axis labels and the title stick out
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+
+
 class DiagramLayer:
     """The 3D coordination diagram of three robots, behind the map: region prisms, the schedule curve, and
     a marker at the current lattice point."""
@@ -509,11 +535,7 @@ class DiagramLayer:
     def draw(self, diagram: Diagram, grid: GridMap, colors: npt.NDArray[np.uint8], visible: bool) -> None:
         self.clear()
         self.diagram = diagram
-        (x0, y0), (x1, y1) = grid.extent
-        span = max(x1 - x0, y1 - y0)
-        self.side = 0.6 * span
-        # behind the map as the default camera sees it (from -y), so both are in view
-        self.origin = np.array([0.5 * (x0 + x1) - 0.5 * self.side, y1 + 0.2 * span, 0.0])
+        self.origin, self.side = diagram_placement(grid)
         self.scene.add_frame("/diagram", show_axes=False, position=tuple(self.origin), visible=visible)
         for k, r in enumerate(diagram.regions):
             verts, faces = region_prism_mesh(diagram, k, self.axes, self.side)

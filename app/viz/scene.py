@@ -32,7 +32,7 @@ from planner import GridMap, Scenario
 from . import geometry as geo
 from .diagram import Diagram, DiagramFormatError, PairImage, pair_image
 from .guard import SceneGuard, guarded_viser_server
-from .layers import DiagramLayer, MapLayer, MarkerLayer, PathLayer, RobotLayer, scene_scale
+from .layers import DiagramLayer, MapLayer, MarkerLayer, PathLayer, RobotLayer, diagram_box, scene_scale
 from .library import ScenarioLibrary
 from .options import LABELS_MAX_ROBOTS, ColourBy, RecordFormat, ViewAction, ViewOptions
 from .panels import Panels, RecordRequest
@@ -518,14 +518,15 @@ def camera_pose(
     1 m walls do not hide the 1 m lanes between them (corridor-bay); terrain from 50°, to show its relief."""
     (x0, y0), (x1, y1) = grid.extent
     diagram = diagram and not top_down
-    if diagram:  # frame the 3D coordination diagram behind the map too
-        y1 += 0.8 * max(x1 - x0, y1 - y0)
     tan_half = np.tan(0.5 * fov)
     el = 89.5 if top_down else 55.0 if diagram else 50.0 if grid.heightmap is not None else 72.0
     elevation = np.deg2rad(el)
     top = scene_scale(grid)["obstacle_height"] if grid.heightmap is None else float(np.max(grid.heightmap))
     box = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (0.0, top)])
-    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
+    if diagram:  # frame the 3D coordination diagram behind the map too
+        box = np.vstack([box, diagram_box(grid)])
+    lo, hi = box.min(axis=0), box.max(axis=0)
+    centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, 0.0])
     back = np.array([0.0, -np.cos(elevation), np.sin(elevation)])  # from the target towards the camera
     right = np.array([1.0, 0.0, 0.0])
     up = np.cross(right, -back)

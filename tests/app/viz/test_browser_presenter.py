@@ -217,7 +217,9 @@ def test_camera_presets_change_the_view(app, browser, shots):
             return False
         pos, look = _camera(client)
         d = pos - look
-        return 60.0 < np.degrees(np.arcsin(d[2] / np.linalg.norm(d))) < 80.0  # corridor-bay: 72° above
+        return (
+            45.0 < np.degrees(np.arcsin(d[2] / np.linalg.norm(d))) < 80.0
+        )  # 72° above a grid map (50–55°: terrain, diagram)
 
     wait_for(fitted, what="the fitted camera")
     time.sleep(3)
@@ -225,6 +227,41 @@ def test_camera_presets_change_the_view(app, browser, shots):
     a = np.asarray(Image.open(shots / "top-down.png").convert("L"), dtype=float)[:, :900]
     b = np.asarray(Image.open(shots / "fitted.png").convert("L"), dtype=float)[:, :900]
     assert np.mean(np.abs(a - b) > 30) > 0.05  # the picture changed, not only the numbers
+
+
+def test_follow_keeps_the_camera_on_the_robot_and_its_view_direction(app, browser):
+    """The camera used to drift off the followed robot and turn a little at every update (look_at was set before
+    the position, and viser moves look_at along with a new position)."""
+    _, scene = app
+    page, _, client = browser
+    session = scene.session
+    _click(page.get_by_role("button", name="fit to map"))
+    session.play(False)
+    session.seek(0.0)
+    rid = session.state().scenario.robots[0].id
+    _pick(page, scene.view.panels.robot, rid)
+    wait_for(lambda: scene.view.options.selected == rid, what="the selection")
+    time.sleep(1.0)
+    pos, look = _camera(client)
+    offset = pos - look
+    _click(page.get_by_label("Follow the selected robot", exact=True))
+    wait_for(lambda: scene.view.options.follow, what="follow on")
+    session.play(True)
+    time.sleep(4.0)
+    session.play(False)
+    st = session.state()
+    robot = st.timeline.positions(st.playback.t)[0]
+    assert np.linalg.norm(robot - session.state().timeline.positions(0.0)[0]) > 1.0  # the robot drove on
+
+    def on_the_robot():
+        p, lk = _camera(client)
+        return np.linalg.norm(lk[:2] - robot) < 0.05 and np.allclose(p - lk, offset, atol=0.05)
+
+    try:
+        wait_for(on_the_robot, timeout=10, what="the camera on the robot, its view kept")
+    finally:
+        _click(page.get_by_label("Follow the selected robot", exact=True))
+        _pick(page, scene.view.panels.robot, "—")
 
 
 @pytest.mark.parametrize("fmt", ["gif", "mp4"])
@@ -242,16 +279,19 @@ def test_record_writes_a_playable_file_of_several_frames(app, browser, fmt):
     panels.record_fps.value = 3.0
     scene.session.seek(1e9)  # at the end of the run, Record starts from t = 0
     before = scene.view.last_recording
-    _click(page.get_by_role("button", name="Record", exact=True))
+    with page.expect_download(timeout=240_000) as download:  # straight into the browser's downloads
+        _click(page.get_by_role("button", name="Record", exact=True))
     out = wait_for(
         lambda: scene.view.last_recording if scene.view.last_recording != before else None,
-        timeout=180,
+        timeout=30,
         what="the recording",
     )
-    assert out.suffix == f".{fmt}" and out.exists()
+    assert out.suffix == f".{fmt}" and out.exists() and download.value.suggested_filename == out.name
     frames = iio.imread(out, index=None)
     assert frames.ndim == 4 and len(frames) == 4  # 1 s at 3 frames/s: t = 0, 1/3, 2/3, 1 (robots start at once)
     assert frames.shape[1] > 100 and frames.shape[2] > 100
+    _, _, client = browser
+    assert frames.shape[2] <= 0.75 * client.camera.image_width + 2  # without the strip the panel covers
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 0.1  # the robots moved
 
 
@@ -260,7 +300,9 @@ def test_a_png_snapshot_is_written(app, browser):
     page, _, _ = browser
     folder = Path(scene.view.recordings)
     before = set(folder.glob("snapshot-*.png")) if folder.exists() else set()
-    _click(page.get_by_role("button", name="PNG snapshot"))
-    new = wait_for(lambda: set(folder.glob("snapshot-*.png")) - before, timeout=60, what="the snapshot")
+    with page.expect_download(timeout=90_000) as download:
+        _click(page.get_by_role("button", name="PNG snapshot"))
+    new = wait_for(lambda: set(folder.glob("snapshot-*.png")) - before, timeout=30, what="the snapshot")
+    assert download.value.suggested_filename == next(iter(new)).name
     img = iio.imread(next(iter(new)))
     assert img.shape[0] > 100 and len(np.unique(img.reshape(-1, img.shape[-1]), axis=0)) > 50

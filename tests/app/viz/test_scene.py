@@ -10,7 +10,7 @@ import viser
 
 from app.catalog import MapCatalog, catalog_dirs
 from app.store import ScenarioStore
-from app.viz.layers import ADDED_RGB, StateColors
+from app.viz.layers import ADDED_RGB, StateColors, diagram_box
 from app.viz.library import ScenarioLibrary
 from app.viz.options import PathStyle
 from app.viz.scene import SceneView
@@ -302,6 +302,19 @@ def test_clicking_a_robot_selects_it_and_the_panel_tells_its_arrival_and_method(
     assert "idle 0.00 s" in info  # a free lane: no waiting
 
 
+def _window_uv(position, look_at, points, aspect=1.6, fov_deg=75.0):
+    """Where ``points`` appear in a window looking from ``position`` at ``look_at``: depth, u and v (-1..1)."""
+    pos, look = np.asarray(position, dtype=float), np.asarray(look_at, dtype=float)
+    fwd = (look - pos) / np.linalg.norm(look - pos)
+    right = np.cross(fwd, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    rel = np.asarray(points, dtype=float) - pos
+    depth = rel @ fwd
+    t = np.tan(np.deg2rad(fov_deg / 2))
+    return depth, (rel @ right) / depth / t / aspect, (rel @ up) / depth / t
+
+
 def _elevation(position, look_at) -> float:
     d = np.asarray(position, dtype=float) - np.asarray(look_at, dtype=float)
     return float(np.degrees(np.arcsin(d[2] / np.linalg.norm(d))))
@@ -320,6 +333,8 @@ def test_the_camera_frames_the_3d_diagram_only_when_one_is_drawn(server, view_of
     view.step()
     assert view.diagram3d.diagram is not None
     assert _elevation(cam.position, cam.look_at) == pytest.approx(55.0, abs=0.5)
+    depth, u, v = _window_uv(cam.position, cam.look_at, diagram_box(three.grid))  # the whole diagram in view
+    assert np.all(depth > 0) and np.all(np.abs(v) <= 1.0) and np.all(u >= -1.0) and np.all(u <= 1.0 - 2 * 0.26)
     moved = (cam.position, cam.look_at)
     session.replan()  # later plans leave the camera alone
     assert session.wait_idle(30)
@@ -333,21 +348,18 @@ def test_the_camera_frames_every_shipped_map(server):
     catalog = MapCatalog(catalog_dirs())
     for name in catalog.scenario_names():
         scen = ScenarioLibrary(catalog, ScenarioStore(":memory:")).resolve(name)
-        pos, look = camera_pose(scen.grid, diagram=scen.n_robots == 3)
-        fwd = (look - pos) / np.linalg.norm(look - pos)
-        right = np.cross(fwd, [0, 0, 1.0])
-        right /= np.linalg.norm(right)
-        up = np.cross(right, fwd)
+        pos, look = camera_pose(scen.grid)
         (x0, y0), (x1, y1) = scen.grid.extent
         corners = np.array([[x, y, 0.0] for x in (x0, x1) for y in (y0, y1)])
-        rel = corners - pos
-        depth = rel @ fwd
-        u = (rel @ right) / depth / np.tan(np.deg2rad(37.5)) / 1.6  # -1..1 across the window
-        v = (rel @ up) / depth / np.tan(np.deg2rad(37.5))
+        depth, u, v = _window_uv(pos, look, corners)
         assert np.all(depth > 0), name
         assert np.all(np.abs(v) <= 1.0) and np.all(u >= -1.0) and np.all(u <= 1.0 - 2 * 0.26 + 1e-6), name
-        if scen.grid.heightmap is None and scen.n_robots != 3:
-            assert np.degrees(np.arcsin(-fwd[2])) >= 70.0, name  # 1 m walls do not hide 1 m lanes
+        if scen.grid.heightmap is None:
+            assert _elevation(pos, look) >= 70.0, name  # 1 m walls do not hide 1 m lanes
+        pos, look = camera_pose(scen.grid, diagram=True)  # and with a 3D diagram: all of it (crossing's top was cut)
+        depth, u, v = _window_uv(pos, look, np.vstack([corners, diagram_box(scen.grid)]))
+        assert np.all(depth > 0) and np.all(np.abs(v) <= 1.0), name
+        assert np.all(u >= -1.0) and np.all(u <= 1.0 - 2 * 0.26 + 1e-6), name
     top, look = camera_pose(scen.grid, top_down=True)
     assert np.degrees(np.arcsin((top - look)[2] / np.linalg.norm(top - look))) > 89.0
 
