@@ -29,10 +29,12 @@ __all__ = [
     "cylinder_mesh",
     "ground_height",
     "interval_segments",
+    "obstacle_blocks",
     "obstacle_instances",
     "path_segments",
     "pick_cell",
     "robot_colors",
+    "straight_runs",
     "terrain_mesh",
     "unit_box",
 ]
@@ -200,6 +202,40 @@ def obstacle_instances(
     return pos, scales
 
 
+def obstacle_blocks(
+    grid: GridMap, occupied: npt.ArrayLike, height: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Box instances for the occupied cells of a flat map (``occupied`` ``(H, W)`` bool), adjacent cells merged
+    into rectangles: each row's runs of cells, a run stacked on the same run of the row below. Positions and
+    scales as :func:`obstacle_instances`. warehouse-100's 480 shelf cells are 25 boxes (software WebGL draws
+    every box's faces, the hidden ones between neighbours too)."""
+    occ = np.asarray(occupied, dtype=bool)
+    open_runs: dict[tuple[int, int], int] = {}  # (c0, c1) -> first row of the rectangle growing upwards
+    rects: list[tuple[int, int, int, int]] = []  # (r0, c0, r1, c1), end-exclusive
+    for r in range(occ.shape[0] + 1):
+        runs = set() if r == occ.shape[0] else set(_row_runs(occ[r]))
+        for run in [k for k in open_runs if k not in runs]:
+            rects.append((open_runs.pop(run), run[0], r, run[1]))
+        for run in runs:
+            open_runs.setdefault(run, r)
+    if not rects:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    b = np.array(sorted(rects), dtype=np.float64)
+    res = grid.resolution
+    ox, oy = grid.origin
+    x = ox + 0.5 * (b[:, 1] + b[:, 3]) * res
+    y = oy + 0.5 * (b[:, 0] + b[:, 2]) * res
+    pos = np.column_stack([x, y, np.full(len(b), 0.5 * height)])
+    scales = np.column_stack([(b[:, 3] - b[:, 1]) * res, (b[:, 2] - b[:, 0]) * res, np.full(len(b), height)])
+    return pos, scales
+
+
+def _row_runs(row: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """``[(c0, c1), ...]`` the runs of True in a row (end-exclusive)."""
+    edges = np.diff(np.r_[0, row.astype(np.int8), 0])
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist(), strict=True))
+
+
 # ---------------------------------------------------------------------------------------------- polylines
 def _densify(points: npt.NDArray[np.float64], step: float) -> npt.NDArray[np.float64]:
     """The polyline with extra vertices so that no piece is longer than ``step`` (to drape over terrain)."""
@@ -211,15 +247,35 @@ def _densify(points: npt.NDArray[np.float64], step: float) -> npt.NDArray[np.flo
     return np.vstack([*parts, points[-1:]])
 
 
+def straight_runs(points: npt.ArrayLike, tol: float = 1e-9) -> npt.NDArray[np.float64]:
+    """``(K, 2)`` the corners of a polyline ``(M, 2)``: the same line without repeated points (a robot waiting)
+    and without the points inside a straight run (a turn back is a corner)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(p) < 2:
+        return p.copy()
+    p = p[np.r_[True, np.any(np.abs(np.diff(p, axis=0)) > tol, axis=1)]]
+    if len(p) < 3:
+        return p
+    a, b = np.diff(p[:-1], axis=0), np.diff(p[1:], axis=0)
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    dot = np.sum(a * b, axis=1)
+    scale = np.hypot(a[:, 0], a[:, 1]) * np.hypot(b[:, 0], b[:, 1])
+    corner = (np.abs(cross) > tol * scale) | (dot <= 0)
+    return p[np.r_[True, corner, True]]
+
+
 def path_segments(
     points: npt.ArrayLike, grid: GridMap, lift: float, corners: npt.NDArray[np.float64] | None = None
 ) -> npt.NDArray[np.float64]:
     """``(S, 2, 3)`` line segments of a world polyline ``(M, 2)``, ``lift`` metres above the ground.
 
     On terrain the polyline is subdivided to half-cell pieces so that the line follows the surface; on a flat
-    map the segments are exactly the polyline's (S = M − 1). Empty for fewer than two points.
+    map it is drawn as its straight runs (:func:`straight_runs`: a plan's cell-by-cell points and waits are
+    thousands of segments in a 100-robot fleet, which software WebGL draws at a fraction of the frame rate).
+    Empty for fewer than two distinct points.
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    p = straight_runs(p) if grid.heightmap is None else p
     if len(p) < 2:
         return np.zeros((0, 2, 3))
     if grid.heightmap is not None:

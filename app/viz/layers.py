@@ -126,8 +126,11 @@ class MapLayer:
             position=((x0 + x1) / 2, (y0 + y1) / 2, 0.002),
             visible=grid.heightmap is None,
         )
-        cells = np.argwhere(grid.occupancy)
-        pos, scl = geo.obstacle_instances(grid, cells, self.sizes["obstacle_height"], self.corners)
+        if grid.heightmap is None:  # flat: neighbouring cells as one box (far fewer faces to draw)
+            pos, scl = geo.obstacle_blocks(grid, grid.occupancy, self.sizes["obstacle_height"])
+        else:  # each cell's box stands on its own ground height
+            cells = np.argwhere(grid.occupancy)
+            pos, scl = geo.obstacle_instances(grid, cells, self.sizes["obstacle_height"], self.corners)
         _batched_boxes(self.scene, "/map/obstacles", pos, scl, OBSTACLE_RGB)
 
     def draw_changes(

@@ -59,6 +59,20 @@ def test_obstacle_instances_stand_on_the_ground_at_cell_centres():
     assert geo.obstacle_instances(g, np.zeros((0, 2)), 0.4)[0].shape == (0, 3)
 
 
+def test_obstacle_blocks_merge_neighbouring_cells_into_rectangles_that_cover_exactly_the_cells():
+    g = ascii_grid("@@..@", "@@..@", "@@@.@", resolution=0.5)  # rows top-down: row 2 first
+    pos, scl = geo.obstacle_blocks(g, g.occupancy, 0.4)
+    assert len(pos) == 3  # rows 0-1 cols 0-1, row 2 cols 0-2, col 4 rows 0-2
+    covered = np.zeros(g.shape, dtype=int)
+    for (x, y, z), (sx, sy, sz) in zip(pos, scl, strict=True):
+        assert z == pytest.approx(0.2) and sz == pytest.approx(0.4)
+        c0, c1 = round((x - sx / 2) / 0.5), round((x + sx / 2) / 0.5)
+        r0, r1 = round((y - sy / 2) / 0.5), round((y + sy / 2) / 0.5)
+        covered[r0:r1, c0:c1] += 1
+    np.testing.assert_array_equal(covered, g.occupancy.astype(int))  # every cell once, no free cell
+    assert geo.obstacle_blocks(g, np.zeros(g.shape, bool), 0.4)[0].shape == (0, 3)
+
+
 def test_path_segments_are_the_polyline_on_flat_maps_and_drape_on_terrain():
     g = ascii_grid("....", "....")
     seg = geo.path_segments([[0.5, 0.5], [2.5, 0.5], [2.5, 1.5]], g, 0.05)
@@ -68,6 +82,22 @@ def test_path_segments_are_the_polyline_on_flat_maps_and_drape_on_terrain():
     draped = geo.path_segments([[10.0, 21.0], [13.0, 21.0]], t, 0.0)
     assert len(draped) == 6  # half-cell pieces
     np.testing.assert_allclose(draped[:, 0, 2], geo.ground_height(t, draped[:, 0, :2]))
+
+
+def test_a_plan_polyline_is_drawn_as_its_straight_runs():
+    """A plan's points step cell by cell and repeat while a robot waits: drawn as they are, warehouse-100's
+    paths were thousands of segments."""
+    g = ascii_grid("......", "......", "......")
+    plan = [[0.5, 0.5], [1.5, 0.5], [1.5, 0.5], [2.5, 0.5], [3.5, 0.5], [3.5, 1.5], [3.5, 2.5], [2.5, 2.5]]
+    np.testing.assert_allclose(geo.straight_runs(plan), [[0.5, 0.5], [3.5, 0.5], [3.5, 2.5], [2.5, 2.5]])
+    seg = geo.path_segments(plan, g, 0.0)
+    assert len(seg) == 3
+    np.testing.assert_allclose(seg[:, 0, :2], [[0.5, 0.5], [3.5, 0.5], [3.5, 2.5]])
+    back = [[0.5, 0.5], [2.5, 0.5], [1.5, 0.5]]  # a turn back is a corner, not a straight run
+    np.testing.assert_allclose(geo.straight_runs(back), back)
+    diagonal = [[0.5, 0.5], [1.5, 1.5], [2.5, 2.5], [3.5, 2.5]]
+    np.testing.assert_allclose(geo.straight_runs(diagonal), [[0.5, 0.5], [2.5, 2.5], [3.5, 2.5]])
+    assert geo.path_segments([[0.5, 0.5], [0.5, 0.5]], g, 0.0).shape == (0, 2, 3)  # waiting only: nothing
 
 
 def test_cut_polyline_and_interval_segments_give_exact_stretches():

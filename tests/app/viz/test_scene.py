@@ -10,6 +10,7 @@ import viser
 
 from app.catalog import MapCatalog, catalog_dirs
 from app.store import ScenarioStore
+from app.viz import geometry as geo
 from app.viz.layers import ADDED_RGB, StateColors, diagram_box
 from app.viz.library import ScenarioLibrary
 from app.viz.options import PathStyle
@@ -60,18 +61,21 @@ def test_the_scene_of_a_known_plan(server, view_of, lanes):
     frame = view.step()
     assert frame.segment.result.solved
     obstacles = node(server, "/map/obstacles")
-    np.testing.assert_allclose(obstacles.batched_positions, [[9.5, 0.5, 0.5], [3.5, 3.5, 0.5], [4.5, 3.5, 0.5]])
-    np.testing.assert_allclose(obstacles.batched_scales, [[1, 1, 1]] * 3)
+    # cells (3, 3) and (3, 4) side by side: one box two cells wide
+    np.testing.assert_allclose(obstacles.batched_positions, [[9.5, 0.5, 0.5], [4.0, 3.5, 0.5]])
+    np.testing.assert_allclose(obstacles.batched_scales, [[1, 1, 1], [2, 1, 1]])
     assert node(server, "/map/ground") is not None and node(server, "/map/grid").visible
     body = node(server, "/robots/body")
     np.testing.assert_allclose(body.batched_positions, [[0.5, 1.5, 0.0], [0.5, 4.5, 0.0]], atol=1e-6)
     np.testing.assert_allclose(body.batched_scales[:, :2], [[0.35, 0.35], [0.35, 0.35]], rtol=1e-6)
-    lines = node(server, "/paths/lines")  # every robot's path in one node, robot by robot
+    lines = node(server, "/paths/lines")  # every robot's path in one node, robot by robot, as straight runs
     plan_a, plan_b = frame.segment.paths["a"], frame.segment.paths["b"]
-    assert len(lines.points) == len(plan_a) - 1 + len(plan_b) - 1
-    path_a = lines.points[: len(plan_a) - 1]
-    np.testing.assert_allclose(path_a[:, 0, :2], plan_a[:-1], rtol=1e-6)
-    np.testing.assert_allclose(path_a[:, 1, :2], plan_a[1:], rtol=1e-6)
+    runs_a, runs_b = geo.straight_runs(plan_a), geo.straight_runs(plan_b)
+    assert len(lines.points) == len(runs_a) - 1 + len(runs_b) - 1
+    path_a = lines.points[: len(runs_a) - 1]
+    np.testing.assert_allclose(path_a[:, 0, :2], runs_a[:-1], rtol=1e-6)
+    np.testing.assert_allclose(path_a[:, 1, :2], runs_a[1:], rtol=1e-6)
+    np.testing.assert_allclose(path_a[[0, -1], [0, 1], :2], [plan_a[0], plan_a[-1]], rtol=1e-6)
     np.testing.assert_array_equal(lines.colors[0, 0], view._colors[0])
     np.testing.assert_array_equal(lines.colors[-1, 0], view._colors[1])
     assert not node(server, "/paths/conflicts").visible  # independent ran: no collision regions to show
@@ -139,7 +143,7 @@ def test_a_click_in_obstacle_mode_adds_an_obstacle_and_the_paths_avoid_it(server
     np.testing.assert_array_equal(edits.batched_colors, [ADDED_RGB])
     cells = lanes.grid.world_to_cell(frame.segment.paths["a"])
     assert not np.any(np.all(cells == [1, 6], axis=1))
-    n_a = len(frame.segment.paths["a"]) - 1
+    n_a = len(geo.straight_runs(frame.segment.paths["a"])) - 1
     np.testing.assert_allclose(node(server, "/paths/lines").points[n_a - 1, 1, :2], [9.5, 1.5], rtol=1e-6)
     # clicking the orange box's top removes it again
     view._on_click(SimpleNamespace(ray_origin=(6.5, 1.5, 20.0), ray_direction=(0.0, 0.0, -1.0)))
@@ -276,7 +280,7 @@ def test_large_fleets_get_no_gizmos_and_thin_paths_and_handles_do_not_carry_over
 def test_a_filter_or_the_selection_limits_the_drawn_paths(server, view_of, three):
     view, _ = view_of(three)
     frame = view.step()
-    n_seg = {rid: len(frame.segment.paths[rid]) - 1 for rid in "abc"}
+    n_seg = {rid: len(geo.straight_runs(frame.segment.paths[rid])) - 1 for rid in "abc"}
     assert len(node(server, "/paths/lines").points) == sum(n_seg.values())
     view.set_options(robot_filter="b, c")
     view.step()
@@ -391,7 +395,7 @@ def test_a_filter_of_a_few_robots_of_a_large_fleet_draws_their_paths_full_and_na
     assert view.panels.path_style.value == "full" and view.panels.robot_labels.value
     want = {"r1", *(f"r1{k}" for k in range(10))}
     assert set(_labels(server)) == {f"/markers/labels/{i}" for i in want} | {f"/robots/labels/{i}" for i in want}
-    assert len(node(server, "/paths/lines").points) == 11 * 39  # full lines: drawn at full thickness
+    assert len(node(server, "/paths/lines").points) == 11  # one straight run each, drawn at full thickness
     assert node(server, "/paths/lines").thickness == pytest.approx(view.map.sizes["thickness"])
     view.panels._filter("")
     view.step()
