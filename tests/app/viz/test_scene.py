@@ -10,8 +10,10 @@ import viser
 
 from app.catalog import MapCatalog, catalog_dirs
 from app.store import ScenarioStore
-from app.viz.layers import ADDED_RGB, StateColors
+from app.viz import geometry as geo
+from app.viz.layers import ADDED_RGB, StateColors, diagram_box
 from app.viz.library import ScenarioLibrary
+from app.viz.options import PathStyle
 from app.viz.scene import SceneView
 from app.viz.session import Session
 from app.viz.timeline import MotionState
@@ -59,18 +61,21 @@ def test_the_scene_of_a_known_plan(server, view_of, lanes):
     frame = view.step()
     assert frame.segment.result.solved
     obstacles = node(server, "/map/obstacles")
-    np.testing.assert_allclose(obstacles.batched_positions, [[9.5, 0.5, 0.5], [3.5, 3.5, 0.5], [4.5, 3.5, 0.5]])
-    np.testing.assert_allclose(obstacles.batched_scales, [[1, 1, 1]] * 3)
+    # cells (3, 3) and (3, 4) side by side: one box two cells wide
+    np.testing.assert_allclose(obstacles.batched_positions, [[9.5, 0.5, 0.5], [4.0, 3.5, 0.5]])
+    np.testing.assert_allclose(obstacles.batched_scales, [[1, 1, 1], [2, 1, 1]])
     assert node(server, "/map/ground") is not None and node(server, "/map/grid").visible
     body = node(server, "/robots/body")
     np.testing.assert_allclose(body.batched_positions, [[0.5, 1.5, 0.0], [0.5, 4.5, 0.0]], atol=1e-6)
     np.testing.assert_allclose(body.batched_scales[:, :2], [[0.35, 0.35], [0.35, 0.35]], rtol=1e-6)
-    lines = node(server, "/paths/lines")  # every robot's path in one node, robot by robot
+    lines = node(server, "/paths/lines")  # every robot's path in one node, robot by robot, as straight runs
     plan_a, plan_b = frame.segment.paths["a"], frame.segment.paths["b"]
-    assert len(lines.points) == len(plan_a) - 1 + len(plan_b) - 1
-    path_a = lines.points[: len(plan_a) - 1]
-    np.testing.assert_allclose(path_a[:, 0, :2], plan_a[:-1], rtol=1e-6)
-    np.testing.assert_allclose(path_a[:, 1, :2], plan_a[1:], rtol=1e-6)
+    runs_a, runs_b = geo.straight_runs(plan_a), geo.straight_runs(plan_b)
+    assert len(lines.points) == len(runs_a) - 1 + len(runs_b) - 1
+    path_a = lines.points[: len(runs_a) - 1]
+    np.testing.assert_allclose(path_a[:, 0, :2], runs_a[:-1], rtol=1e-6)
+    np.testing.assert_allclose(path_a[:, 1, :2], runs_a[1:], rtol=1e-6)
+    np.testing.assert_allclose(path_a[[0, -1], [0, 1], :2], [plan_a[0], plan_a[-1]], rtol=1e-6)
     np.testing.assert_array_equal(lines.colors[0, 0], view._colors[0])
     np.testing.assert_array_equal(lines.colors[-1, 0], view._colors[1])
     assert not node(server, "/paths/conflicts").visible  # independent ran: no collision regions to show
@@ -138,7 +143,7 @@ def test_a_click_in_obstacle_mode_adds_an_obstacle_and_the_paths_avoid_it(server
     np.testing.assert_array_equal(edits.batched_colors, [ADDED_RGB])
     cells = lanes.grid.world_to_cell(frame.segment.paths["a"])
     assert not np.any(np.all(cells == [1, 6], axis=1))
-    n_a = len(frame.segment.paths["a"]) - 1
+    n_a = len(geo.straight_runs(frame.segment.paths["a"])) - 1
     np.testing.assert_allclose(node(server, "/paths/lines").points[n_a - 1, 1, :2], [9.5, 1.5], rtol=1e-6)
     # clicking the orange box's top removes it again
     view._on_click(SimpleNamespace(ray_origin=(6.5, 1.5, 20.0), ray_direction=(0.0, 0.0, -1.0)))
@@ -275,7 +280,7 @@ def test_large_fleets_get_no_gizmos_and_thin_paths_and_handles_do_not_carry_over
 def test_a_filter_or_the_selection_limits_the_drawn_paths(server, view_of, three):
     view, _ = view_of(three)
     frame = view.step()
-    n_seg = {rid: len(frame.segment.paths[rid]) - 1 for rid in "abc"}
+    n_seg = {rid: len(geo.straight_runs(frame.segment.paths[rid])) - 1 for rid in "abc"}
     assert len(node(server, "/paths/lines").points) == sum(n_seg.values())
     view.set_options(robot_filter="b, c")
     view.step()
@@ -301,29 +306,138 @@ def test_clicking_a_robot_selects_it_and_the_panel_tells_its_arrival_and_method(
     assert "idle 0.00 s" in info  # a free lane: no waiting
 
 
+def _window_uv(position, look_at, points, aspect=1.6, fov_deg=75.0):
+    """Where ``points`` appear in a window looking from ``position`` at ``look_at``: depth, u and v (-1..1)."""
+    pos, look = np.asarray(position, dtype=float), np.asarray(look_at, dtype=float)
+    fwd = (look - pos) / np.linalg.norm(look - pos)
+    right = np.cross(fwd, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    rel = np.asarray(points, dtype=float) - pos
+    depth = rel @ fwd
+    t = np.tan(np.deg2rad(fov_deg / 2))
+    return depth, (rel @ right) / depth / t / aspect, (rel @ up) / depth / t
+
+
+def _elevation(position, look_at) -> float:
+    d = np.asarray(position, dtype=float) - np.asarray(look_at, dtype=float)
+    return float(np.degrees(np.arcsin(d[2] / np.linalg.norm(d))))
+
+
+def test_the_camera_frames_the_3d_diagram_only_when_one_is_drawn(server, view_of, three):
+    """crossing's 3 robots planned by hill climbing (auto's choice) have no 3D diagram: the camera used to leave
+    room for one anyway, and the map filled half the window."""
+    view, session = view_of(three, method="independent")
+    view.step()
+    assert view.diagram3d.diagram is None
+    cam = server.initial_camera
+    assert _elevation(cam.position, cam.look_at) == pytest.approx(72.0, abs=0.5)  # the map alone
+    session.load(three.replace(name="three-again"))  # fake-coordination: a 3D diagram with its first plan
+    assert session.wait_idle(30)
+    view.step()
+    assert view.diagram3d.diagram is not None
+    assert _elevation(cam.position, cam.look_at) == pytest.approx(55.0, abs=0.5)
+    depth, u, v = _window_uv(cam.position, cam.look_at, diagram_box(three.grid))  # the whole diagram in view
+    assert np.all(depth > 0) and np.all(np.abs(v) <= 1.0) and np.all(u >= -1.0) and np.all(u <= 1.0 - 2 * 0.26)
+    moved = (cam.position, cam.look_at)
+    session.replan()  # later plans leave the camera alone
+    assert session.wait_idle(30)
+    view.step()
+    np.testing.assert_allclose(cam.position, moved[0])
+
+
 def test_the_camera_frames_every_shipped_map(server):
     from app.viz.scene import camera_pose
 
     catalog = MapCatalog(catalog_dirs())
     for name in catalog.scenario_names():
         scen = ScenarioLibrary(catalog, ScenarioStore(":memory:")).resolve(name)
-        pos, look = camera_pose(scen.grid, scen.n_robots)
-        fwd = (look - pos) / np.linalg.norm(look - pos)
-        right = np.cross(fwd, [0, 0, 1.0])
-        right /= np.linalg.norm(right)
-        up = np.cross(right, fwd)
+        pos, look = camera_pose(scen.grid)
         (x0, y0), (x1, y1) = scen.grid.extent
         corners = np.array([[x, y, 0.0] for x in (x0, x1) for y in (y0, y1)])
-        rel = corners - pos
-        depth = rel @ fwd
-        u = (rel @ right) / depth / np.tan(np.deg2rad(37.5)) / 1.6  # -1..1 across the window
-        v = (rel @ up) / depth / np.tan(np.deg2rad(37.5))
+        depth, u, v = _window_uv(pos, look, corners)
         assert np.all(depth > 0), name
         assert np.all(np.abs(v) <= 1.0) and np.all(u >= -1.0) and np.all(u <= 1.0 - 2 * 0.26 + 1e-6), name
-        if scen.grid.heightmap is None and scen.n_robots != 3:
-            assert np.degrees(np.arcsin(-fwd[2])) >= 70.0, name  # 1 m walls do not hide 1 m lanes
-    top, look = camera_pose(scen.grid, 2, top_down=True)
+        if scen.grid.heightmap is None:
+            assert _elevation(pos, look) >= 70.0, name  # 1 m walls do not hide 1 m lanes
+        pos, look = camera_pose(scen.grid, diagram=True)  # and with a 3D diagram: all of it (crossing's top was cut)
+        depth, u, v = _window_uv(pos, look, np.vstack([corners, diagram_box(scen.grid)]))
+        assert np.all(depth > 0) and np.all(np.abs(v) <= 1.0), name
+        assert np.all(u >= -1.0) and np.all(u <= 1.0 - 2 * 0.26 + 1e-6), name
+    top, look = camera_pose(scen.grid, top_down=True)
     assert np.degrees(np.arcsin((top - look)[2] / np.linalg.norm(top - look))) > 89.0
+
+
+def test_goal_labels_hang_below_the_goals_and_robot_labels_stand_above_the_robots(server, view_of, lanes):
+    """arena-9's robots meet at their goals in the middle: a robot's label and its goal's label sat at the same
+    height there and covered each other."""
+    view, session = view_of(lanes)
+    session.seek(1e9)  # every robot at its goal
+    view.step()
+    goal, robot = node(server, "/markers/labels/a"), node(server, "/robots/labels/a")
+    assert goal.anchor == "top-center" and goal.position[2] == pytest.approx(0.0)
+    assert robot.anchor == "bottom-center" and robot.position[2] > 0.3
+    assert goal.font_screen_scale < robot.font_screen_scale
+    np.testing.assert_allclose(goal.position[:2], robot.position[:2])
+
+
+def test_a_filter_of_a_few_robots_of_a_large_fleet_draws_their_paths_full_and_names_them(server, view_of):
+    rows = ["." * 40] * 30
+    robots = tuple(Robot(f"r{i}", (0.5, i + 0.5), (39.5, i + 0.5), 0.35) for i in range(30))
+    fleet = Scenario("fleet30", grid_from_rows(rows), robots, method="independent")
+    view, _ = view_of(fleet)
+    view.step()
+    assert view.options.path_style is PathStyle.THIN and not view.options.robot_labels
+    assert _labels(server) == []
+    view.panels._filter("r1*")  # r1, r10 ... r19: 11 robots
+    view.step()
+    assert view.options.path_style is PathStyle.FULL and view.options.robot_labels
+    assert view.panels.path_style.value == "full" and view.panels.robot_labels.value
+    want = {"r1", *(f"r1{k}" for k in range(10))}
+    assert set(_labels(server)) == {f"/markers/labels/{i}" for i in want} | {f"/robots/labels/{i}" for i in want}
+    assert len(node(server, "/paths/lines").points) == 11  # one straight run each, drawn at full thickness
+    assert node(server, "/paths/lines").thickness == pytest.approx(view.map.sizes["thickness"])
+    view.panels._filter("")
+    view.step()
+    assert view.options.path_style is PathStyle.THIN and _labels(server) == []
+
+
+def test_a_plan_opened_from_the_api_is_named_in_the_picker(server, view_of, service, lanes, crossing):
+    view, session = view_of(lanes)
+    view.step()
+    assert view.panels.scenario.value == "lanes"
+    job = service.solve(crossing, "independent")
+    view.panels.job_id.value = job.id
+    view.panels._on_open_plan(SimpleNamespace(client=None))
+    assert session.wait_idle(30)
+    view.step()
+    label = f"plan {job.id}: cross"
+    assert view.panels.scenario.value == label and label in view.panels.scenario.options  # not "lanes" any more
+    view.panels.refresh_library(force=True)
+    assert view.panels.scenario.value == label
+
+
+def test_a_cold_start_says_the_planners_are_loading_and_for_how_long(server, view_of, lanes, monkeypatch):
+    from app.service import PlanningService
+    from app.viz.session import Frame
+    from app.viz.timeline import Segment, TrajectoryBundle
+
+    view, session = view_of(lanes)
+    starts = np.array([r.start for r in lanes.robots])
+    seg = Segment(0.0, TrajectoryBundle.static(starts, starts))  # no plan yet
+    frame = Frame(0.0, 0.0, starts, np.ones(2, np.int8), seg, frozenset(), True, 0)
+    warm = {"running": 0, "queued": 1, "workers": 2, "ready": 1}
+    monkeypatch.setattr(PlanningService, "load", property(lambda self: warm))
+    view.panels._started -= 75.0
+    view.panels.show_plan(session.state(), frame)
+    view.panels.show_clock(frame, ["a", "b"])
+    assert "loading the planners: 1 of 2 worker(s) ready after 1 min 15 s" in view.panels.metrics.content
+    assert "first start only" in view.panels.metrics.content
+    assert "loading the planners" in view.panels.clock.content  # at the top of the panel too
+    warm["ready"] = 2
+    view.panels.show_plan(session.state(), frame)
+    view.panels.show_clock(frame, ["a", "b"])
+    assert "planning with" in view.panels.metrics.content and "loading" not in view.panels.clock.content
 
 
 def test_the_panels_do_not_import_the_scene():
