@@ -238,7 +238,9 @@ def test_follow_keeps_the_camera_on_the_robot_and_its_view_direction(app, browse
     _click(page.get_by_role("button", name="fit to map"))
     session.play(False)
     session.seek(0.0)
-    rid = session.state().scenario.robots[0].id
+    st = session.state()
+    k = int(np.argmax(np.linalg.norm(st.timeline.positions(3.0) - st.timeline.positions(0.0), axis=1)))
+    rid = st.scenario.robots[k].id  # the robot that drives furthest in the first seconds
     _pick(page, scene.view.panels.robot, rid)
     wait_for(lambda: scene.view.options.selected == rid, what="the selection")
     time.sleep(1.0)
@@ -250,8 +252,9 @@ def test_follow_keeps_the_camera_on_the_robot_and_its_view_direction(app, browse
     time.sleep(4.0)
     session.play(False)
     st = session.state()
-    robot = st.timeline.positions(st.playback.t)[0]
-    assert np.linalg.norm(robot - session.state().timeline.positions(0.0)[0]) > 1.0  # the robot drove on
+    robot = st.timeline.positions(st.playback.t)[k]
+    moved = np.linalg.norm(robot - st.timeline.positions(0.0)[k])
+    assert moved > 1.0, f"{rid} drove {moved:.2f} m by t = {st.playback.t:.2f} s"
 
     def on_the_robot():
         p, lk = _camera(client)
