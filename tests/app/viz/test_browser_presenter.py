@@ -236,7 +236,12 @@ def test_follow_keeps_the_camera_on_the_robot_and_its_view_direction(app, browse
     page, _, client = browser
     session = scene.session
     _click(page.get_by_role("button", name="fit to map"))
+    assert session.wait_idle(60)  # a replan still running (an earlier test's) holds the clock at its splice
     session.play(False)
+    before = session.plans_installed  # an earlier test leaves an `independent` plan, which may not drive at all
+    session.set_method("prioritized")
+    _click(page.get_by_role("button", name="Replan from t = 0"))
+    wait_for(lambda: session.plans_installed > before, timeout=60, what="a prioritized plan")
     session.seek(0.0)
     st = session.state()
     k = int(np.argmax(np.linalg.norm(st.timeline.positions(3.0) - st.timeline.positions(0.0), axis=1)))
