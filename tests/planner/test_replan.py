@@ -226,6 +226,7 @@ def test_a_strategy_that_replans_everybody_is_spliced_as_validated(two_robots):
 
 # r0 waits 6 s at its start for r2 (longer, planned first) to pass along row 0. A cell blocked on row 0 sends r2
 # along row 1 instead: re-prioritising r2 alone keeps r0's wait (Γ 18); LNS around r2 lets r0 go first (Γ 13).
+LONG_S = 600.0  # a time limit no test run reaches: the tests below bound their work by iterations
 DETOUR = ["..........", "..........", "....@@....", ".........."]
 DETOUR_ROBOTS = [("r0", (5, 3), (8, 0)), ("r1", (1, 2), (6, 2)), ("r2", (0, 3), (9, 0))]
 
@@ -246,12 +247,14 @@ def test_lns_around_the_affected_robots_lets_a_waiting_robot_go_first(detour):
     assert alone.diagnostics["repair"]["replanned"] == ["r2"]
     assert alone.metrics.performance_index == pytest.approx(18.0)
 
-    state = FleetState(s, plan, strategies=[ReprioritizeLNS(max_iterations=10, budget_s=10.0)])
-    out = state.repair(1.0, wall)
+    # the work is bounded by max_iterations; the time limit only has to outlast a cold numba cache under load
+    # (at 10 s, a CI run at load 6 once ended LNS before its first iteration)
+    state = FleetState(s, plan, strategies=[ReprioritizeLNS(max_iterations=10, budget_s=LONG_S)])
+    out = state.repair(1.0, wall, time_limit_s=LONG_S)
     info = out.diagnostics["repair"]
     assert out.solved and info["strategy"] == "reprioritize+lns"
     assert info["tried"] == [{"strategy": "reprioritize+lns", "status": "solved"}]
-    assert info["replanned"] == ["r0", "r2"]
+    assert info["replanned"] == ["r0", "r2"], out.diagnostics["lns"]
     lns = out.diagnostics["lns"]
     assert lns["movable"] == ["r0", "r1", "r2"] and lns["accepted_moves"] == 1
     assert lns["initial_objective"] == pytest.approx(16.0) and lns["best_objective"] == pytest.approx(11.0)
@@ -266,8 +269,8 @@ def test_lns_around_the_affected_robots_lets_a_waiting_robot_go_first(detour):
 def test_lns_keeps_delayed_robots_and_needs_the_lattice(detour):
     s, plan = detour
     wall = BlockCells(((0, 3),))
-    strategy = ReprioritizeLNS(max_iterations=10, budget_s=10.0)
-    delayed = repair(s, plan, 1.0, [wall, Delay("r0", 1.0)], strategies=[strategy])
+    strategy = ReprioritizeLNS(max_iterations=10, budget_s=LONG_S)
+    delayed = repair(s, plan, 1.0, [wall, Delay("r0", 1.0)], strategies=[strategy], time_limit_s=LONG_S)
     assert delayed.solved and "r0" not in delayed.diagnostics["lns"]["movable"]
     r0 = delayed.trajectories[0]
     np.testing.assert_allclose(r0.position_at([1.0, 2.0]), [(5.5, 3.5)] * 2)
