@@ -169,8 +169,11 @@ def heuristic(dist, wt, q):
 
 # ---------------------------------------------------------------------------------------------- nodes
 @njit(cache=True, nogil=True)
-def new_node(q, parent, g, h, hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, lag, lvx, ldep, lnext, cnt, dist):
-    """Append a high-level node for configuration ``q`` (the caller checked capacity); returns its index."""
+def new_node(q, parent, g, h, hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, lag, lvx, ldep, lnext, cnt, dist,
+             pull):  # fmt: skip
+    """Append a high-level node for configuration ``q`` (the caller checked capacity); returns its index.
+    ``pull[s] = i`` (disc mode, see :func:`planner._pibt_core._configure`): in this node's agent order s comes
+    just before i, for one step (its priority is unchanged)."""
     N = q.size
     n = cnt[C_NH]
     cnt[C_NH] += 1
@@ -186,7 +189,12 @@ def new_node(q, parent, g, h, hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, l
         for i in range(N):
             p = hP[pb + i]
             pri[i] = p + np.float32(1.0) if dist[i, q[i]] != 0 else p - np.float32(np.floor(p))
-    order = np.argsort(-pri, kind="mergesort")
+    key = pri.copy()
+    for s in range(N):
+        i = pull[s]
+        if i != NIL and key[s] <= pri[i]:
+            key[s] = pri[i] + np.float32(1e-3) * (np.float32(1.0) + pri[i])
+    order = np.argsort(-key, kind="mergesort")
     for i in range(N):
         hP[base + i] = pri[i]
         hO[base + i] = order[i]
@@ -229,7 +237,8 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
     """Successor configuration of node H under the constraints of low-level node L: the best (least
     edge cost + h) of ``pibt_num`` randomised PIBT runs, written to ``best``. False when every run failed."""
     nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt, scat = gr
-    qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark = ws
+    qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark = ws[:16]
+    pull, bpull = ws[16], ws[17]
     N = goals.size
     base = H * N
     order = hO[base : base + N]
@@ -240,6 +249,8 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
     for _ in range(pibt_num):
         cnt[C_TRIES] += 1
         qto[:] = NIL
+        if mode != 0:
+            pull[:] = NIL
         nt = 0
         ok = True
         ln = L
@@ -259,7 +270,7 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
         if ok:
             code = _configure(order, mode, flg_swap, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now,
                               occ_next, touched, nt, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy,
-                              rad, woff, margin, mark)  # fmt: skip
+                              rad, woff, margin, mark, pull)  # fmt: skip
             ok = code == 0
             if code == 2:
                 cnt[C_INVALID] += 1
@@ -278,6 +289,8 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
             if best_f < 0 or f < best_f:
                 best_f = f
                 best[:] = qto
+                if mode != 0:
+                    bpull[:] = pull
     for i in range(N):
         occ_now[qf[i]] = NIL
     return best_f >= 0
@@ -365,7 +378,7 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
     unless ``cnt[C_SKIPPED]`` > 0 says configurations were dropped for lack of memory)."""
     hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, eto, enext, lpar, lag, lvx, ldep, lnext, tab, opn, rq, inq = tree
     nbr, deg, dist, goals, emask, group, wt = gr[0], gr[1], gr[2], gr[3], gr[4], gr[5], gr[13]
-    best, stack = ws[2], ws[10]
+    best, stack, bpull = ws[2], ws[10], ws[17]
     N = goals.size
     D1 = nbr.shape[1] + 1
     hcap = hg.size
@@ -419,7 +432,7 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
                 continue
             g = hg[H] + edge_cost(hC, H, N, best, goals, nbr, deg, wt)
             n = new_node(best, H, g, heuristic(dist, wt, best), hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, lag,
-                         lvx, ldep, lnext, cnt, dist)  # fmt: skip
+                         lvx, ldep, lnext, cnt, dist, bpull)  # fmt: skip
             tab[slot] = n
             _add_edge(H, n, hnb, eto, enext, cnt)
             opn[cnt[C_NOPEN]] = n
@@ -430,17 +443,19 @@ def search(max_iters, tree, gr, ws, rng, cnt, pibt_num, p_restart, p_random):
 @njit(cache=True, nogil=True)
 def pibt_step(q, order, gr, ws, rng):
     """One step of PIBT alone (no search) from configuration ``q`` in agent ``order``; the next
-    configuration is left in ``ws[1]``. False when PIBT fails or its result is not collision-free."""
+    configuration is left in ``ws[1]``, the owed pulls in ``ws[16]``. False when PIBT fails or its result is not
+    collision-free."""
     nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt, scat = gr
-    qf, qto, _, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark = ws
+    qf, qto, _, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark, pull, _ = ws
     N = q.size
     for i in range(N):
         qf[i] = q[i]
         occ_now[q[i]] = i
     qto[:] = NIL
+    pull[:] = NIL
     code = _configure(order, mode, flg_swap, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, occ_next,
                       touched, 0, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff,
-                      margin, mark)  # fmt: skip
+                      margin, mark, pull)  # fmt: skip
     for i in range(N):
         occ_now[q[i]] = NIL
     return code == 0

@@ -30,7 +30,8 @@ def _rand(rng):
 
 # ---------------------------------------------------------------------------------------------- PIBT
 # gr = (nbr, deg, dist, goals, emask, group, vx, vy, rad, woff, margin, mode, flg_swap, wt, scat): the problem
-# ws = (qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark)
+# ws = (qf, qto, best, occ_now, occ_next, touched, cand, ncand, kidx, swp, stack, blk, nblk, bcur, keys, mark, pull,
+#       bpull)
 # The hot functions take these arrays one by one: unpacking a tuple in every call costs more than the work.
 BMAX = 16  # unassigned robots one disc move may have to push away
 
@@ -285,7 +286,7 @@ def _disc_check(i, u, qf, qto, occ_now, blk, vx, vy, rad, woff, margin):
 
 @njit(cache=True, nogil=True)
 def _pibt_disc(order, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx, swp, stack,
-               keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, trail, mark):  # fmt: skip
+               keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, trail, mark, pull):  # fmt: skip
     """PIBT for disc robots (every agent not yet in ``qto``, in ``order``): a move is checked against every
     assigned robot's move by exact geometry, and every unassigned robot that could not stay put beside it
     inherits the priority, in turn. A move may push several robots, so a candidate whose pushed robots cannot
@@ -349,13 +350,18 @@ def _pibt_disc(order, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, oc
             if pushed:
                 continue
             # success: pull the swap partner into the vacated cell when that move clashes with nobody
+            # (a pull that clashes, typically following round a corner, is owed: ``pull`` lets s go first next)
             s = swp[i]
             if flg_swap and kidx[i] == 0 and s != NIL and qto[s] == NIL:
-                if _may_move(s, qf[s], qf[i], nbr, deg, emask, group):
-                    if _disc_check(s, qf[i], qf, qto, occ_now, blk, vx, vy, rad, woff, margin) == 0:
-                        qto[s] = qf[i]
-                        trail[tl] = s
-                        tl += 1
+                if (
+                    _may_move(s, qf[s], qf[i], nbr, deg, emask, group)
+                    and _disc_check(s, qf[i], qf, qto, occ_now, blk, vx, vy, rad, woff, margin) == 0
+                ):
+                    qto[s] = qf[i]
+                    trail[tl] = s
+                    tl += 1
+                else:
+                    pull[s] = i
             sp -= 1
             ret = 1
     return True
@@ -386,8 +392,9 @@ def _valid(mode, qf, qto, occ_now, occ_next, vx, vy, rad, woff, margin):
 @njit(cache=True, nogil=True)
 def _configure(order, mode, flg_swap, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, occ_next,
                touched, nt, cand, ncand, kidx, swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin,
-               mark):  # fmt: skip
+               mark, pull):  # fmt: skip
     """PIBT for every agent not yet in ``qto``, in ``order``, then the independent check; occ_next is cleared.
+    Disc mode: ``pull[s] = i`` where robot i reversed to let s pass but s could not follow in the same step.
     Returns 0 when qto is a collision-free successor of qf, 1 when PIBT failed, 2 when its result was not
     collision-free (a bug the check caught)."""
     if mode == 0:
@@ -396,7 +403,7 @@ def _configure(order, mode, flg_swap, nbr, deg, dist, wt, scat, goals, emask, gr
     else:
         ok = _pibt_disc(order, nbr, deg, dist, wt, scat, goals, emask, group, qf, qto, occ_now, cand, ncand, kidx,
                         swp, stack, keys, rng, blk, nblk, bcur, vx, vy, rad, woff, margin, flg_swap, touched,
-                        mark)  # fmt: skip
+                        mark, pull)  # fmt: skip
     code = 1
     if ok:
         code = 0 if _valid(mode, qf, qto, occ_now, occ_next, vx, vy, rad, woff, margin) else 2

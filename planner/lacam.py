@@ -420,7 +420,7 @@ class LaCAM:
         core.new_node(
             self.starts, core.NIL, 0, core.heuristic(self.dist, self.wt, self.starts), tree["hC"], tree["hP"],
             tree["hO"], tree["hpar"], tree["hg"], tree["hh"], tree["hhash"], tree["hlq"], tree["hnb"], tree["lpar"],
-            tree["lag"], tree["lvx"], tree["ldep"], tree["lnext"], cnt, self.dist,
+            tree["lag"], tree["lvx"], tree["ldep"], tree["lnext"], cnt, self.dist, np.full(N, core.NIL, np.int32),
         )  # fmt: skip
         tree["tab"] = core.rehash(tree["tab"].size, tree["hhash"], 1)
         tree["opn"][0] = 0
@@ -515,6 +515,8 @@ class LaCAM:
             np.empty(N, np.int32),  # the one being pushed
             np.empty(D1, np.float64),  # sort keys of one agent's candidates
             np.empty(N, np.int32),  # disc mode: trail position of each agent's current candidate
+            np.full(N, core.NIL, np.int32),  # disc mode: pulls owed by one PIBT run (see new_node)
+            np.full(N, core.NIL, np.int32),  # ... by the best run
         )
 
     def _problem(self) -> tuple:
@@ -529,16 +531,21 @@ class LaCAM:
         ws, gr, rng = self._workspace(), self._problem(), _rng(seed)
         q = self.starts.copy()
         pri = self.dist[np.arange(self.n), q].astype(np.float32) / np.float32(self.n)
+        key = pri
         out = [q.copy()]
         for _ in range(steps):
             if np.array_equal(q, self.goals):
                 return np.array(out), True
-            order = np.argsort(-pri, kind="mergesort")
+            order = np.argsort(-key, kind="mergesort")
             if not core.pibt_step(q, order, gr, ws, rng):
                 break
             q = ws[1].copy()
             at_goal = q == self.goals
             pri = np.where(at_goal, pri - np.floor(pri), pri + 1).astype(np.float32)
+            key = pri.copy()  # the order of the next step: new_node's, owed pulls first
+            for s_, i_ in enumerate(ws[16]):
+                if i_ != core.NIL and key[s_] <= pri[i_]:
+                    key[s_] = pri[i_] + np.float32(1e-3) * (np.float32(1.0) + pri[i_])
             out.append(q.copy())
         return np.array(out), bool(np.array_equal(q, self.goals))
 

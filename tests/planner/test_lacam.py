@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from planner import Status, load_scenario, solve
+from planner import _lacam_core as lacam_core
 from planner.lacam import DISC, MAPF, LaCAM
 from planner.paths import plan_paths
 from planner.scenario import load_movingai_scenario
@@ -27,6 +28,12 @@ DEAD_END = ["@@@@@@@", "@.....@", "@@@@@@@"]
 # in the ring right above the mouth: PIBT alone lets b sit on its goal and a circle for ever.
 RING = ["@@@@@@@@", "@......@", "@.@@@@.@", "@......@", "@@@.@@@@", "@@@.@@@@", "@@@@@@@@"]
 RING_ROBOTS = [("a", (1, 1), (3, 5)), ("b", (3, 3), (3, 4))]
+
+# A corridor (row 2) with a one-cell bay above and below its middle (col 7). b (0.45 m) heads right, c (0.24 m)
+# left from the junction: c must back into a bay, and b cannot follow it round the corner in the same step
+# (0.71 m < 0.74 m apart mid-step).
+JUNCTION = ["@@@@@@@@@@@@@@@", "@@@@@@@.@@@@@@@", "@.............@", "@@@@@@@.@@@@@@@", "@@@@@@@@@@@@@@@"]
+JUNCTION_ROBOTS = [("b", (6, 2), (12, 2), 0.45), ("c", (7, 2), (1, 2), 0.24)]
 
 
 def _arrivals(plan):
@@ -87,6 +94,24 @@ def test_ring_tunnel_pibt_alone_livelocks_lacam_solves_it():
     plan = solve(s, method="lacam", time_limit_s=10.0)
     assert plan.status is Status.SOLVED and plan.diagnostics["optimal"] is True
     assert plan.metrics.sum_of_costs == 12.0  # b steps aside, a enters first, b follows to the mouth
+
+
+def test_disc_pibt_owes_a_pull_it_could_not_make_and_passes_at_a_junction():
+    """PIBT's swap emulation sends c into the bay to let b pass, but b cannot follow it round the corner at once.
+    Plain PIBT then hands c the junction back every step (a livelock); the owed pull puts b first in the next
+    step's order, and both pass."""
+    s = scenario(JUNCTION, JUNCTION_ROBOTS, connectivity=4, safety_margin=0.05)
+    lc = LaCAM(s)
+    assert lc.mode == DISC
+    configs, reached = lc.pibt_rollout(200)
+    assert reached and len(configs) <= 16
+    ws, gr, rng = lc._workspace(), lc._problem(), np.array([12345], np.uint64)
+    q = lc.starts.copy()
+    assert lacam_core.pibt_step(q, np.array([1, 0], np.int32), gr, ws, rng)  # c (first) reverses into a bay
+    assert ws[1][1] != q[1] and ws[1][0] == q[0] and ws[16].tolist() == [1, lacam_core.NIL]  # b's pull is owed
+    plan = solve(s, method="lacam", time_limit_s=10.0)
+    assert plan.status is Status.SOLVED
+    validate_plan(s, plan)
 
 
 def test_exhaustion_without_memory_is_not_a_proof():
