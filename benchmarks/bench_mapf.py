@@ -13,8 +13,13 @@ table bytes, iterations (lacam: high-level iterations; lns, objective ``soc``: L
 and first-solution time over LaCAM3's (reference table of
 ../shared/movingai/README.md, measured there on a 2-core machine with a 30 s budget).
 
+``--disc``: the same starts and goals as disc robots (the issue's disc-mode target): radii uniform in
+0.2-0.45 m (numpy seed 0, in scenario order), safety margin 0.05 m, 8-connected; ``lacam`` plans them in its
+disc mode (synchronous steps, exact disc geometry), and there is no LaCAM3 figure to compare with.
+
 Run: ``python benchmarks/bench_mapf.py [--methods lacam] [--maps random-64-64-10,...] [--agents 100,1000]
-[--time-limit 30] [--first-only] [--json]``; with ``--json`` the last line is a JSON object.
+[--time-limit 30] [--first-only] [--disc] [--json]``; with ``--json`` the last line is a JSON object.
+Disc target: ``--disc --maps warehouse-20-40-10-2-1 --agents 500,600 --first-only``.
 """
 
 from __future__ import annotations
@@ -86,9 +91,23 @@ def scen_agents(name: str) -> int:
     return sum(1 for line in scen_file(name).read_text().splitlines()[1:] if line.strip())
 
 
-def run_one(name: str, k: int, method: str, time_limit: float, seed: int, first_only: bool = False) -> dict:
+def disc_robots(s):
+    """The scenario's robots as mixed-radius discs on the 8-connected grid (see the module docstring)."""
+    import dataclasses
+
+    import numpy as np
+
+    radii = np.random.default_rng(0).uniform(0.2, 0.45, s.n_robots)
+    robots = tuple(dataclasses.replace(r, radius=float(x)) for r, x in zip(s.robots, radii, strict=True))
+    return dataclasses.replace(s, robots=robots, connectivity=8, safety_margin=0.05)
+
+
+def run_one(
+    name: str, k: int, method: str, time_limit: float, seed: int, first_only: bool = False, disc: bool = False
+) -> dict:
     """Plan one instance in this process; returns the row (peak RSS of this process). ``first_only``: lacam
-    stops at its first solution (``anytime=False``), for the first-solution times alone."""
+    stops at its first solution (``anytime=False``), for the first-solution times alone; ``disc``: as disc
+    robots (:func:`disc_robots`)."""
     from planner import Registry, default_registry, load_movingai_scenario, solve
     from planner.registry import MethodInfo
     from planner.warmup import warm_up
@@ -102,6 +121,8 @@ def run_one(name: str, k: int, method: str, time_limit: float, seed: int, first_
     only.add(info)
     warm_up(only)  # numba's cache loaded before the clock starts, as in a long-running service
     s = load_movingai_scenario(str(MOVINGAI / f"{name}.map"), str(scen_file(name)), k)
+    if disc:
+        s = disc_robots(s)
     t0 = time.perf_counter()
     r = solve(s, method=method, time_limit_s=time_limit, seed=seed, registry=only)
     wall = time.perf_counter() - t0
@@ -124,8 +145,9 @@ def run_one(name: str, k: int, method: str, time_limit: float, seed: int, first_
         "iterations": d.get("iterations"),
         "accepted_moves": d.get("accepted_moves"),
         "validated": r.solved,  # planner.solve validated it; an unsafe plan would not be "solved"
+        "collision_model": d.get("collision_model"),
     }
-    ref = REFERENCE.get((name, k))
+    ref = None if disc else REFERENCE.get((name, k))
     if ref is not None:
         soc3, _, first3 = ref
         row["lacam3_soc"], row["lacam3_first_s"] = soc3, first3
@@ -147,11 +169,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--first-only", action="store_true", help="lacam: stop at the first solution (its time)")
+    ap.add_argument("--disc", action="store_true", help="mixed-radius disc robots, 8-connected (disc mode)")
     ap.add_argument("--one", nargs=4, metavar=("MAP", "K", "METHOD", "LIMIT"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
         name, k, method, limit = args.one
-        print(json.dumps(run_one(name, int(k), method, float(limit), args.seed, args.first_only)))
+        print(json.dumps(run_one(name, int(k), method, float(limit), args.seed, args.first_only, args.disc)))
         return
     maps = [m for m in args.maps.split(",") if m]
     ks = [int(k) for k in args.agents.split(",")] if args.agents else None
@@ -170,6 +193,7 @@ def main() -> None:
             for method in args.methods.split(","):
                 cmd = [sys.executable, __file__, "--one", name, str(k), method, str(args.time_limit)]
                 cmd += ["--seed", str(args.seed)] + (["--first-only"] if args.first_only else [])
+                cmd += ["--disc"] if args.disc else []
                 try:  # the limit, start-up and warm-up, and validation (under a second at 1000 agents)
                     p = subprocess.run(cmd, capture_output=True, text=True, timeout=args.time_limit * 2 + 60)
                 except subprocess.TimeoutExpired:

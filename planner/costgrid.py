@@ -39,6 +39,17 @@ def slope_priced(scenario: Scenario) -> bool:
     return bool(scenario.weights.alpha[1] > 0 and np.any(scenario.grid.slope() > 0))
 
 
+def free_path_bound(
+    shape: tuple[int, int], resolution: float, max_slope: float, alpha: tuple[float, float, float]
+) -> float:
+    """More than any obstacle-free path can cost on a map of ``shape``: a path of least cost visits each
+    (cell, heading) state at most once, and no free move costs more than a diagonal at the steepest slope
+    with a U-turn."""
+    a1, a2, a3 = alpha
+    move = math.sqrt(2.0) * resolution
+    return 2.0 * 9 * shape[0] * shape[1] * (a1 * move + a2 * move * max_slope + 4.0 * a3) + 1.0
+
+
 class CostGrid:
     """Inflated occupancy, slope and weights of one robot, in the padded layout of :mod:`planner.grid`.
 
@@ -48,6 +59,9 @@ class CostGrid:
         kind: ``(padded_height · padded_width,)`` uint8 cell codes (:data:`~planner.grid.FREE`, ...).
         slope: ``(padded_height · padded_width,)`` terrain slope |∇z| per padded cell (0 on the ring).
         dirs: the direction indices of the grid's connectivity.
+        rho: ρ of the moves into, out of or across blocked cells: the weights' ρ, raised where the map is so
+            large that a free path could cost as much (:func:`free_path_bound`), so that a cost ≥ ρ always
+            means an obstacle is crossed.
 
     Args:
         grid: the map (occupancy is copied; the GridMap itself is never modified).
@@ -65,7 +79,6 @@ class CostGrid:
         self.grid = grid
         self.clearance = float(clearance)
         self.resolution = grid.resolution
-        self.rho = w.rho
         a1, a2, a3 = (float(a) for a in w.alpha)
         self.alpha = (a1, a2, a3)
         self.connectivity = connectivity
@@ -79,6 +92,7 @@ class CostGrid:
         slope = np.zeros((self.padded_height, self.padded_width))
         slope[1:-1, 1:-1] = grid.slope()
         self.slope = slope.ravel()
+        self.rho = max(w.rho, free_path_bound(grid.shape, self.resolution, float(slope.max()), self.alpha))
 
     @classmethod
     def of_scenario(cls, scenario: Scenario, clearance: float) -> CostGrid:

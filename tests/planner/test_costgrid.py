@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from planner import CostGrid, GridMap, Weights
+from planner import CostGrid, GridMap, Robot, Scenario, Status, Weights, grid_from_rows, solve
+from planner.costgrid import free_path_bound
+from planner.dstar import plan_path
 from planner.grid import BLOCKED, FREE, OUTSIDE
 
 from .helpers import ascii_grid, scenario
@@ -34,7 +36,7 @@ def test_inflation_blocks_cells_whose_centre_is_closer_than_the_clearance():
 
 
 def test_edge_costs_are_exact():
-    w = Weights(rho=100.0, alpha=(2.0, 3.0, 1.0))
+    w = Weights(rho=1e4, alpha=(2.0, 3.0, 1.0))  # above any free path's cost on this map: kept as it is
     hm = np.array([[0.0, 1.0, 2.0], [0.0, 1.0, 2.0]])
     cg = CostGrid(GridMap(np.zeros((2, 3), dtype=bool), 1.0, heightmap=hm), 0.0, w)
     # slope 1 everywhere: a straight move costs α1·1 + α2·1·(1 + 1)/2 = 5, a diagonal √2 times that
@@ -43,7 +45,7 @@ def test_edge_costs_are_exact():
     # turning from heading 2 (+row) to direction 0 (+col) is 2·45°: α3·2
     assert cg.edge_cost((0, 0), 0, heading=2) == pytest.approx(7.0)
     assert cg.edge_cost((0, 0), 4) == math.inf  # out of the map
-    assert cg.weights_tuple == (100.0, 2.0, 3.0, 1.0)
+    assert cg.weights_tuple == (1e4, 2.0, 3.0, 1.0)
 
 
 def test_set_cells_reinflates_and_reports_what_changed():
@@ -65,7 +67,22 @@ def test_to_csgraph_holds_every_move_of_the_grid():
 
 
 def test_of_scenario_uses_the_scenarios_weights_and_connectivity():
-    s = scenario(["...."], [("a", (0, 0), (3, 0))], connectivity=4, weights=Weights(rho=7.0))
+    s = scenario(["...."], [("a", (0, 0), (3, 0))], connectivity=4, weights=Weights(rho=700.0))
     cg = CostGrid.of_scenario(s, s.clearance(s.robots[0]))
-    assert cg.connectivity == 4 and cg.dirs.tolist() == [0, 2, 4, 6] and cg.rho == 7.0
+    assert cg.connectivity == 4 and cg.dirs.tolist() == [0, 2, 4, 6] and cg.rho == 700.0
     assert cg.clearance == pytest.approx(0.35 + s.safety_margin)
+
+
+def test_rho_exceeds_every_free_path_so_a_long_corridor_is_not_an_obstacle():
+    """A path costing more than the weights' ρ (here 100 m along a 1 x 201 corridor, ρ = 50) is still free:
+    the grid raises ρ above any free path's cost, and D* Lite finds the corridor rather than a 'crossing'."""
+    g = grid_from_rows(["." * 201])
+    w = Weights(rho=50.0)
+    cg = CostGrid(g, 0.3, w)
+    assert cg.rho > 9 * 201 * math.sqrt(2) and cg.rho == free_path_bound((1, 201), 1.0, 0.0, w.alpha)
+    assert CostGrid(g, 0.3, Weights(rho=1e9)).rho == 1e9  # a larger ρ is kept
+    path = plan_path(g, (0, 0), (0, 200), clearance=0.3, weights=w)
+    assert path.cost == pytest.approx(200.0) and len(path.cells) == 201
+    s = Scenario("long", g, (Robot("a", (0.5, 0.5), (200.5, 0.5), 0.3, 1.0),), weights=w, method="prioritized")
+    plan = solve(s)
+    assert plan.status is Status.SOLVED and plan.trajectories[0].arrival_time == pytest.approx(200.0)

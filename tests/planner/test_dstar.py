@@ -97,11 +97,13 @@ def test_turn_term_exact_cost():
 
 
 def test_edge_cost_definition():
-    cg = CostGrid(ascii_grid("...", ".@.", "..."), 0.0, Weights(rho=100.0, alpha=(2.0, 0.0, 1.0)))
+    # ρ = 1e4: above any free path's cost on this map, so the grid keeps it (free_path_bound)
+    cg = CostGrid(ascii_grid("...", ".@.", "..."), 0.0, Weights(rho=1e4, alpha=(2.0, 0.0, 1.0)))
+    assert cg.rho == 1e4
     assert DIRECTIONS[1].tolist() == [1, 1]  # direction 1 is +x +y: (drow, dcol) = (1, 1)
     assert cg.edge_cost((0, 0), 0) == pytest.approx(2.0)
-    assert cg.edge_cost((0, 0), 1) == pytest.approx(100 + 2 * SQ2)  # into the obstacle
-    assert cg.edge_cost((0, 1), 1, heading=0) == pytest.approx(100 + 2 * SQ2 + 1)  # corner cut + 45° turn
+    assert cg.edge_cost((0, 0), 1) == pytest.approx(1e4 + 2 * SQ2)  # into the obstacle
+    assert cg.edge_cost((0, 1), 1, heading=0) == pytest.approx(1e4 + 2 * SQ2 + 1)  # corner cut + 45° turn
     assert cg.edge_cost((0, 0), 0, heading=4) == pytest.approx(2.0 + 4)  # reversing is 180°
     assert cg.edge_cost((0, 0), 4) == math.inf  # off the map
 
