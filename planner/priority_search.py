@@ -397,8 +397,8 @@ def solve(
             return PlanResult.failure(
                 status,
                 METHOD,
-                f"time limit reached before the first order was planned: setting up the space-time search took "
-                f"{spent:.2f} s of the {ctx.deadline - ctx.started:.2f} s limit",
+                f"time limit reached before the first order was planned ({spent:.2f} s of the "
+                f"{ctx.deadline - ctx.started:.2f} s limit, the space-time set-up included)",
             )
         why = planner.describe_failure(best.result)
         return PlanResult.failure(

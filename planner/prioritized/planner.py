@@ -18,7 +18,18 @@ from .. import _spacetime_core as core
 from ..costgrid import CostGrid, slope_priced
 from ..errors import NoPathError
 from ..geometry import polyline_length
-from ..grid import cell_centre, directions, move_length, padded_cell, padded_index, padded_shape
+from ..grid import (
+    BLOCKED,
+    FREE,
+    OUTSIDE,
+    cell_centre,
+    directions,
+    move_length,
+    padded_cell,
+    padded_index,
+    padded_shape,
+)
+from ..maps import obstacle_distance
 from ..objective import Objective
 from ..result import PlanResult, Trajectory
 from ..scenario import Robot, Scenario
@@ -128,6 +139,11 @@ class PrioritizedPlanner:
             )
         g = scenario.grid
         self._kinds: dict[float, npt.NDArray[np.uint8]] = {}
+        self._kind_by_content: dict[bytes, npt.NDArray[np.uint8]] = {}
+        self._searched = 0  # expansions of plan_order's searches, and their seconds (the rate for deadlines)
+        self._search_s = 0.0
+        self._obstacle_distance: npt.NDArray[np.float64] | None = None
+        self._slope: npt.NDArray[np.float64] = np.zeros(0)
         padded_height, self._wp = padded_shape(g.shape)
         self._ncp = padded_height * self._wp  # padded cells; nodes ncp and ncp + 1 are the exact start and goal
         try:
@@ -172,10 +188,24 @@ class PrioritizedPlanner:
 
     # ------------------------------------------------------------------ set-up
     def _kind(self, clearance: float) -> npt.NDArray[np.uint8]:
+        """The padded cell codes of a robot of ``clearance`` (:attr:`CostGrid.kind`). Clearances that block the
+        same cells share one array: their robots' heuristics are then computed in one parallel call."""
         if clearance not in self._kinds:
-            grid = self._given_grids.get(clearance) or CostGrid.of_scenario(self.scenario, clearance)
-            self._kinds[clearance] = grid.kind
-            self._slope = grid.slope  # the same for every clearance
+            given = self._given_grids.get(clearance)
+            if given is not None:
+                kind, self._slope = given.kind, given.slope
+            else:  # CostGrid's inflation, from one distance transform for every clearance (500 radii: 9 s -> 20 ms)
+                g = self.scenario.grid
+                if self._obstacle_distance is None:
+                    self._obstacle_distance = obstacle_distance(g.occupancy, g.resolution)
+                    slope = np.zeros(padded_shape(g.shape))
+                    slope[1:-1, 1:-1] = g.slope()
+                    self._slope = slope.ravel()
+                kind = np.full(padded_shape(g.shape), OUTSIDE, dtype=np.uint8)
+                blocked = np.asarray(g.occupancy, dtype=bool) | (self._obstacle_distance < clearance)
+                kind[1:-1, 1:-1] = np.where(blocked, BLOCKED, FREE)
+                kind = kind.ravel()
+            self._kinds[clearance] = self._kind_by_content.setdefault(kind.tobytes(), kind)
         return self._kinds[clearance]
 
     def _make_robot(self, robot: Robot, start_cell: tuple[int, int] | None = None) -> _Robot:
@@ -222,12 +252,12 @@ class PrioritizedPlanner:
 
     def _heuristics(self, robots: Iterable[int]) -> None:
         """Compute the missing heuristics of ``robots`` (see :meth:`_heuristic`): one parallel call per
-        clearance and speed (1000 robots' searches were 4 s on one core, one by one)."""
+        inflated grid and speed (1000 robots' searches were 4 s on one core, one by one)."""
         groups: dict[tuple[float, bytes], list[int]] = {}
         for i in robots:
             if i not in self._h:
                 r = self._lattice_robot(i)
-                groups.setdefault((r.clearance, r.msteps.tobytes()), []).append(i)
+                groups.setdefault((id(self._kind(r.clearance)), r.msteps.tobytes()), []).append(i)
         ncp = self._ncp
         for members in groups.values():
             rs = [self._lattice_robot(i) for i in members]
@@ -329,11 +359,24 @@ class PrioritizedPlanner:
             else:
                 if check_cancel is not None:
                     check_cancel()
-                if deadline is not None and time.monotonic() > deadline:
+                now = time.monotonic()
+                if deadline is not None and now > deadline:
                     return OrderResult(order, tuple(paths), tuple(failures), expansions, complete=False)
                 limit = bounder.max_arrival(i) if bounder is not None else int(core.INF_STEPS)
-                status, path, n = self._search(i, resv, limit)
-                expansions += n
+                cap = self._expansions_until(deadline, now)
+                while True:
+                    status, path, n = self._search(i, resv, limit, max_expansions=cap)
+                    now, before = time.monotonic(), now
+                    self._searched += n
+                    self._search_s += now - before
+                    expansions += n
+                    if status != core.LIMIT or cap >= self.max_expansions:
+                        break
+                    # cut short for the deadline: again from scratch with what the time left allows, if more
+                    more = self._expansions_until(deadline, now)
+                    if more <= cap:
+                        return OrderResult(order, tuple(paths), tuple(failures), expansions, complete=False)
+                    cap = more
                 if path is None:
                     failures.append((i, status))
             if path is None:
@@ -404,8 +447,17 @@ class PrioritizedPlanner:
         t = path.steps[keep] * self.time_step
         return Trajectory(robot.id, robot.radius, robot.speed, np.column_stack([t, xy[keep]]))
 
+    def _expansions_until(self, deadline: float | None, now: float) -> int:
+        """The expansions one search may make: :attr:`max_expansions`, or fewer where the searches so far
+        (:attr:`_searched` in :attr:`_search_s`) say that many would run past ``deadline`` (the compiled
+        search cannot look at a clock; a disc-mode search of 2 000 000 expansions takes seconds)."""
+        if deadline is None or self._search_s < 0.05:
+            return self.max_expansions
+        rate = self._searched / self._search_s
+        return int(min(self.max_expansions, max(1000.0, rate * (deadline - now))))
+
     def _search(
-        self, i: int, resv: _Reservations, max_arrival: int, wait: int = 0
+        self, i: int, resv: _Reservations, max_arrival: int, wait: int = 0, max_expansions: int | None = None
     ) -> tuple[int, LatticePath | None, int]:
         r = self._lattice_robot(i)
         ox, oy, res = self._origin
@@ -418,8 +470,8 @@ class PrioritizedPlanner:
         status, nodes, steps, n, length, _ = core.astar_cost(
             self._kind(r.clearance), self._wp, self._dirs, r.msteps, ox, oy, res,
             r.start_node, r.start_cell, r.start_steps, r.goal_cell, r.goal_node, r.goal_steps, *r.start, *r.goal,
-            r.radius, self._heuristic(i), self.mode.kernel_mode, resv.arrays(), resv.params(), self.max_expansions,
-            max_arrival, int(wait), *weighted,
+            r.radius, self._heuristic(i), self.mode.kernel_mode, resv.arrays(), resv.params(),
+            self.max_expansions if max_expansions is None else int(max_expansions), max_arrival, int(wait), *weighted,
         )  # fmt: skip
         if status != core.FOUND:
             return int(status), None, int(n)

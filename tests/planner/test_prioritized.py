@@ -11,7 +11,7 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from planner import NoPathError, Robot, SolveContext, Status, solve, validate_plan
+from planner import CostGrid, NoPathError, Robot, SolveContext, Status, solve, validate_plan
 from planner import _spacetime_core as core
 from planner.prioritized import OrderResult, PrioritizedPlanner, choose_time_step, pair_margin, warm_up
 from planner.prioritized import solve as prioritized_solve
@@ -378,3 +378,35 @@ def test_backward_steps_equal_scipy_dijkstra_on_the_move_graph(connectivity, uni
         reach = np.isfinite(ref)
         assert (one[reach] == ref[reach]).all() and (one[~reach] == core.INF_STEPS).all()
         assert (batch[k] == one).all()
+
+
+def test_clearances_that_block_the_same_cells_share_one_grid_and_match_costgrid():
+    """The planner inflates the map from one distance transform (not a CostGrid per clearance): the cells
+    are CostGrid's, and robots whose clearances block the same cells share the array (one heuristic call)."""
+    rows = ["..........", "..@@......", "..@@...@..", "......@@..", ".........."]
+    robots = [("a", (0, 0), (9, 4), 0.2), ("b", (0, 2), (9, 2), 0.21), ("c", (0, 4), (9, 0), 0.3)]
+    s = scenario(rows, robots, safety_margin=0.05)
+    p = PrioritizedPlanner(s)
+    kinds = [p._kind(c) for c in (0.25, 0.26, 0.35, 0.5, 0.67, 1.2)]
+    for c, kind in zip((0.25, 0.26, 0.35, 0.5, 0.67, 1.2), kinds, strict=True):
+        np.testing.assert_array_equal(kind, CostGrid.of_scenario(s, c).kind)
+    assert all(k is kinds[0] for k in kinds[:4])  # up to half a cell: only the obstacles are blocked
+    assert not np.array_equal(kinds[0], kinds[4]) and not np.array_equal(kinds[4], kinds[5])
+    np.testing.assert_array_equal(p._slope, CostGrid.of_scenario(s, 0.3).slope)
+
+
+def test_a_search_cut_short_for_the_deadline_is_an_incomplete_order_not_a_failure(monkeypatch):
+    """The compiled search cannot read a clock: plan_order caps its expansions by the rate measured so far
+    and the time left. A search that hits such a cap is not a robot without a path: the order is incomplete
+    (cut by the deadline); with more time allowed the search runs again, from scratch, with the larger cap."""
+    s = scenario(["." * 12, "." * 12, "." * 12], [("a", (0, 0), (11, 2)), ("b", (11, 0), (0, 2))], **MAPF)
+    p = PrioritizedPlanner(s)
+    p._searched, p._search_s = 1_000_000, 1.0  # a measured rate of 1e6 expansions a second
+    assert p._expansions_until(None, 0.0) == p.max_expansions
+    assert p._expansions_until(10.0, 9.5) == 500_000 and p._expansions_until(10.0, 10.0) == 1000
+    caps = iter([5, 8, 8])  # the time left allows 5 expansions, then 8, then no more
+    monkeypatch.setattr(p, "_expansions_until", lambda deadline, now: next(caps))
+    cut = p.plan_order(p.longest_first(), deadline=time.monotonic() + 60.0)
+    assert not cut.complete and cut.failures == () and cut.expansions == 5 + 8
+    whole = PrioritizedPlanner(s).plan_order(p.longest_first(), deadline=time.monotonic() + 60.0)
+    assert whole.complete and whole.feasible
