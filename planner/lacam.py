@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy.spatial import cKDTree
 
 from . import _lacam_core as core
 from ._pibt_core import BMAX
@@ -297,21 +298,19 @@ class LaCAM:
             cost[agents] = np.where(np.isfinite(togo), togo, _UNREACHABLE).astype(np.int64)
         return cost, wcost, np.int64(max(1, round(self.time_step / unit)))
 
-    def _vertex(self, p: tuple[float, float]) -> int:
-        g = self.scenario.grid
-        r, c = g.world_to_cell(np.asarray(p, dtype=np.float64))
-        return int((r + self.pad) * self.wp + c + self.pad)
+    def _vertices(self, pts: npt.NDArray[np.float64]) -> npt.NDArray[np.int32]:
+        rc = self.scenario.grid.world_to_cell(pts)
+        return ((rc[:, 0] + self.pad) * self.wp + rc[:, 1] + self.pad).astype(np.int32)
 
     def _place_robots(self) -> None:
         s = self.scenario
-        self.starts = np.array([self._vertex(r.start) for r in s.robots], dtype=np.int32)
-        self.goals = np.array([self._vertex(r.goal) for r in s.robots], dtype=np.int32)
-        xy = np.column_stack([self.vx, self.vy])
-        self.start_xy = np.array([r.start for r in s.robots], dtype=np.float64)
-        self.goal_xy = np.array([r.goal for r in s.robots], dtype=np.float64)
+        self.start_xy = np.array([r.start for r in s.robots], dtype=np.float64).reshape(-1, 2)
+        self.goal_xy = np.array([r.goal for r in s.robots], dtype=np.float64).reshape(-1, 2)
+        self.starts = self._vertices(self.start_xy)
+        self.goals = self._vertices(self.goal_xy)
         tol = 1e-9 * s.grid.resolution
-        self.start_off = np.hypot(*(self.start_xy - xy[self.starts]).T) > tol
-        self.goal_off = np.hypot(*(self.goal_xy - xy[self.goals]).T) > tol
+        for name, pts, v in (("start_off", self.start_xy, self.starts), ("goal_off", self.goal_xy, self.goals)):
+            setattr(self, name, np.hypot(pts[:, 0] - self.vx[v], pts[:, 1] - self.vy[v]) > tol)
 
     # ------------------------------------------------------------------ checks
     def unreachable(self) -> int | None:
@@ -348,15 +347,20 @@ class LaCAM:
         return None
 
     def _clash(self, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> tuple[int, int] | None:
-        """The first pair of robots whose simultaneous straight moves a → b come too close (or None)."""
-        n = self.n
-        for i in range(n):
-            for j in range(i + 1, n):
-                dmin = self.rad[i] + self.rad[j] + self.margin
-                if np.hypot(*(a[i] - a[j])) > dmin + np.hypot(*(b[i] - a[i])) + np.hypot(*(b[j] - a[j])):
-                    continue
-                if _too_close(*a[i], *b[i], *a[j], *b[j], dmin):
-                    return i, j
+        """The first pair of robots whose simultaneous straight moves a → b come too close (or None). Only
+        pairs that start within reach of each other are checked exactly (a k-d tree finds them)."""
+        step = np.hypot(*(b - a).T)
+        reach = 2 * float(self.rad.max()) + self.margin + 2 * float(step.max())
+        pairs = cKDTree(a).query_pairs(reach, output_type="ndarray")
+        if len(pairs) == 0:
+            return None
+        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]  # the first pair in (i, j) order, as before
+        for i, j in pairs.tolist():
+            dmin = self.rad[i] + self.rad[j] + self.margin
+            if np.hypot(*(a[i] - a[j])) > dmin + step[i] + step[j]:
+                continue
+            if _too_close(*a[i], *b[i], *a[j], *b[j], dmin):
+                return i, j
         return None
 
     @property
