@@ -118,6 +118,7 @@ def shoot_all(args: argparse.Namespace) -> int:
             page = ctx.new_page()
             page.goto(handle.url)
             page.get_by_role("button", name="Replan", exact=True).wait_for(timeout=60_000)
+            _close_notices(page, wait_s=20.0)  # the "software WebGL" notice comes a few seconds after the panel
             for name in names:
                 handle.session.load(handle.view.panels.library.resolve(name))
                 handle.session.wait_idle(120)
@@ -128,9 +129,7 @@ def shoot_all(args: argparse.Namespace) -> int:
                 handle.session.play(False)
                 handle.session.seek(args.time_share * state.timeline.end)
                 time.sleep(2)
-                for button in page.locator(".mantine-Notification-root button").all():
-                    with contextlib.suppress(Exception):
-                        button.click(timeout=2_000)
+                _close_notices(page, wait_s=0.0)
                 time.sleep(args.wait)
                 shot = tmp / f"{name}.png"
                 page.screenshot(path=str(shot), timeout=120_000)
@@ -143,6 +142,20 @@ def shoot_all(args: argparse.Namespace) -> int:
         finally:
             handle.close()
     return 0
+
+
+def _close_notices(page, *, wait_s: float) -> None:
+    """Close the page's notifications (viser's "software WebGL rendering" notice), waiting up to ``wait_s`` for
+    the first one to show."""
+    notices = page.locator(".mantine-Notification-root")
+    if wait_s > 0:
+        with contextlib.suppress(Exception):
+            notices.first.wait_for(timeout=wait_s * 1000)
+    for button in notices.locator("button").all():
+        with contextlib.suppress(Exception):
+            button.click(timeout=2_000)
+    with contextlib.suppress(Exception):
+        notices.first.wait_for(state="detached", timeout=5_000)
 
 
 if __name__ == "__main__":
