@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ._pibt_core import NIL, _configure, _rand, _reserve
+from ._pibt_core import NIL, _configure, _rand, _reserve, clashes_assigned
 
 INF_DIST = np.int32(1 << 30)
 
@@ -265,6 +265,9 @@ def _generate(H, L, hC, hO, lpar, lag, lvx, gr, ws, rng, pibt_num, cnt):
                     ok = False
                     break
                 nt = _reserve(w, a, occ_next, touched, nt)
+            elif clashes_assigned(a, w, qf, qto, occ_now, vx, vy, rad, woff, margin):
+                ok = False  # disc mode: two constraints that clash, no successor (PIBT need not try)
+                break
             qto[a] = w
             ln = lpar[ln]
         if ok:

@@ -262,6 +262,18 @@ def _moves_clash(i, a, b, j, c, d, vx, vy, rad, margin):
 
 
 @njit(cache=True, nogil=True)
+def clashes_assigned(i, u, qf, qto, occ_now, vx, vy, rad, woff, margin):
+    """Robot i driving qf[i] → u clashes with the move of a robot already assigned one (exact geometry)."""
+    a = qf[i]
+    for o in range(woff.size):
+        w = a + woff[o]
+        j = occ_now[w]
+        if j != NIL and j != i and qto[j] != NIL and _moves_clash(i, a, u, j, w, qto[j], vx, vy, rad, margin):
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
 def _disc_check(i, u, qf, qto, occ_now, blk, vx, vy, rad, woff, margin):
     """Robot i driving qf[i] → u: -1 when it clashes with an assigned robot's move (or would push more than
     BMAX robots); otherwise the number of unassigned robots it clashes with if they stayed put, written to

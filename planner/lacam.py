@@ -70,6 +70,9 @@ _INITIAL_NODES = 1024
 _UNREACHABLE = 1 << 60  # weighted cost-to-go of a vertex that cannot reach the goal (far above any sum)
 
 
+CHUNK_S = 0.05  # target seconds between the search's looks at the clock (deadline, cancel, progress)
+
+
 @dataclass(frozen=True)
 class Outcome:
     """What one run of the search found.
@@ -429,11 +432,19 @@ class LaCAM:
         tree["tab"] = core.rehash(tree["tab"].size, tree["hhash"], 1)
         tree["opn"][0] = 0
         cnt[core.C_NOPEN] = 1
-        chunk = max(1, 100_000 // max(1, N * self.pibt_num))
+        # iterations between looks at the clock: fewer when a chunk takes long (failing disc-mode PIBT runs cost
+        # far more than an iteration of the MAPF search), so the deadline holds; the search is the same
+        chunk_max = chunk = max(1, 100_000 // max(1, N * self.pibt_num))
         first_s = first_cost = first_soc = None
         exhausted = stopped = False
         while True:
+            tc = time.monotonic()
             status = core.search(chunk, tup(), gr, ws, rng, cnt, self.pibt_num, P_RESTART, P_RANDOM)
+            dt = time.monotonic() - tc
+            if dt > CHUNK_S:
+                chunk = max(1, chunk // 2)
+            elif dt < CHUNK_S / 4 and chunk < chunk_max:
+                chunk = min(chunk_max, 2 * chunk)
             if status == core.GROW:
                 self._grow(tree, cnt, N, D1, max_nodes)
                 continue

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
@@ -112,6 +113,24 @@ def test_disc_pibt_owes_a_pull_it_could_not_make_and_passes_at_a_junction():
     plan = solve(s, method="lacam", time_limit_s=10.0)
     assert plan.status is Status.SOLVED
     validate_plan(s, plan)
+
+
+def test_disc_mode_constraints_that_clash_are_dropped_before_pibt():
+    """LaCAM's low-level constraints fix some robots' moves; in disc mode two such moves can clash. They are
+    checked as they are laid down (as MAPF mode's are), so PIBT never returns a configuration that the
+    independent check must reject (before: 802 such in 5 s on this instance)."""
+    s = load_movingai_scenario("movingai/random-32-32-10.map", "movingai/random-32-32-10-random-1.scen", 20)
+    rng = np.random.default_rng(0)
+    robots = tuple(
+        dataclasses.replace(r, radius=float(rng.uniform(0.2, 0.45)), speed=float(rng.choice([0.5, 1.0, 1.5])))
+        for r in s.robots
+    )
+    s = dataclasses.replace(s, robots=robots, connectivity=4, safety_margin=0.05)
+    lc = LaCAM(s)
+    assert lc.mode == DISC
+    out = lc.run(time.monotonic() + 1.5, seed=0)  # anytime: the search goes on after the first solution
+    assert out.configs is not None and out.stats["iterations"] > 1000
+    assert out.stats["invalid_pibt_configs"] == 0
 
 
 def test_exhaustion_without_memory_is_not_a_proof():
