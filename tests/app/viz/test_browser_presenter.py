@@ -194,6 +194,14 @@ def _camera(client):
     return np.array(client.camera.position, dtype=float), np.array(client.camera.look_at, dtype=float)
 
 
+def _camera_at_rest(client, dt: float = 0.5):
+    """The camera's (position, look_at) if it did not move during ``dt`` seconds, else None."""
+    a = _camera(client)
+    time.sleep(dt)
+    b = _camera(client)
+    return b if np.allclose(a[0], b[0], atol=1e-4) and np.allclose(a[1], b[1], atol=1e-4) else None
+
+
 def test_camera_presets_change_the_view(app, browser, shots):
     page, _, client = browser
     t_set = time.time()
@@ -248,8 +256,8 @@ def test_follow_keeps_the_camera_on_the_robot_and_its_view_direction(app, browse
     rid = st.scenario.robots[k].id  # the robot that drives furthest in the first seconds
     _pick(page, scene.view.panels.robot, rid)
     wait_for(lambda: scene.view.options.selected == rid, what="the selection")
-    time.sleep(1.0)
-    pos, look = _camera(client)
+    # the camera at rest ("fit to map" animates; under load a fixed sleep was not always enough)
+    pos, look = wait_for(lambda: _camera_at_rest(client), timeout=20, what="the camera at rest")
     offset = pos - look
     _click(page.get_by_label("Follow the selected robot", exact=True))
     wait_for(lambda: scene.view.options.follow, what="follow on")
@@ -261,12 +269,21 @@ def test_follow_keeps_the_camera_on_the_robot_and_its_view_direction(app, browse
     moved = np.linalg.norm(robot - st.timeline.positions(0.0)[k])
     assert moved > 1.0, f"{rid} drove {moved:.2f} m by t = {st.playback.t:.2f} s"
 
+    seen = []
+
     def on_the_robot():
         p, lk = _camera(client)
+        seen[:] = [p, lk]
         return np.linalg.norm(lk[:2] - robot) < 0.05 and np.allclose(p - lk, offset, atol=0.05)
 
     try:
-        wait_for(on_the_robot, timeout=10, what="the camera on the robot, its view kept")
+        wait_for(on_the_robot, timeout=20, what="the camera on the robot, its view kept")
+    except AssertionError as exc:
+        p, lk = seen
+        raise AssertionError(
+            f"{exc}: robot {rid} at {robot.round(3)}, camera looks at {lk.round(3)} from {p.round(3)} "
+            f"(offset {(p - lk).round(3)}, before follow {offset.round(3)})"
+        ) from None
     finally:
         _click(page.get_by_label("Follow the selected robot", exact=True))
         _pick(page, scene.view.panels.robot, "—")
