@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+import threading
+from collections.abc import Callable
+from typing import Annotated, TypeVar
 
 from fastapi import Depends, Request
 
@@ -11,7 +13,20 @@ from ..service import PlanningService
 from ..settings import Settings
 from ..store import ScenarioStore
 
-__all__ = ["CatalogDep", "ServiceDep", "SettingsDep", "StoreDep"]
+__all__ = ["CatalogDep", "ServiceDep", "SettingsDep", "StoreDep", "app_object"]
+
+T = TypeVar("T")
+_CREATE = threading.Lock()
+
+
+def app_object(request: Request, name: str, make: Callable[[], T]) -> T:
+    """``app.state.<name>``, made by ``make()`` on first use (once, under a lock): app-wide objects that the
+    app factory and the lifespan need not know about."""
+    state = request.app.state
+    with _CREATE:
+        if getattr(state, name, None) is None:
+            setattr(state, name, make())
+    return getattr(state, name)
 
 
 def _service(request: Request) -> PlanningService:

@@ -34,6 +34,7 @@ from fastapi.responses import StreamingResponse
 from planner import PlanResult
 from planner.result import to_jsonable
 
+from .deps import app_object
 from .models import JobOut, PlanOut, RobotPlanOut
 
 __all__ = [
@@ -152,11 +153,4 @@ class PlanDocuments:
 
 def documents_of(request: Request) -> PlanDocuments:
     """The app's large answers (created on first use: the app factory needs no change)."""
-    state = request.app.state
-    with _CREATE:
-        if getattr(state, "plan_documents", None) is None:
-            state.plan_documents = PlanDocuments()
-    return state.plan_documents
-
-
-_CREATE = threading.Lock()
+    return app_object(request, "plan_documents", PlanDocuments)

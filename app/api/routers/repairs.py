@@ -30,7 +30,7 @@ from planner.replan import FleetState, RepairJob, scenario_after
 
 from ...service import FINAL, Job, JobState, JobView, PlanningService, UnknownJob
 from ..convert import job_to_dict
-from ..deps import ServiceDep
+from ..deps import ServiceDep, app_object
 from ..documents import documents_of, is_large, plan_document, response
 from ..models import MessageOut, free_form_texts
 
@@ -117,14 +117,7 @@ class PlanVersions:
 
 def versions_of(request: Request) -> PlanVersions:
     """The app's plan versions (created on first use: the app factory needs no change)."""
-    state = request.app.state
-    with _CREATE:
-        if getattr(state, "plan_versions", None) is None:
-            state.plan_versions = PlanVersions()
-    return state.plan_versions
-
-
-_CREATE = threading.Lock()
+    return app_object(request, "plan_versions", PlanVersions)
 
 
 class EventsIn(BaseModel):
