@@ -3,6 +3,7 @@ the whole session, apps built on it around a fresh SQLite file, and a live uvico
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Iterator
 
@@ -57,6 +58,16 @@ def idle(service: PlanningService, timeout: float = 10.0) -> None:
 def live_server(app):
     """``app`` served by uvicorn on the loopback (a free port); a context manager yielding the base URL."""
     return serve_in_thread(app)
+
+
+def with_value(doc: dict, path: list, value) -> dict:
+    """A deep copy of the JSON document ``doc`` with ``value`` at ``path`` (keys and list indices)."""
+    out = json.loads(json.dumps(doc))
+    target = out
+    for key in path[:-1]:
+        target = target[key]
+    target[path[-1]] = value
+    return out
 
 
 def tiny(method: str = "independent", **changes) -> dict:

@@ -17,7 +17,7 @@ from app.settings import Settings
 from planner import InputError
 from planner.mapio import default_map_dirs
 
-from .conftest import tiny
+from .conftest import tiny, with_value
 
 SURROGATE = "\ud800"
 JSON = {"content-type": "application/json"}
@@ -34,15 +34,7 @@ def _text_fields(doc: dict) -> dict[str, callable]:
     """Every text field of a scenario body: name → a function putting a value there (on a copy)."""
 
     def setter(path):
-        def put(value):
-            d = json.loads(json.dumps(doc))
-            target = d
-            for key in path[:-1]:
-                target = target[key]
-            target[path[-1]] = value
-            return d
-
-        return put
+        return lambda value: with_value(doc, path, value)
 
     return {
         "name": setter(["name"]),

@@ -26,7 +26,7 @@ import httpx
 import psutil
 import pytest
 
-from .conftest import tiny
+from .conftest import tiny, with_value
 
 TOKEN = "probe-token-0123456789"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -274,12 +274,7 @@ _BASE = {
 
 
 def _with(path: list, value) -> dict:
-    doc = json.loads(json.dumps(_BASE))
-    target = doc
-    for key in path[:-1]:
-        target = target[key]
-    target[path[-1]] = value
-    return doc
+    return with_value(_BASE, path, value)
 
 
 SURROGATE_BODIES = {
