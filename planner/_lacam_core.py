@@ -169,6 +169,18 @@ def heuristic(dist, wt, q):
 
 # ---------------------------------------------------------------------------------------------- nodes
 @njit(cache=True, nogil=True)
+def agent_order(pri, pull):
+    """PIBT's agent order for a configuration: highest priority first, except that a robot owed a pull
+    (``pull[s] = i``, disc mode) comes just before robot i (its priority itself is unchanged)."""
+    key = pri.copy()
+    for s in range(pri.size):
+        i = pull[s]
+        if i != NIL and key[s] <= pri[i]:
+            key[s] = pri[i] + np.float32(1e-3) * (np.float32(1.0) + pri[i])
+    return np.argsort(-key, kind="mergesort")
+
+
+@njit(cache=True, nogil=True)
 def new_node(q, parent, g, h, hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, lag, lvx, ldep, lnext, cnt, dist,
              pull):  # fmt: skip
     """Append a high-level node for configuration ``q`` (the caller checked capacity); returns its index.
@@ -189,12 +201,7 @@ def new_node(q, parent, g, h, hC, hP, hO, hpar, hg, hh, hhash, hlq, hnb, lpar, l
         for i in range(N):
             p = hP[pb + i]
             pri[i] = p + np.float32(1.0) if dist[i, q[i]] != 0 else p - np.float32(np.floor(p))
-    key = pri.copy()
-    for s in range(N):
-        i = pull[s]
-        if i != NIL and key[s] <= pri[i]:
-            key[s] = pri[i] + np.float32(1e-3) * (np.float32(1.0) + pri[i])
-    order = np.argsort(-key, kind="mergesort")
+    order = agent_order(pri, pull)
     for i in range(N):
         hP[base + i] = pri[i]
         hO[base + i] = order[i]

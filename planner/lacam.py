@@ -546,21 +546,17 @@ class LaCAM:
         ws, gr, rng = self._workspace(), self._problem(), _rng(seed)
         q = self.starts.copy()
         pri = self.dist[np.arange(self.n), q].astype(np.float32) / np.float32(self.n)
-        key = pri
+        order = core.agent_order(pri, np.full(self.n, core.NIL, np.int32))
         out = [q.copy()]
         for _ in range(steps):
             if np.array_equal(q, self.goals):
                 return np.array(out), True
-            order = np.argsort(-key, kind="mergesort")
             if not core.pibt_step(q, order, gr, ws, rng):
                 break
             q = ws[1].copy()
             at_goal = q == self.goals
             pri = np.where(at_goal, pri - np.floor(pri), pri + 1).astype(np.float32)
-            key = pri.copy()  # the order of the next step: new_node's, owed pulls first
-            for s_, i_ in enumerate(ws[16]):
-                if i_ != core.NIL and key[s_] <= pri[i_]:
-                    key[s_] = pri[i_] + np.float32(1e-3) * (np.float32(1.0) + pri[i_])
+            order = core.agent_order(pri, ws[16])  # the next step's order, as new_node's: owed pulls first
             out.append(q.copy())
         return np.array(out), bool(np.array_equal(q, self.goals))
 

@@ -128,8 +128,10 @@ def test_disc_mode_constraints_that_clash_are_dropped_before_pibt():
     s = dataclasses.replace(s, robots=robots, connectivity=4, safety_margin=0.05)
     lc = LaCAM(s)
     assert lc.mode == DISC
-    out = lc.run(time.monotonic() + 1.5, seed=0)  # anytime: the search goes on after the first solution
-    assert out.configs is not None and out.stats["iterations"] > 1000
+    # anytime: the search goes on after the first solution (about 1000 iterations a second at load 1; the bound
+    # below only makes sure the search ran on, whatever the machine's load)
+    out = lc.run(time.monotonic() + 3.0, seed=0)
+    assert out.configs is not None and out.stats["iterations"] > 100
     assert out.stats["invalid_pibt_configs"] == 0
 
 
