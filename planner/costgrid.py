@@ -69,10 +69,18 @@ class CostGrid:
             square or to the border are blocked (cost ρ).
         weights: ρ and α of f_pp.
         connectivity: 8 (default) or 4.
+        obstacle_dist: the map's :func:`~planner.maps.obstacle_distance`, when the caller has it already (the
+            inflation is then a threshold, without a distance transform of its own: many clearances, one map).
     """
 
     def __init__(
-        self, grid: GridMap, clearance: float, weights: Weights | None = None, *, connectivity: int = 8
+        self,
+        grid: GridMap,
+        clearance: float,
+        weights: Weights | None = None,
+        *,
+        connectivity: int = 8,
+        obstacle_dist: npt.NDArray[np.float64] | None = None,
     ) -> None:
         self.dirs = directions(connectivity)
         w = weights or Weights()
@@ -86,7 +94,11 @@ class CostGrid:
         self.padded_height, self.padded_width = padded_shape(grid.shape)
         self._occ_padded = np.pad(np.array(grid.occupancy, dtype=bool), 1, constant_values=True)
         kind = np.full((self.padded_height, self.padded_width), OUTSIDE, dtype=np.uint8)
-        kind[1:-1, 1:-1] = np.where(inflate_occupancy(grid.occupancy, grid.resolution, self.clearance), BLOCKED, FREE)
+        if obstacle_dist is None:
+            blocked = inflate_occupancy(grid.occupancy, grid.resolution, self.clearance)
+        else:  # inflate_occupancy's definition, on the given distances
+            blocked = np.asarray(grid.occupancy, dtype=bool) | (obstacle_dist < self.clearance)
+        kind[1:-1, 1:-1] = np.where(blocked, BLOCKED, FREE)
         self.kind = kind.ravel()
         self._footprint, self._reach = _footprint(self.clearance, self.resolution)
         slope = np.zeros((self.padded_height, self.padded_width))
@@ -95,10 +107,14 @@ class CostGrid:
         self.rho = max(w.rho, free_path_bound(grid.shape, self.resolution, float(slope.max()), self.alpha))
 
     @classmethod
-    def of_scenario(cls, scenario: Scenario, clearance: float) -> CostGrid:
+    def of_scenario(
+        cls, scenario: Scenario, clearance: float, *, obstacle_dist: npt.NDArray[np.float64] | None = None
+    ) -> CostGrid:
         """The grid of a robot of ``clearance`` (m, see :meth:`Scenario.clearance`) on the scenario's map, with
-        its weights and connectivity."""
-        return cls(scenario.grid, clearance, scenario.weights, connectivity=scenario.connectivity)
+        its weights and connectivity (``obstacle_dist``: see the class)."""
+        return cls(
+            scenario.grid, clearance, scenario.weights, connectivity=scenario.connectivity, obstacle_dist=obstacle_dist
+        )
 
     # ------------------------------------------------------------------ indexing
     def index(self, cells: npt.ArrayLike) -> npt.NDArray[np.int64]:

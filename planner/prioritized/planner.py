@@ -19,9 +19,6 @@ from ..costgrid import CostGrid, slope_priced
 from ..errors import NoPathError
 from ..geometry import polyline_length
 from ..grid import (
-    BLOCKED,
-    FREE,
-    OUTSIDE,
     cell_centre,
     directions,
     move_length,
@@ -139,7 +136,7 @@ class PrioritizedPlanner:
             )
         g = scenario.grid
         self._kinds: dict[float, npt.NDArray[np.uint8]] = {}
-        self._kind_by_content: dict[bytes, npt.NDArray[np.uint8]] = {}
+        self._grid_by_blocked: dict[bytes, CostGrid] = {}  # clearances that block the same cells share one
         self._searched = 0  # expansions of plan_order's searches, and their seconds (the rate for deadlines)
         self._search_s = 0.0
         self._obstacle_distance: npt.NDArray[np.float64] | None = None
@@ -189,23 +186,22 @@ class PrioritizedPlanner:
     # ------------------------------------------------------------------ set-up
     def _kind(self, clearance: float) -> npt.NDArray[np.uint8]:
         """The padded cell codes of a robot of ``clearance`` (:attr:`CostGrid.kind`). Clearances that block the
-        same cells share one array: their robots' heuristics are then computed in one parallel call."""
+        same cells share one grid: their robots' heuristics are then computed in one parallel call, and the map's
+        distance transform is made once for all of them (500 radii: 9 s of CostGrids before)."""
         if clearance not in self._kinds:
-            given = self._given_grids.get(clearance)
-            if given is not None:
-                kind, self._slope = given.kind, given.slope
-            else:  # CostGrid's inflation, from one distance transform for every clearance (500 radii: 9 s -> 20 ms)
+            grid = self._given_grids.get(clearance)
+            if grid is None:
                 g = self.scenario.grid
                 if self._obstacle_distance is None:
                     self._obstacle_distance = obstacle_distance(g.occupancy, g.resolution)
-                    slope = np.zeros(padded_shape(g.shape))
-                    slope[1:-1, 1:-1] = g.slope()
-                    self._slope = slope.ravel()
-                kind = np.full(padded_shape(g.shape), OUTSIDE, dtype=np.uint8)
-                blocked = np.asarray(g.occupancy, dtype=bool) | (self._obstacle_distance < clearance)
-                kind[1:-1, 1:-1] = np.where(blocked, BLOCKED, FREE)
-                kind = kind.ravel()
-            self._kinds[clearance] = self._kind_by_content.setdefault(kind.tobytes(), kind)
+                key = (np.asarray(g.occupancy, dtype=bool) | (self._obstacle_distance < clearance)).tobytes()
+                if key not in self._grid_by_blocked:
+                    self._grid_by_blocked[key] = CostGrid.of_scenario(
+                        self.scenario, clearance, obstacle_dist=self._obstacle_distance
+                    )
+                grid = self._grid_by_blocked[key]
+            self._kinds[clearance] = grid.kind
+            self._slope = grid.slope  # the same for every clearance
         return self._kinds[clearance]
 
     def _make_robot(self, robot: Robot, start_cell: tuple[int, int] | None = None) -> _Robot:
@@ -300,6 +296,8 @@ class PrioritizedPlanner:
         state["_h"] = {}
         state["_hc"] = {}
         state["_given_grids"] = {}  # their kinds are in _kinds; the grids belong to someone else
+        state["_grid_by_blocked"] = {}  # likewise (rebuilt if a new clearance comes), and not shipped
+        state["_obstacle_distance"] = None
         return state
 
     # ------------------------------------------------------------------ queries
