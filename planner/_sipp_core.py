@@ -404,3 +404,156 @@ def _path(nd_cell, nd_t, nd_par, x):
             i -= 1
         y = p
     return nodes, steps
+
+
+# ---------------------------------------------------------------------------------------------- groups
+@njit(cache=True, nogil=True)
+def occupy_group(code, bits, rest_from, rest_robot, cells, off, ids, wp):
+    """:func:`occupy` for robot ``ids[a]`` at ``cells[off[a] : off[a + 1]]``, for every a."""
+    for a in range(ids.size):
+        occupy(code, bits, rest_from, rest_robot, cells[off[a] : off[a + 1]], ids[a], wp)
+
+
+@njit(cache=True, nogil=True)
+def vacate_group(code, bits, rest_from, rest_robot, cells, off, ids):
+    """:func:`vacate` for robot ``ids[a]`` at ``cells[off[a] : off[a + 1]]``, for every a."""
+    for a in range(ids.size):
+        vacate(code, bits, rest_from, rest_robot, cells[off[a] : off[a + 1]], ids[a])
+
+
+@njit(cache=True, inline="always")
+def _step_cells(nodes, steps):
+    """The cell held at every step 0..arrival of an action path ``(nodes, steps)``."""
+    out = np.empty(steps[-1] + 1, dtype=np.int64)
+    for a in range(nodes.size - 1):
+        for k in range(steps[a], steps[a + 1]):
+            out[k] = nodes[a]
+    out[steps[-1]] = nodes[-1]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _append(buf, n, values):
+    if n + values.size > buf.size:
+        buf = _grow(buf, 2 * (n + values.size))
+    buf[n : n + values.size] = values
+    return buf
+
+
+@njit(cache=True, inline="always")
+def _still_free(code, bits, rest_from, wp, cells):
+    """Whether a path (its cell at every step, then resting at its last cell) collides with nobody in the table
+    up to its arrival: no vertex conflict with a moving or resting robot, no swap. (Whether somebody passes
+    its goal later is the caller's test.)"""
+    K = cells.size - 1
+    nw = bits.shape[1]
+    for k in range(K + 1):
+        c = cells[k]
+        if rest_from[c] <= k:
+            return False
+        if (k >> 6) < nw and (bits[c, k >> 6] >> np.uint64(k & 63)) & _ONE:
+            return False
+        if k < K and cells[k + 1] != c and _swap(code, wp, c, cells[k + 1], k):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def replan_group(
+    kinds, hs, wp, dirs, code, bits, rest_from, rest_robot, order, starts, goals, lbs, old_cells, old_off, soc,
+    budget, max_expansions, restore,
+):  # fmt: skip
+    """Replan the robots ``order`` one after the other against the table, as an LNS neighbourhood: remove
+    their reservations (``old_cells[old_off[a] : old_off[a + 1]]``, robot ``order[a]``), then give each its
+    earliest collision-free path (:func:`sipp`; ``kinds[a]``, ``hs[a]``, ``starts[a]``, ``goals[a]`` its
+    cell codes, heuristic, start and goal cell, ``lbs[a]`` its arrival alone) and reserve it before the next.
+    With ``soc`` the arrivals must sum to at most ``budget``: each search is bounded by what the robots after
+    it need at least (exact pruning). No arrival beyond the table's horizon is searched for. Stops at the first
+    robot without a path.
+
+    A robot whose old path is still free and arrives at the earliest step any path could (its distance, or the
+    last time somebody passes its goal) keeps it without a search: it is optimal, and so is what SIPP would
+    find (the same arrival). Under goal holding that search is a plateau of equal f, the most expensive kind.
+
+    Returns ``(done, nodes, steps, node_off, cells, cell_off, reused)``: the first ``done`` robots of ``order``
+    were replanned and are reserved in the table (the others' reservations stay removed); robot ``order[a]``'s
+    action path is ``nodes[node_off[a] : node_off[a + 1]]`` (steps alike; empty when ``reused[a]``: it keeps its
+    old path) and its cell at every step ``cells[cell_off[a] : cell_off[a + 1]]``. With ``restore`` the table
+    is put back as it was before returning (the new paths removed, the old ones reserved again), else the
+    caller does so (:func:`vacate_group`, :func:`occupy_group`) when it keeps the old paths.
+    """
+    n = order.size
+    vacate_group(code, bits, rest_from, rest_robot, old_cells, old_off, order)
+    last_step = code.shape[1] - 1
+    rest = 0
+    for a in range(n):
+        rest += lbs[a]
+    used = 0
+    nodes_out = np.empty(64 * n, dtype=np.int64)
+    steps_out = np.empty(64 * n, dtype=np.int64)
+    cells_out = np.empty(64 * n, dtype=np.int64)
+    node_off = np.zeros(n + 1, dtype=np.int64)
+    cell_off = np.zeros(n + 1, dtype=np.int64)
+    reused = np.zeros(n, dtype=np.uint8)
+    done = 0
+    for a in range(n):
+        rest -= lbs[a]
+        limit = budget - used - rest if soc else INF_STEPS
+        limit = min(limit, last_step)
+        if limit < lbs[a]:
+            break
+        old = old_cells[old_off[a] : old_off[a + 1]]
+        goal = goals[a]
+        arrival = old.size - 1
+        if rest_from[goal] >= INF_STEPS and arrival == max(hs[a, starts[a]], _last_held(bits, goal) + 1):
+            if arrival <= limit and _still_free(code, bits, rest_from, wp, old):
+                occupy(code, bits, rest_from, rest_robot, old, order[a], wp)
+                cells_out = _append(cells_out, cell_off[a], old)
+                node_off[a + 1] = node_off[a]
+                cell_off[a + 1] = cell_off[a] + old.size
+                reused[a] = 1
+                used += arrival
+                done += 1
+                continue
+        status, nodes, steps, _ = sipp(
+            kinds[a], wp, dirs, starts[a], goals[a], hs[a], code, bits, rest_from, max_expansions, limit
+        )
+        if status != FOUND:
+            break
+        cells = _step_cells(nodes, steps)
+        occupy(code, bits, rest_from, rest_robot, cells, order[a], wp)
+        nodes_out = _append(nodes_out, node_off[a], nodes)
+        steps_out = _append(steps_out, node_off[a], steps)
+        cells_out = _append(cells_out, cell_off[a], cells)
+        node_off[a + 1] = node_off[a] + nodes.size
+        cell_off[a + 1] = cell_off[a] + cells.size
+        used += steps[-1]
+        done += 1
+    if restore:
+        vacate_group(code, bits, rest_from, rest_robot, cells_out, cell_off[: done + 1], order[:done])
+        occupy_group(code, bits, rest_from, rest_robot, old_cells, old_off, order, wp)
+    return done, nodes_out, steps_out, node_off, cells_out, cell_off, reused
+
+
+@njit(cache=True, nogil=True)
+def groups_collide(cells_a, off_a, cells_b, off_b):
+    """Whether a path of group a collides with one of group b (per-step cells, each robot resting at its last
+    cell for good): a vertex conflict, or a swap."""
+    for a in range(off_a.size - 1):
+        pa = cells_a[off_a[a] : off_a[a + 1]]
+        ka = pa.size - 1
+        for b in range(off_b.size - 1):
+            pb = cells_b[off_b[b] : off_b[b + 1]]
+            kb = pb.size - 1
+            end = max(ka, kb)
+            for k in range(end + 1):
+                x = pa[min(k, ka)]
+                y = pb[min(k, kb)]
+                if x == y:
+                    return True
+                if k < end:
+                    x2 = pa[min(k + 1, ka)]
+                    y2 = pb[min(k + 1, kb)]
+                    if x != x2 and x == y2 and y == x2:
+                        return True
+    return False

@@ -110,13 +110,14 @@ def refine(
     max_iterations: int | None = None,
     planner: PrioritizedPlanner | None = None,
     movable: Collection[int] | None = None,
+    workers: int | None = None,
 ) -> PlanResult:
     """Improve a solved plan of ``scenario`` by LNS until the time limit; never worse than ``plan``.
 
     A plan that is not on the scenario's space-time lattice (see :func:`lattice_paths`) is returned as it is,
     with ``diagnostics["lns"]`` saying so. ``planner``: the scenario's planner to search with (default: a new
     one; plan repair passes one whose robots mid-move go on, see ``start_cells``); ``movable``: the robot
-    indices that may be replanned (default: all).
+    indices that may be replanned (default: all); ``workers``: see :func:`solve`.
     """
     ctx = context or SolveContext().start(time_limit_s)
     if planner is None:
@@ -129,7 +130,7 @@ def refine(
         return plan.with_diagnostics(lns="no refinement: the plan is not on the space-time lattice")
     search = LNSSearch(
         planner, objective=objective, seed=seed, context=ctx, neighborhood_size=neighborhood_size,
-        max_iterations=max_iterations, movable=movable,
+        max_iterations=max_iterations, movable=movable, workers=workers,
     )  # fmt: skip
     search.load(paths)
     initial = search.value()
@@ -153,6 +154,7 @@ def solve(
     initial_refine_share: float = 0.0,
     neighborhood_size: int = DEFAULT_NEIGHBORHOOD,
     max_iterations: int | None = None,
+    workers: int | None = None,
 ) -> PlanResult:
     """Method ``lns``: the initial method's first plan (or LNS2's repair when it has none), refined by LNS
     until the time limit (see the module).
@@ -168,6 +170,9 @@ def solve(
             docs/lns.md).
         neighborhood_size: robots replanned per iteration.
         max_iterations: refinement iterations (default: until the time limit).
+        workers: neighbourhoods replanned at once in MAPF mode, in threads (default: the context executor's
+            workers, else the machine's cores, at most 4; ``auto`` runs it with one). The plan after a given
+            number of iterations depends on the seed and on this number only.
     """
     ctx = context or SolveContext().start(time_limit_s)
     if callable(initial):
@@ -205,7 +210,7 @@ def solve(
         return PlanResult.failure(Status.INFEASIBLE, METHOD, str(exc))
     search = LNSSearch(
         planner, objective=objective, seed=seed, context=ctx, neighborhood_size=neighborhood_size,
-        max_iterations=max_iterations,
+        max_iterations=max_iterations, workers=workers,
     )  # fmt: skip
     paths = None
     if first is not None:

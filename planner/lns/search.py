@@ -3,7 +3,9 @@
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import math
+import os
 import time
 from collections.abc import Collection
 from dataclasses import dataclass, field
@@ -17,7 +19,7 @@ from .. import _spacetime_core as core
 from ..base import SolveContext
 from ..errors import NoPathError
 from ..prioritized import CollisionModel, LatticePath, Objective, OrderResult, PrioritizedPlanner
-from ..sipp import SafeIntervalTable
+from ..sipp import Group, SafeIntervalTable
 from .neighbourhoods import HEURISTICS, Neighbourhoods
 from .storage import _Store, _Table
 
@@ -33,6 +35,7 @@ _MAX_DELAY = 8
 #: agents. Cut off, the neighbourhood is rejected like any other that does not improve (docs/lns.md).
 _SIPP_EXPANSIONS = 20_000
 _EPS = 1e-9
+_MAX_WORKERS = 4  # parallel neighbourhoods per round at most: more of them collide with each other
 
 
 # ---------------------------------------------------------------------------------------------- the search
@@ -41,6 +44,7 @@ class _Stats:
     iterations: int = 0
     accepted: int = 0
     repair_iterations: int = 0
+    reused_paths: int = 0  # robots of kept neighbourhoods whose old path was still free and optimal
     initial_colliding_pairs: int | None = None
     uses: dict[str, int] = field(default_factory=dict)
     gains: dict[str, float] = field(default_factory=dict)
@@ -60,6 +64,9 @@ class LNSSearch(Neighbourhoods):
             both find the earliest arrival, benchmarks compare their speed).
         movable: the robot indices neighbourhoods are drawn from (None: all); the others keep their
             trajectories (plan repair refines around the robots it replanned).
+        workers: neighbourhoods replanned at once in MAPF mode with SIPP, in threads, each against its own
+            copy of the reservation table (None: the context executor's workers, else the machine's cores,
+            at most 4). A seed's result is reproducible for a given number of workers.
     """
 
     def __init__(
@@ -73,8 +80,14 @@ class LNSSearch(Neighbourhoods):
         max_iterations: int | None = None,
         sipp: bool = True,
         movable: Collection[int] | None = None,
+        workers: int | None = None,
     ) -> None:
-        for name, v, lo in (("neighborhood_size", neighborhood_size, 1), ("max_iterations", max_iterations, 0)):
+        checks = (
+            ("neighborhood_size", neighborhood_size, 1),
+            ("max_iterations", max_iterations, 0),
+            ("workers", workers, 1),
+        )
+        for name, v, lo in checks:
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
                 raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
         self.p = planner
@@ -115,6 +128,11 @@ class LNSSearch(Neighbourhoods):
         self._last_pass: npt.NDArray[np.int64] | None = None  # lcore.late_passes of the current store
         self._intersections: npt.NDArray[np.int64] | None = None
         self.first_solution_s: float | None = None
+        if workers is None:
+            ex = self.ctx.executor
+            workers = ex.workers if ex is not None else (os.cpu_count() or 1)
+        self.workers = max(1, min(_MAX_WORKERS, int(workers))) if self.sipp is not None else 1
+        self._tables: list[SafeIntervalTable] = []
         #: soft searches tried in turn: (expansion limit, penalty per collision; 0: fewest collisions first)
         self.soft_schedule = [(_LEXI_EXPANSIONS, 0), (planner.max_expansions, _SOFT_PENALTY), (1 << 40, 1)]
 
@@ -162,18 +180,8 @@ class LNSSearch(Neighbourhoods):
         )  # fmt: skip
 
     def _hard(self, i: int, max_arrival: int) -> LatticePath | None:
-        """Robot ``i``'s earliest collision-free path against the hard table (SIPP's table in MAPF mode),
-        arriving by ``max_arrival``."""
-        if self.sipp is not None:
-            r = self.p._lattice_robot(i)
-            found = self.sipp.search(
-                self.p._kind(r.clearance), self.p._dirs, r.start_cell, r.goal_cell, self.p._heuristic(i),
-                max_expansions=min(self.p.max_expansions, _SIPP_EXPANSIONS), max_arrival=max_arrival,
-            )  # fmt: skip
-            if found is None:
-                return None
-            nodes, steps = found
-            return LatticePath(nodes, steps, float(np.count_nonzero(np.diff(nodes))) * self.p._origin[2])
+        """Robot ``i``'s earliest collision-free path against the hard table (disc mode, or MAPF mode without
+        SIPP), arriving by ``max_arrival``."""
         mode = self.p.mode.kernel_mode
         status, nodes, steps, _, length = core.astar(
             *self._search_args(i), mode, self.hard.arrays(self.store), self.hard.params(), self.p.max_expansions,
@@ -195,24 +203,27 @@ class LNSSearch(Neighbourhoods):
         )
 
     # ------------------------------------------------------------------ refinement
-    def _replan(self, nbhd: npt.NDArray[np.int64], old_value: float, first: int | None = None) -> bool:
-        """Replan ``nbhd`` against the others (``first`` first, the rest in a random order); keep the new
-        paths if the objective improves."""
-        old = [self.paths[i] for i in nbhd]
-        visits = (self._visits, self._last_pass)
-        sipp = self.sipp
-        if sipp is not None:
-            for i in nbhd:
-                sipp.vacate(int(i), self._cells(int(i)))
-        else:
-            self.hard.build(self.store, self._others(nbhd))
-        replanned = []
+    def _order(self, nbhd: npt.NDArray[np.int64], first: int | None) -> npt.NDArray[np.int64]:
+        """The replanning order: ``first`` first (if given), the rest in a random order."""
         order = self.rng.permutation(nbhd)
         if first is not None:
             order = np.concatenate([[first], order[order != first]])
+        return order.astype(np.int64)
+
+    def _budget(self, nbhd: npt.NDArray[np.int64]) -> int:
+        """The largest sum of arrivals that still improves the sum of costs."""
+        return int(self.store.tK[nbhd].sum()) - 1
+
+    def _replan(self, nbhd: npt.NDArray[np.int64], old_value: float, first: int | None = None) -> bool:
+        """Replan ``nbhd`` against the others with the space-time A* (disc mode, or MAPF mode without SIPP;
+        ``first`` first, the rest in a random order); keep the new paths if the objective improves."""
+        old = [self.paths[i] for i in nbhd]
+        visits = (self._visits, self._last_pass)
+        self.hard.build(self.store, self._others(nbhd))
+        order = self._order(nbhd, first)
         lb = self.p.lower_bounds
         soc = self.objective is Objective.SOC
-        budget = int(self.store.tK[nbhd].sum()) - 1
+        budget = self._budget(nbhd)
         rest = int(lb[nbhd].sum())
         used = 0
         ok = True
@@ -225,21 +236,11 @@ class LNSSearch(Neighbourhoods):
                 ok = False
                 break
             self._set(i, path)
-            replanned.append(i)
-            if sipp is not None:
-                sipp.occupy(i, self._cells(i))
-            else:
-                self.hard.add(self.store, i)
+            self.hard.add(self.store, i)
             used += path.arrival
         if ok and self.value() < old_value - _EPS:
             return True
-        if sipp is not None:
-            for i in replanned:
-                sipp.vacate(i, self._cells(i))
         self._restore(nbhd, old, visits)
-        if sipp is not None:
-            for i in nbhd:
-                sipp.occupy(int(i), self._cells(int(i)))
         return False
 
     def _restore(self, nbhd: npt.NDArray[np.int64], old: list[LatticePath | None], visits) -> None:
@@ -249,33 +250,166 @@ class LNSSearch(Neighbourhoods):
                 self._set(int(i), path)
         self._visits, self._last_pass = visits
 
+    # ------------------------------------------------------------------ refinement with SIPP, in parallel
+    def _reserve(self) -> None:
+        """Every robot's reservation in one SIPP table per worker (the store may have changed since the last
+        refinement: load, repair)."""
+        st = self.store
+        table = SafeIntervalTable(self.p._ncp, self.p._wp, self._horizon())
+        table.occupy_all(st.cells, st.toff, st.tK, np.arange(self.n, dtype=np.int64))
+        self.sipp = table
+        self._tables = [table] + [table.copy() for _ in range(self.workers - 1)]
+
+    def _horizon(self) -> int:
+        """Steps the tables cover: no replanned path arrives later (twice the makespan, and 64 steps)."""
+        return 2 * int(self.store.tK.max()) + 64
+
+    def _disjoint_neighbourhoods(self, count: int) -> list[tuple[str, npt.NDArray[np.int64], int | None]]:
+        """Up to ``count`` neighbourhoods without a robot in common: ``(heuristic, robots, first)`` each."""
+        allowed = self.allowed.copy()
+        picks = []
+        try:
+            while len(picks) < count and self.allowed.any():
+                h = self._pick(self.weights)
+                nbhd, first = self._neighborhood(h)
+                if not nbhd.size:
+                    break
+                picks.append((h, nbhd, first))
+                self.allowed[nbhd] = False
+        finally:
+            self.allowed[:] = allowed
+        return picks
+
+    def _group(self, nbhd: npt.NDArray[np.int64], first: int | None) -> Group:
+        order = self._order(nbhd, first)
+        p = self.p
+        rs = [p._lattice_robot(int(i)) for i in order]
+        old = [self._cells(int(i)) for i in order]
+        return Group(
+            order=order,
+            kinds=np.stack([p._kind(r.clearance) for r in rs]),
+            hs=np.stack([p._heuristic(int(i)) for i in order]),
+            dirs=p._dirs,
+            starts=np.array([r.start_cell for r in rs], dtype=np.int64),
+            goals=np.array([r.goal_cell for r in rs], dtype=np.int64),
+            lbs=p.lower_bounds[order].astype(np.int64),
+            old_cells=np.concatenate(old),
+            old_off=np.concatenate([[0], np.cumsum([c.size for c in old])]).astype(np.int64),
+            soc=self.objective is Objective.SOC,
+            budget=self._budget(nbhd) if self.objective is Objective.SOC else int(core.INF_STEPS),
+        )
+
+    def _value_with(self, tK: npt.NDArray[np.int64], lengths: npt.NDArray[np.float64]) -> float:
+        """The objective of trajectories arriving at steps ``tK`` with path lengths ``lengths`` (see
+        :meth:`value`)."""
+        arrivals = tK * self.p.time_step
+        if self.objective is Objective.SOC:
+            return float(arrivals.sum())
+        idle = float(np.maximum(arrivals - lengths / self.speeds, 0.0).sum())
+        return self.p.scenario.weights.performance_index(float(arrivals.max()), idle)
+
+    def _round(self, picks: list, pool: cf.ThreadPoolExecutor | None, best: float) -> list[tuple[str, float]]:
+        """One round of refinement with SIPP: the disjoint neighbourhoods ``picks`` (see
+        :meth:`_disjoint_neighbourhoods`), each replanned in its own table against the current plan (the first
+        in this thread, the others in the pool's). The improving ones are kept, best first, unless one's new
+        paths collide with those of a group kept before it. Returns ``(heuristic, gain)`` for each
+        neighbourhood.
+
+        While the threads search, this one waits: drawing the next neighbourhoods meanwhile (Python, holding
+        the GIL) made the threads wait for it to return their results, and was measured slower (132 against
+        173 iterations/s, random-64-64-10 with 1000 agents)."""
+        groups = [self._group(nbhd, first) for _, nbhd, first in picks]
+        need = int(self.store.tK.max()) + 64
+        if need > self._tables[0].horizon:  # the makespan grew (Γ): every replica alike
+            for t in self._tables:
+                t.reserve_horizon(self._horizon())
+        cap = min(self.p.max_expansions, _SIPP_EXPANSIONS)
+        tables = self._tables
+
+        def run(k: int) -> None:  # table k replans group k, then puts its old paths back (one compiled call)
+            tables[k].replan_group(groups[k], max_expansions=cap, restore=True)
+
+        futures = [pool.submit(run, k) for k in range(1, len(groups))] if pool else []
+        run(0)
+        for f in futures:
+            f.result()
+        res = self.p._origin[2]
+        st = self.store
+
+        def applied(tK, lengths, g: Group):
+            tK, lengths = tK.copy(), lengths.copy()
+            tK[g.order] = g.arrivals()
+            lengths[g.order] = np.where(g.reused, lengths[g.order], g.moves() * res)
+            return tK, lengths
+
+        alone = [self._value_with(*applied(st.tK, self.lengths, g)) if g.complete else math.inf for g in groups]
+        kept: list[int] = []
+        tK, lengths, current = st.tK, self.lengths, best
+        for k in sorted(range(len(groups)), key=lambda k: alone[k]):
+            g = groups[k]
+            if not alone[k] < best - _EPS or any(g.collides_with(groups[j]) for j in kept):
+                continue
+            tK2, lengths2 = applied(tK, lengths, g)
+            v = self._value_with(tK2, lengths2)
+            if v < current - _EPS:
+                kept.append(k)
+                tK, lengths, current = tK2, lengths2, v
+        for t in tables:  # every table holds the kept paths
+            for k in kept:
+                t.vacate_old(groups[k])
+                t.occupy_group(groups[k])
+        for k in kept:
+            g = groups[k]
+            self.stats.reused_paths += int(g.reused.sum())
+            for a, i in enumerate(g.order):
+                if g.reused[a]:
+                    continue  # its old path, unchanged
+                nodes = g.nodes[g.node_off[a] : g.node_off[a + 1]].copy()
+                steps = g.steps[g.node_off[a] : g.node_off[a + 1]].copy()
+                self._set(int(i), LatticePath(nodes, steps, float(np.count_nonzero(np.diff(nodes))) * res))
+        return [(h, best - alone[k] if k in kept else 0.0) for k, (h, _, _) in enumerate(picks)]
+
     def refine(self) -> None:
         """Improve the current (collision-free) trajectories until the deadline or ``max_iterations``."""
         best = self.value()
         done = 0
-        if self.sipp is not None:  # the store may have changed since (load, repair): reserve it afresh
-            st = self.store
-            self.sipp = SafeIntervalTable(self.p._ncp, self.p._wp, int(st.tK.max()) + 1)
-            self.sipp.occupy_all(st.cells, st.toff, st.tK, np.arange(self.n, dtype=np.int64))
-        while self.max_iterations is None or done < self.max_iterations:
-            self.ctx.check_cancel()
-            if self.ctx.expired() or not (self.store.tK - self.p.lower_bounds).any():
-                break  # time is up, or every robot arrives as early as it could alone: optimal
-            h = self._pick(self.weights)
-            nbhd, first = self._neighborhood(h)
-            accepted = self._replan(nbhd, best, first)
-            done += 1
-            self.stats.iterations += 1
-            self.stats.uses[h] = self.stats.uses.get(h, 0) + 1
-            gain = 0.0
-            if accepted:
-                new = self.value()
-                gain = best - new
-                best = new
-                self.stats.accepted += 1
-                self.stats.gains[h] = self.stats.gains.get(h, 0.0) + gain
-            self._reward(self.weights, h, gain)
-            self._report(best)
+        pool = None
+        if self.sipp is not None:
+            self._reserve()
+            if self.workers > 1:
+                pool = cf.ThreadPoolExecutor(self.workers - 1, thread_name_prefix="fleetplan-lns")
+        try:
+            while self.max_iterations is None or done < self.max_iterations:
+                self.ctx.check_cancel()
+                if self.ctx.expired() or not (self.store.tK - self.p.lower_bounds).any():
+                    break  # time is up, or every robot arrives as early as it could alone: optimal
+                if self.sipp is not None:
+                    picks = self._disjoint_neighbourhoods(self._width(done))
+                    outcomes = self._round(picks, pool, best) if picks else []
+                else:
+                    h = self._pick(self.weights)
+                    nbhd, first = self._neighborhood(h)
+                    old = best
+                    outcomes = [(h, old - self.value() if self._replan(nbhd, old, first) else 0.0)]
+                if not outcomes:
+                    break  # no robot may be replanned
+                for h, gain in outcomes:
+                    done += 1
+                    self.stats.iterations += 1
+                    self.stats.uses[h] = self.stats.uses.get(h, 0) + 1
+                    if gain > 0:
+                        self.stats.accepted += 1
+                        self.stats.gains[h] = self.stats.gains.get(h, 0.0) + gain
+                    self._reward(self.weights, h, gain)
+                best = self.value()
+                self._report(best)
+        finally:
+            if pool is not None:
+                pool.shutdown()
+
+    def _width(self, done: int) -> int:
+        """Neighbourhoods in a round, after ``done`` iterations: one per worker, within ``max_iterations``."""
+        return self.workers if self.max_iterations is None else max(0, min(self.workers, self.max_iterations - done))
 
     def _report(self, best: float | None) -> None:
         limit = self.ctx.deadline - self.ctx.started
@@ -381,6 +515,7 @@ class LNSSearch(Neighbourhoods):
             "iterations": s.iterations,
             "accepted_moves": s.accepted,
             "repair_iterations": s.repair_iterations,
+            "reused_paths": s.reused_paths,
             "initial_colliding_pairs": s.initial_colliding_pairs,
             "heuristic_uses": dict(s.uses),
             "heuristic_gains": dict(s.gains),

@@ -188,8 +188,133 @@ def test_sipp_equals_the_space_time_astar_on_a_crowded_movingai_plan(name, scen,
         search.hard.build(st_, search._others(np.array([i])))
         table.vacate(i, search._cells(i))
         astar = search._hard(i, int(core.INF_STEPS))
-        search.sipp = table
-        found = search._hard(i, int(core.INF_STEPS))
-        search.sipp = None
+        r = p._lattice_robot(i)
+        found = table.search(
+            p._kind(r.clearance), p._dirs, r.start_cell, r.goal_cell, p._heuristic(i),
+            max_expansions=p.max_expansions,
+        )  # fmt: skip
         table.occupy(i, search._cells(i))
-        assert (found is None) == (astar is None) and (found is None or found.arrival == astar.arrival), i
+        assert (found is None) == (astar is None) and (found is None or found[1][-1] == astar.arrival), i
+
+
+def _first_plan_search(k=96, **kw):
+    s = load_movingai_scenario(SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen", k)
+    p = PrioritizedPlanner(s)
+    first = lacam.solve(s, time_limit_s=20.0, seed=0, anytime=False)
+    search = lns.LNSSearch(p, objective="soc", **kw)
+    search.load(lns.lattice_paths(p, first))
+    return s, p, search
+
+
+def _fresh_table(p, store):
+    table = SafeIntervalTable(p._ncp, p._wp, int(store.tK.max()) + 1)
+    table.occupy_all(store.cells, store.toff, store.tK, np.arange(len(store.tK), dtype=np.int64))
+    return table
+
+
+def _same_table(a, b):
+    h = min(a.horizon, b.horizon)
+    w = h // 64
+    return (
+        np.array_equal(a.code[:, :h], b.code[:, :h]) and not a.code[:, h:].any() and not b.code[:, h:].any()
+        and np.array_equal(a.bits[:, :w], b.bits[:, :w]) and not a.bits[:, w:].any() and not b.bits[:, w:].any()
+        and np.array_equal(a.rest_from, b.rest_from) and np.array_equal(a.rest_robot, b.rest_robot)
+    )  # fmt: skip
+
+
+def test_a_group_replanned_in_one_call_is_the_same_as_robot_by_robot():
+    """The compiled neighbourhood replan (parallel LNS's unit of work) against SIPP's searches one by one, with
+    the same order and the same sum-of-costs bounds: the same paths, and the same table afterwards."""
+    _, p, search = _first_plan_search(seed=0)
+    st_ = search.store
+    rng = np.random.default_rng(5)
+    reused = 0
+    for _ in range(6):
+        nbhd = np.sort(rng.choice(len(st_.tK), size=8, replace=False))
+        table = _fresh_table(p, st_)
+        copy = table.copy()
+        group = search._group(nbhd, None)
+        copy.replan_group(group, max_expansions=20_000)
+        for i in group.order:
+            table.vacate(int(i), search._cells(int(i)))
+        lb = p.lower_bounds
+        rest, used = int(lb[group.order].sum()), 0
+        for a, i in enumerate(group.order):
+            r = p._lattice_robot(int(i))
+            rest -= int(lb[i])
+            limit = min(group.budget - used - rest, table.horizon - 1)
+            found = None
+            if limit >= lb[i]:
+                found = table.search(p._kind(r.clearance), p._dirs, r.start_cell, r.goal_cell, p._heuristic(int(i)),
+                                     max_expansions=20_000, max_arrival=limit)  # fmt: skip
+            if found is None:
+                assert group.done == a
+                break
+            cells = [*np.repeat(found[0][:-1], np.diff(found[1])).tolist(), int(found[0][-1])]
+            mine = group.cells[group.cell_off[a] : group.cell_off[a + 1]]
+            if group.reused[a]:  # its old path, still free, and as early as SIPP's
+                reused += 1
+                assert mine.tolist() == search._cells(int(i)).tolist() and mine.size == len(cells)
+                cells = mine
+            else:
+                nodes = group.nodes[group.node_off[a] : group.node_off[a + 1]]
+                steps = group.steps[group.node_off[a] : group.node_off[a + 1]]
+                assert np.array_equal(nodes, found[0]) and np.array_equal(steps, found[1])
+                assert mine.tolist() == cells
+            table.occupy(int(i), np.array(cells, dtype=np.int64))
+            used += int(found[1][-1])
+        else:
+            assert group.complete
+        assert _same_table(table, copy)
+        copy.vacate_group(group)  # and putting the old paths back restores the table
+        copy.occupy_old(group)
+        assert _same_table(copy, _fresh_table(p, st_))
+    assert reused > 0  # (LaCAM's first plan: many robots already arrive as early as they can)
+
+
+def test_groups_collide_on_vertex_swap_and_a_goal_held_for_good_only():
+    def collide(a, b):
+        ca, cb = np.array(a, dtype=np.int64), np.array(b, dtype=np.int64)
+        off = lambda c: np.array([0, c.size], dtype=np.int64)  # noqa: E731
+        return core_groups_collide(ca, off(ca), cb, off(cb))
+
+    from planner._sipp_core import groups_collide as core_groups_collide
+
+    assert collide([1, 2, 3], [4, 2, 9])  # the same cell at step 1
+    assert collide([1, 2], [2, 1])  # a swap
+    assert collide([5, 5], [7, 6, 5, 4])  # passes the first robot's goal after it arrived
+    assert not collide([1, 2], [2, 3])  # following into the cell the other leaves
+    assert not collide([1, 2], [10, 11]) and not collide([5, 6], [7, 5, 4])  # passing before it arrives
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_parallel_lns_keeps_every_table_in_step_and_is_reproducible(workers):
+    """LNS with SIPP replans ``workers`` disjoint neighbourhoods a round, each in its own copy of the table: after
+    refinement every copy equals the table built afresh from the kept plan, the plan is valid, the iterations
+    are counted exactly, and the same seed gives the same plan."""
+    runs = []
+    for _ in range(2):
+        s, p, search = _first_plan_search(seed=3, workers=workers, max_iterations=121)
+        before = search.value()
+        search.refine()
+        assert len(search._tables) == workers and search.stats.iterations == 121
+        assert search.value() < before and search.stats.accepted > 0
+        fresh = _fresh_table(p, search.store)
+        assert all(_same_table(t, fresh) for t in search._tables)
+        plan = p.to_plan(search.result(), "lns")
+        validate_plan(s, plan)
+        runs.append([t.samples.tolist() for t in plan.trajectories])
+    assert runs[0] == runs[1]
+
+
+def test_lns_uses_the_context_executors_workers():
+    from planner.base import SolveContext
+    from planner.executor import SerialExecutor
+
+    s = scenario(["......", "......"], [("a", (0, 0), (5, 0)), ("b", (0, 1), (5, 1))], **MAPF)
+    p = PrioritizedPlanner(s)
+    assert lns.LNSSearch(p, context=SolveContext(executor=SerialExecutor())).workers == 1  # e.g. inside auto
+    assert lns.LNSSearch(p, workers=2).workers == 2
+    assert lns.LNSSearch(p, workers=2, sipp=False).workers == 1  # the A* replanner has one table
+    with pytest.raises(ValueError, match="workers"):
+        lns.LNSSearch(p, workers=0)
