@@ -24,8 +24,14 @@ robots the same way against everybody else, keeping the result when the number o
 grow, until none collide; then refine. Collisions are counted with the space-time planner's exact rules
 (vertex and swap conflicts in MAPF mode, the continuous disc distance otherwise).
 
-Everything is seeded by one ``np.random.Generator``; a run is sequential, so a seed's result depends only on
-how many iterations the time limit allows (``max_iterations`` makes it exactly reproducible).
+In MAPF mode refinement replans one neighbourhood per worker a round (``workers``: the cores it is given),
+disjoint, in parallel threads, each against its own copy of the SIPP table; the improving ones are kept best
+first unless their new paths collide with a group kept before them. A robot whose old path is still free and
+as early as any path could be keeps it without a search.
+
+Everything is seeded by one ``np.random.Generator``; a round's outcome does not depend on the threads' timing,
+so a seed's result depends only on how many iterations the time limit allows and on the number of workers
+(``max_iterations`` makes it exactly reproducible).
 
 Modules: :mod:`.storage` (trajectories and reservation tables), :mod:`.neighbourhoods`, :mod:`.search`
 (:class:`LNSSearch`: refinement and repair), :mod:`.method` (:func:`solve`, :func:`refine`).

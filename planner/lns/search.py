@@ -35,6 +35,7 @@ _MAX_DELAY = 8
 #: agents. Cut off, the neighbourhood is rejected like any other that does not improve (docs/lns.md).
 _SIPP_EXPANSIONS = 20_000
 _EPS = 1e-9
+_SLACK_STEPS = 64  # a replanned robot may arrive up to 64-127 steps after the makespan (the tables' horizon)
 _MAX_WORKERS = 4  # parallel neighbourhoods per round at most: more of them collide with each other
 
 
@@ -261,8 +262,9 @@ class LNSSearch(Neighbourhoods):
         self._tables = [table] + [table.copy() for _ in range(self.workers - 1)]
 
     def _horizon(self) -> int:
-        """Steps the tables cover: no replanned path arrives later (twice the makespan, and 64 steps)."""
-        return 2 * int(self.store.tK.max()) + 64
+        """Steps the tables cover: no replanned path arrives later (the makespan and 128 steps; a table is
+        ``ncp`` bytes a step, and there is one per worker)."""
+        return int(self.store.tK.max()) + 2 * _SLACK_STEPS
 
     def _disjoint_neighbourhoods(self, count: int) -> list[tuple[str, npt.NDArray[np.int64], int | None]]:
         """Up to ``count`` neighbourhoods without a robot in common: ``(heuristic, robots, first)`` each."""
@@ -319,8 +321,7 @@ class LNSSearch(Neighbourhoods):
         the GIL) made the threads wait for it to return their results, and was measured slower (132 against
         173 iterations/s, random-64-64-10 with 1000 agents)."""
         groups = [self._group(nbhd, first) for _, nbhd, first in picks]
-        need = int(self.store.tK.max()) + 64
-        if need > self._tables[0].horizon:  # the makespan grew (Γ): every replica alike
+        if int(self.store.tK.max()) + _SLACK_STEPS > self._tables[0].horizon:  # the makespan grew: all alike
             for t in self._tables:
                 t.reserve_horizon(self._horizon())
         cap = min(self.p.max_expansions, _SIPP_EXPANSIONS)
@@ -512,6 +513,7 @@ class LNSSearch(Neighbourhoods):
         return {
             "objective": self.objective.value,
             "neighborhood_size": self.k,
+            "workers": self.workers,
             "iterations": s.iterations,
             "accepted_moves": s.accepted,
             "repair_iterations": s.repair_iterations,

@@ -332,3 +332,12 @@ def test_goal_based_neighbourhood_takes_the_late_passers_of_a_delayed_robots_goa
     before = search.value()
     assert search._replan(np.array(sorted(nbhd), dtype=np.int64), before, first)
     assert st.tK.tolist() == [1, 8, 0] and search.value() == before - 1.0
+
+
+def test_lns_with_two_workers_through_solve_is_validated_and_says_so():
+    s = load_movingai_scenario(SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen", 64)
+    reg = _registry(objective="soc", workers=2, max_iterations=40)
+    plan = solve(s, method="lns", time_limit_s=60.0, seed=1, registry=reg)  # solve() runs the validator
+    d = plan.diagnostics
+    assert plan.solved and d["workers"] == 2 and d["iterations"] == 40
+    assert d["best_objective"] < d["initial_objective"] and d["accepted_moves"] > 0
