@@ -472,8 +472,9 @@ def replan_group(
     robot without a path.
 
     A robot whose old path is still free and arrives at the earliest step any path could (its distance, or the
-    last time somebody passes its goal) keeps it without a search: it is optimal, and so is what SIPP would
-    find (the same arrival). Under goal holding that search is a plateau of equal f, the most expensive kind.
+    last time somebody passes its goal) keeps it without a search: SIPP would find the same arrival (not
+    necessarily the same path or length). Under goal holding that search is a plateau of equal f, the most
+    expensive kind.
 
     Returns ``(done, nodes, steps, node_off, cells, cell_off, reused)``: the first ``done`` robots of ``order``
     were replanned and are reserved in the table (the others' reservations stay removed); robot ``order[a]``'s

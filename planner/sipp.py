@@ -96,10 +96,12 @@ class SafeIntervalTable:
         """Steps the dense table covers (beyond it only robots resting at their goals hold cells)."""
         return int(self.code.shape[1])
 
-    def _fit(self, steps: int) -> None:
+    def _fit(self, steps: int, *, exact: bool = False) -> None:
+        """Cover at least ``steps`` steps: twice the words at least (amortised growth), or with ``exact`` just
+        enough words."""
         if steps <= self.horizon:
             return
-        words = max(2 * self.bits.shape[1], -(-steps // _WORD))
+        words = -(-steps // _WORD) if exact else max(2 * self.bits.shape[1], -(-steps // _WORD))
         code = np.zeros((self.n_cells, words * _WORD), dtype=np.uint8)
         bits = np.zeros((self.n_cells, words), dtype=np.uint64)
         code[:, : self.horizon] = self.code
@@ -131,9 +133,9 @@ class SafeIntervalTable:
         return other
 
     def reserve_horizon(self, steps: int) -> None:
-        """Make the dense table cover at least ``steps`` steps (:meth:`replan_group` searches no arrival
-        beyond it)."""
-        self._fit(int(steps))
+        """Make the dense table cover ``steps`` steps, rounded up to 64 (:meth:`replan_group` searches no
+        arrival beyond it)."""
+        self._fit(int(steps), exact=True)
 
     def occupy_group(self, group: Group) -> None:
         """Reserve a group's new paths (those :meth:`replan_group` found)."""
@@ -208,8 +210,8 @@ def warm_up() -> None:
         old_cells=path, old_off=np.array([0, 3], dtype=np.int64), soc=True, budget=10,
     )  # fmt: skip
     copy = table.copy()
-    copy.replan_group(group, max_expansions=100)
     copy.replan_group(group, max_expansions=100, restore=True)
+    copy.replan_group(group, max_expansions=100)
     copy.vacate_group(group)
     copy.occupy_old(group)
     copy.vacate_old(group)

@@ -35,7 +35,9 @@ _MAX_DELAY = 8
 #: agents. Cut off, the neighbourhood is rejected like any other that does not improve (docs/lns.md).
 _SIPP_EXPANSIONS = 20_000
 _EPS = 1e-9
-_SLACK_STEPS = 64  # a replanned robot may arrive up to 64-127 steps after the makespan (the tables' horizon)
+#: the tables cover the makespan + 2 × this (rounded up to 64 steps), and grow when the makespan comes within
+#: this of their end: a replanned robot may arrive at least 63 steps after the makespan, never beyond the horizon
+_SLACK_STEPS = 64
 _MAX_WORKERS = 4  # parallel neighbourhoods per round at most: more of them collide with each other
 
 
@@ -345,6 +347,7 @@ class LNSSearch(Neighbourhoods):
 
         alone = [self._value_with(*applied(st.tK, self.lengths, g)) if g.complete else math.inf for g in groups]
         kept: list[int] = []
+        gains = [0.0] * len(groups)  # what each kept group adds to the round's improvement
         tK, lengths, current = st.tK, self.lengths, best
         for k in sorted(range(len(groups)), key=lambda k: alone[k]):
             g = groups[k]
@@ -354,6 +357,7 @@ class LNSSearch(Neighbourhoods):
             v = self._value_with(tK2, lengths2)
             if v < current - _EPS:
                 kept.append(k)
+                gains[k] = current - v
                 tK, lengths, current = tK2, lengths2, v
         for t in tables:  # every table holds the kept paths
             for k in kept:
@@ -368,7 +372,7 @@ class LNSSearch(Neighbourhoods):
                 nodes = g.nodes[g.node_off[a] : g.node_off[a + 1]].copy()
                 steps = g.steps[g.node_off[a] : g.node_off[a + 1]].copy()
                 self._set(int(i), LatticePath(nodes, steps, float(np.count_nonzero(np.diff(nodes))) * res))
-        return [(h, best - alone[k] if k in kept else 0.0) for k, (h, _, _) in enumerate(picks)]
+        return [(h, gains[k]) for k, (h, _, _) in enumerate(picks)]
 
     def refine(self) -> None:
         """Improve the current (collision-free) trajectories until the deadline or ``max_iterations``."""

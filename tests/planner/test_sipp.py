@@ -318,3 +318,11 @@ def test_lns_uses_the_context_executors_workers():
     assert lns.LNSSearch(p, workers=2, sipp=False).workers == 1  # the A* replanner has one table
     with pytest.raises(ValueError, match="workers"):
         lns.LNSSearch(p, workers=0)
+
+
+def test_reserving_a_horizon_grows_the_table_to_just_that():
+    table = SafeIntervalTable(25, 5, 64)
+    table.reserve_horizon(130)  # LNS's tables: one per worker, n_cells bytes a step each
+    assert table.horizon == 192 and table.bits.shape == (25, 3)
+    table.occupy(0, np.arange(200, dtype=np.int64) % 25)  # a path longer than that grows it (amortised)
+    assert table.horizon >= 384
