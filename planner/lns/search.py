@@ -47,7 +47,7 @@ class _Stats:
     iterations: int = 0
     accepted: int = 0
     repair_iterations: int = 0
-    reused_paths: int = 0  # robots of kept neighbourhoods whose old path was still free and optimal
+    reused_paths: int = 0  # robots replanned that kept their old path (still free, as early as a search's)
     initial_colliding_pairs: int | None = None
     uses: dict[str, int] = field(default_factory=dict)
     gains: dict[str, float] = field(default_factory=dict)
@@ -219,7 +219,9 @@ class LNSSearch(Neighbourhoods):
 
     def _replan(self, nbhd: npt.NDArray[np.int64], old_value: float, first: int | None = None) -> bool:
         """Replan ``nbhd`` against the others with the space-time A* (disc mode, or MAPF mode without SIPP;
-        ``first`` first, the rest in a random order); keep the new paths if the objective improves."""
+        ``first`` first, the rest in a random order); keep the new paths if the objective improves. In disc
+        mode a robot whose old path arrives as early as it could alone and is still free keeps it without a
+        search (the A* would find the same arrival)."""
         old = [self.paths[i] for i in nbhd]
         visits = (self._visits, self._last_pass)
         self.hard.build(self.store, self._others(nbhd))
@@ -234,17 +236,34 @@ class LNSSearch(Neighbourhoods):
             i = int(i)
             rest -= int(lb[i])
             limit = budget - used - rest if soc else int(core.INF_STEPS)
-            path = self._hard(i, limit) if limit >= lb[i] else None
-            if path is None:
-                ok = False
-                break
-            self._set(i, path)
+            was = self.paths[i]
+            if self.hard.lists and was is not None and was.arrival == lb[i] <= limit and self._free(i):
+                path = was  # unchanged in the store
+                self.stats.reused_paths += 1
+            else:
+                path = self._hard(i, limit) if limit >= lb[i] else None
+                if path is None:
+                    ok = False
+                    break
+                self._set(i, path)
             self.hard.add(self.store, i)
             used += path.arrival
         if ok and self.value() < old_value - _EPS:
             return True
         self._restore(nbhd, old, visits)
         return False
+
+    def _free(self, i: int) -> bool:
+        """Whether robot ``i``'s stored trajectory (then resting at its goal for good) collides with nobody in
+        the hard table (its disc-mode layout: lists of robots per step and bucket, as the collision count
+        reads them; in MAPF mode the hard table is a (step, cell) hash and SIPP has its own test)."""
+        st = self.store
+        o, K = int(st.toff[i]), int(st.tK[i])
+        r = self.p._lattice_robot(i)
+        hits = lcore.robot_hits(
+            self.p.mode.kernel_mode, i, st.tpos[o : o + K + 1], r.radius, self.hard.arrays(st), self.hard.params()
+        )
+        return hits.size == 0
 
     def _restore(self, nbhd: npt.NDArray[np.int64], old: list[LatticePath | None], visits) -> None:
         """Put the neighbourhood's old paths back (the visit index of before stays valid)."""
@@ -346,6 +365,7 @@ class LNSSearch(Neighbourhoods):
             return tK, lengths
 
         alone = [self._value_with(*applied(st.tK, self.lengths, g)) if g.complete else math.inf for g in groups]
+        self.stats.reused_paths += sum(int(g.reused[: g.done].sum()) for g in groups)
         kept: list[int] = []
         gains = [0.0] * len(groups)  # what each kept group adds to the round's improvement
         tK, lengths, current = st.tK, self.lengths, best
@@ -365,7 +385,6 @@ class LNSSearch(Neighbourhoods):
                 t.occupy_group(groups[k])
         for k in kept:
             g = groups[k]
-            self.stats.reused_paths += int(g.reused.sum())
             for a, i in enumerate(g.order):
                 if g.reused[a]:
                     continue  # its old path, unchanged

@@ -341,3 +341,30 @@ def test_lns_with_two_workers_through_solve_is_validated_and_says_so():
     d = plan.diagnostics
     assert plan.solved and d["workers"] == 2 and d["iterations"] == 40
     assert d["best_objective"] < d["initial_objective"] and d["accepted_moves"] > 0
+
+
+def test_disc_mode_keeps_a_free_path_as_short_as_alone_without_a_search_and_the_astar_agrees():
+    """Disc mode: a robot of a neighbourhood whose old path arrives as early as it could alone and is still
+    free keeps it; for every such robot of LaCAM's first plan the space-time A* finds the same arrival."""
+    import dataclasses
+
+    s = load_movingai_scenario(SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen", 48)
+    radii = np.random.default_rng(0).uniform(0.2, 0.45, s.n_robots)
+    robots = tuple(dataclasses.replace(r, radius=float(x)) for r, x in zip(s.robots, radii, strict=True))
+    s = dataclasses.replace(s, robots=robots, connectivity=4, safety_margin=0.05)
+    first = lacam.solve(s, time_limit_s=30.0, seed=0, anytime=False)
+    p = PrioritizedPlanner(s)
+    assert p.collision_model == "disc"
+    search = lns.LNSSearch(p, objective="soc", seed=0)
+    search.load(lns.lattice_paths(p, first))
+    checked = 0
+    for i in range(s.n_robots):
+        search.hard.build(search.store, search._others(np.array([i])))
+        if search.paths[i].arrival == p.lower_bounds[i] and search._free(i):
+            checked += 1
+            assert search._hard(i, int(p.lower_bounds[i])).arrival == search.paths[i].arrival
+    assert checked > 10
+    out = lns.refine(s, first, time_limit_s=300.0, seed=0, objective="soc", max_iterations=12)
+    validate_plan(s, out)
+    d = out.diagnostics["lns"]
+    assert d["reused_paths"] > 0 and d["best_objective"] <= d["initial_objective"] and d["workers"] == 1
