@@ -12,7 +12,8 @@ Targets: SOC ratio vs LaCAM3 <= 1.00 and vs ECBS <= 1.02 where ECBS has a figure
 
 With ``--replanners`` it instead compares LNS's two MAPF-mode replanners in the same run: from ``lacam``'s
 first plan of each instance, ``--time-limit`` seconds of refinement (objective ``soc``, seed 0) replanning
-with SIPP (:mod:`planner.sipp`, the default) and with the space-time A* (``LNSSearch(sipp=False)``), printing
+with SIPP (:mod:`planner.sipp`, the default) and with the space-time A* (``LNSSearch(sipp=False)``), both with
+one worker (the A* replanner has one table), printing
 iterations per second, the SOC reached, and the ratios SIPP / A* (warehouse-20-40-10-2-1 with 400 and 1000
 agents and empty-48-48 with 1000 join the instances). Both plans are checked by the continuous validator.
 
@@ -105,7 +106,7 @@ def compare_replanners(name: str, k: int, time_limit: float, seed: int) -> dict:
     paths = lns.lattice_paths(planner, first)
     for label, sipp in (("sipp", True), ("astar", False)):
         ctx = SolveContext().start(time_limit)
-        search = lns.LNSSearch(planner, objective="soc", seed=seed, context=ctx, sipp=sipp)
+        search = lns.LNSSearch(planner, objective="soc", seed=seed, context=ctx, sipp=sipp, workers=1)
         search.load(paths)
         t0 = time.perf_counter()
         search.refine()
