@@ -171,8 +171,8 @@ def solve(
         neighborhood_size: robots replanned per iteration.
         max_iterations: refinement iterations (default: until the time limit).
         workers: neighbourhoods replanned at once in MAPF mode, in threads (default: the context executor's
-            workers, else the machine's cores, at most 4; ``auto`` runs it with one). The plan after a given
-            number of iterations depends on the seed and on this number only.
+            workers, at most this machine's cores, else its cores; at most 4; ``auto`` runs it with one). The
+            plan after a given number of iterations depends on the seed and on this number only.
     """
     ctx = context or SolveContext().start(time_limit_s)
     if callable(initial):

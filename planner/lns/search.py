@@ -68,8 +68,8 @@ class LNSSearch(Neighbourhoods):
         movable: the robot indices neighbourhoods are drawn from (None: all); the others keep their
             trajectories (plan repair refines around the robots it replanned).
         workers: neighbourhoods replanned at once in MAPF mode with SIPP, in threads, each against its own
-            copy of the reservation table (None: the context executor's workers, else the machine's cores,
-            at most 4). A seed's result is reproducible for a given number of workers.
+            copy of the reservation table (None: the context executor's workers, at most this machine's
+            cores, else its cores; at most 4). A seed's result is reproducible for a given number of workers.
     """
 
     def __init__(
@@ -133,7 +133,8 @@ class LNSSearch(Neighbourhoods):
         self.first_solution_s: float | None = None
         if workers is None:
             ex = self.ctx.executor
-            workers = ex.workers if ex is not None else (os.cpu_count() or 1)
+            cores = os.cpu_count() or 1  # the threads run here, whatever the executor's own workers are
+            workers = min(ex.workers, cores) if ex is not None else cores
         self.workers = max(1, min(_MAX_WORKERS, int(workers))) if self.sipp is not None else 1
         self._tables: list[SafeIntervalTable] = []
         #: soft searches tried in turn: (expansion limit, penalty per collision; 0: fewest collisions first)

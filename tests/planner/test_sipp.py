@@ -326,3 +326,16 @@ def test_reserving_a_horizon_grows_the_table_to_just_that():
     assert table.horizon == 192 and table.bits.shape == (25, 3)
     table.occupy(0, np.arange(200, dtype=np.int64) % 25)  # a path longer than that grows it (amortised)
     assert table.horizon >= 384
+
+
+def test_lns_threads_never_outnumber_this_machines_cores():
+    import os
+
+    from planner.base import SolveContext
+
+    class Cluster:  # e.g. a Dask cluster of many workers elsewhere: the LNS threads still run here
+        workers = 64
+
+    s = scenario(["......", "......"], [("a", (0, 0), (5, 0)), ("b", (0, 1), (5, 1))], **MAPF)
+    w = lns.LNSSearch(PrioritizedPlanner(s), context=SolveContext(executor=Cluster())).workers  # type: ignore[arg-type]
+    assert w == min(4, os.cpu_count() or 1)
