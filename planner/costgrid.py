@@ -94,10 +94,7 @@ class CostGrid:
         self.padded_height, self.padded_width = padded_shape(grid.shape)
         self._occ_padded = np.pad(np.array(grid.occupancy, dtype=bool), 1, constant_values=True)
         kind = np.full((self.padded_height, self.padded_width), OUTSIDE, dtype=np.uint8)
-        if obstacle_dist is None:
-            blocked = inflate_occupancy(grid.occupancy, grid.resolution, self.clearance)
-        else:  # inflate_occupancy's definition, on the given distances
-            blocked = np.asarray(grid.occupancy, dtype=bool) | (obstacle_dist < self.clearance)
+        blocked = inflate_occupancy(grid.occupancy, grid.resolution, self.clearance, distance=obstacle_dist)
         kind[1:-1, 1:-1] = np.where(blocked, BLOCKED, FREE)
         self.kind = kind.ravel()
         self._footprint, self._reach = _footprint(self.clearance, self.resolution)

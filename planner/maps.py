@@ -212,11 +212,21 @@ def obstacle_distance(
 
 
 def inflate_occupancy(
-    occupancy: npt.ArrayLike, resolution: float, clearance: float, *, border_is_wall: bool = True
+    occupancy: npt.ArrayLike,
+    resolution: float,
+    clearance: float,
+    *,
+    border_is_wall: bool = True,
+    distance: npt.NDArray[np.float64] | None = None,
 ) -> npt.NDArray[np.bool_]:
     """``(H, W)`` bool: True where a disc of radius ``clearance`` centred on the cell centre would touch an
-    occupied square (or leave the map, with ``border_is_wall``). Occupied cells are always blocked."""
+    occupied square (or leave the map, with ``border_is_wall``). Occupied cells are always blocked.
+
+    ``distance``: the map's :func:`obstacle_distance` (with the same ``border_is_wall``) when the caller has it
+    already: many clearances on one map then cost one distance transform, not one each."""
     occ = np.asarray(occupancy, dtype=bool)
     if clearance < 0 or not np.isfinite(clearance):
         raise ValueError(f"clearance must be a finite distance >= 0, got {clearance}")
-    return occ | (obstacle_distance(occ, resolution, border_is_wall=border_is_wall) < clearance)
+    if distance is None:
+        distance = obstacle_distance(occ, resolution, border_is_wall=border_is_wall)
+    return occ | (distance < clearance)

@@ -26,7 +26,7 @@ from ..grid import (
     padded_index,
     padded_shape,
 )
-from ..maps import obstacle_distance
+from ..maps import inflate_occupancy, obstacle_distance
 from ..objective import Objective
 from ..result import PlanResult, Trajectory
 from ..scenario import Robot, Scenario
@@ -194,7 +194,8 @@ class PrioritizedPlanner:
                 g = self.scenario.grid
                 if self._obstacle_distance is None:
                     self._obstacle_distance = obstacle_distance(g.occupancy, g.resolution)
-                key = (np.asarray(g.occupancy, dtype=bool) | (self._obstacle_distance < clearance)).tobytes()
+                blocked = inflate_occupancy(g.occupancy, g.resolution, clearance, distance=self._obstacle_distance)
+                key = blocked.tobytes()
                 if key not in self._grid_by_blocked:
                     self._grid_by_blocked[key] = CostGrid.of_scenario(
                         self.scenario, clearance, obstacle_dist=self._obstacle_distance
