@@ -312,8 +312,12 @@ class LaCAM:
         self.starts = self._vertices(self.start_xy)
         self.goals = self._vertices(self.goal_xy)
         tol = 1e-9 * s.grid.resolution
-        for name, pts, v in (("start_off", self.start_xy, self.starts), ("goal_off", self.goal_xy, self.goals)):
-            setattr(self, name, np.hypot(pts[:, 0] - self.vx[v], pts[:, 1] - self.vy[v]) > tol)
+        self.start_off = (
+            np.hypot(self.start_xy[:, 0] - self.vx[self.starts], self.start_xy[:, 1] - self.vy[self.starts]) > tol
+        )
+        self.goal_off = (
+            np.hypot(self.goal_xy[:, 0] - self.vx[self.goals], self.goal_xy[:, 1] - self.vy[self.goals]) > tol
+        )
 
     # ------------------------------------------------------------------ checks
     def unreachable(self) -> int | None:

@@ -31,7 +31,7 @@ class Group:
     ``soc`` the new arrivals must sum to at most ``budget``. Outputs: ``done`` robots replanned, robot
     ``order[a]``'s action path ``nodes[node_off[a] : node_off[a + 1]]`` (``steps`` alike) and its cell at
     every step ``cells[cell_off[a] : cell_off[a + 1]]``; ``reused[a]``: it keeps its old path (no action path is
-    returned), which is still free and optimal."""
+    returned), which is still free and arrives as early as a search would."""
 
     order: npt.NDArray[np.int64]
     kinds: npt.NDArray[np.uint8]
@@ -142,16 +142,6 @@ class SafeIntervalTable:
         core.occupy_group(self.code, self.bits, self.rest_from, self.rest_robot, group.cells, group.cell_off,
                           group.order[: group.done], self.wp)  # fmt: skip
 
-    def vacate_group(self, group: Group) -> None:
-        """Remove a group's new paths (those :meth:`replan_group` found and reserved)."""
-        core.vacate_group(self.code, self.bits, self.rest_from, self.rest_robot, group.cells,
-                          group.cell_off[: group.done + 1], group.order[: group.done])  # fmt: skip
-
-    def occupy_old(self, group: Group) -> None:
-        """Reserve a group's old paths again."""
-        core.occupy_group(self.code, self.bits, self.rest_from, self.rest_robot, group.old_cells, group.old_off,
-                          group.order, self.wp)  # fmt: skip
-
     def vacate_old(self, group: Group) -> None:
         """Remove a group's old paths."""
         core.vacate_group(self.code, self.bits, self.rest_from, self.rest_robot, group.old_cells, group.old_off,
@@ -210,11 +200,8 @@ def warm_up() -> None:
         old_cells=path, old_off=np.array([0, 3], dtype=np.int64), soc=True, budget=10,
     )  # fmt: skip
     copy = table.copy()
-    copy.replan_group(group, max_expansions=100, restore=True)
-    copy.replan_group(group, max_expansions=100)
-    copy.vacate_group(group)
-    copy.occupy_old(group)
+    copy.replan_group(group, max_expansions=100, restore=True)  # the table as before: the old path reserved
     copy.vacate_old(group)
-    copy.occupy_group(group)
+    copy.occupy_group(group)  # the new one instead
     group.collides_with(group)
     core.groups_collide(other, np.array([0, 3], dtype=np.int64), path, np.array([0, 3], dtype=np.int64))

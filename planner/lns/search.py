@@ -163,11 +163,14 @@ class LNSSearch(Neighbourhoods):
 
     def value(self) -> float:
         """The objective of the current trajectories (s)."""
-        tau = self.p.time_step
-        arrivals = self.store.tK * tau
+        return self._value_with(self.store.tK, self.lengths)
+
+    def _value_with(self, tK: npt.NDArray[np.int64], lengths: npt.NDArray[np.float64]) -> float:
+        """The objective of trajectories arriving at steps ``tK`` with path lengths ``lengths`` (m)."""
+        arrivals = tK * self.p.time_step
         if self.objective is Objective.SOC:
             return float(arrivals.sum())
-        idle = float(np.maximum(arrivals - self.lengths / self.speeds, 0.0).sum())
+        idle = float(np.maximum(arrivals - lengths / self.speeds, 0.0).sum())
         return self.p.scenario.weights.performance_index(float(arrivals.max()), idle)
 
     def _others(self, nbhd: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
@@ -323,15 +326,6 @@ class LNSSearch(Neighbourhoods):
             budget=self._budget(nbhd) if self.objective is Objective.SOC else int(core.INF_STEPS),
         )
 
-    def _value_with(self, tK: npt.NDArray[np.int64], lengths: npt.NDArray[np.float64]) -> float:
-        """The objective of trajectories arriving at steps ``tK`` with path lengths ``lengths`` (see
-        :meth:`value`)."""
-        arrivals = tK * self.p.time_step
-        if self.objective is Objective.SOC:
-            return float(arrivals.sum())
-        idle = float(np.maximum(arrivals - lengths / self.speeds, 0.0).sum())
-        return self.p.scenario.weights.performance_index(float(arrivals.max()), idle)
-
     def _round(self, picks: list, pool: cf.ThreadPoolExecutor | None, best: float) -> list[tuple[str, float]]:
         """One round of refinement with SIPP: the disjoint neighbourhoods ``picks`` (see
         :meth:`_disjoint_neighbourhoods`), each replanned in its own table against the current plan (the first
@@ -358,14 +352,19 @@ class LNSSearch(Neighbourhoods):
             f.result()
         res = self.p._origin[2]
         st = self.store
+        # each complete group's new path lengths (m): a reused path keeps its own
+        new_lengths = {
+            k: np.where(g.reused, self.lengths[g.order], g.moves() * res) for k, g in enumerate(groups) if g.complete
+        }
 
-        def applied(tK, lengths, g: Group):
+        def applied(tK, lengths, k: int):
             tK, lengths = tK.copy(), lengths.copy()
-            tK[g.order] = g.arrivals()
-            lengths[g.order] = np.where(g.reused, lengths[g.order], g.moves() * res)
+            tK[groups[k].order] = groups[k].arrivals()
+            lengths[groups[k].order] = new_lengths[k]
             return tK, lengths
 
-        alone = [self._value_with(*applied(st.tK, self.lengths, g)) if g.complete else math.inf for g in groups]
+        alone = [self._value_with(*applied(st.tK, self.lengths, k)) if k in new_lengths else math.inf
+                 for k in range(len(groups))]  # fmt: skip
         self.stats.reused_paths += sum(int(g.reused[: g.done].sum()) for g in groups)
         kept: list[int] = []
         gains = [0.0] * len(groups)  # what each kept group adds to the round's improvement
@@ -374,7 +373,7 @@ class LNSSearch(Neighbourhoods):
             g = groups[k]
             if not alone[k] < best - _EPS or any(g.collides_with(groups[j]) for j in kept):
                 continue
-            tK2, lengths2 = applied(tK, lengths, g)
+            tK2, lengths2 = applied(tK, lengths, k)
             v = self._value_with(tK2, lengths2)
             if v < current - _EPS:
                 kept.append(k)
@@ -391,7 +390,7 @@ class LNSSearch(Neighbourhoods):
                     continue  # its old path, unchanged
                 nodes = g.nodes[g.node_off[a] : g.node_off[a + 1]].copy()
                 steps = g.steps[g.node_off[a] : g.node_off[a + 1]].copy()
-                self._set(int(i), LatticePath(nodes, steps, float(np.count_nonzero(np.diff(nodes))) * res))
+                self._set(int(i), LatticePath(nodes, steps, float(new_lengths[k][a])))
         return [(h, gains[k]) for k, (h, _, _) in enumerate(picks)]
 
     def refine(self) -> None:

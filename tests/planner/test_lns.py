@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 from pathlib import Path
@@ -346,8 +347,6 @@ def test_lns_with_two_workers_through_solve_is_validated_and_says_so():
 def test_disc_mode_keeps_a_free_path_as_short_as_alone_without_a_search_and_the_astar_agrees():
     """Disc mode: a robot of a neighbourhood whose old path arrives as early as it could alone and is still
     free keeps it; for every such robot of LaCAM's first plan the space-time A* finds the same arrival."""
-    import dataclasses
-
     s = load_movingai_scenario(SHARED / "random-32-32-10.map", SHARED / "random-32-32-10-random-1.scen", 48)
     radii = np.random.default_rng(0).uniform(0.2, 0.45, s.n_robots)
     robots = tuple(dataclasses.replace(r, radius=float(x)) for r, x in zip(s.robots, radii, strict=True))

@@ -3,6 +3,8 @@ the space-time A*, and LNS refining with it."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
@@ -266,9 +268,9 @@ def test_a_group_replanned_in_one_call_is_the_same_as_robot_by_robot():
         else:
             assert group.complete
         assert _same_table(table, copy)
-        copy.vacate_group(group)  # and putting the old paths back restores the table
-        copy.occupy_old(group)
-        assert _same_table(copy, _fresh_table(p, st_))
+        again = _fresh_table(p, st_)  # with restore, the same replan leaves the table as it was
+        assert again.replan_group(dataclasses.replace(group), max_expansions=20_000, restore=True).done == group.done
+        assert _same_table(again, _fresh_table(p, st_))
     assert reused > 0  # (LaCAM's first plan: many robots already arrive as early as they can)
 
 
