@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 #: public name -> the module (in this package) that defines it
 _WHERE = {
+    "BudgetError": "errors",
     "Cancelled": "base",
     "CollisionModel": "prioritized",
     "CollisionRegions": "collision",
@@ -82,6 +83,7 @@ _WHERE = {
 }
 
 __all__ = [
+    "BudgetError",
     "Cancelled",
     "CollisionModel",
     "CollisionRegions",
@@ -162,7 +164,15 @@ if TYPE_CHECKING:  # the eager imports, for type checkers and IDEs
     from .coordination import CoordinationDiagnostics, CoordinationOptions, CoordinationProblem
     from .costgrid import CostGrid
     from .dstar import DStarLite, GridPath, plan_path
-    from .errors import FleetplanError, InputError, MapFormatError, NoPathError, PlanViolation, ScenarioError
+    from .errors import (
+        BudgetError,
+        FleetplanError,
+        InputError,
+        MapFormatError,
+        NoPathError,
+        PlanViolation,
+        ScenarioError,
+    )
     from .executor import Executor, ProcessExecutor, SerialExecutor
     from .mapio import (
         grid_from_rows,

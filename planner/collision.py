@@ -33,7 +33,9 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
+from .errors import BudgetError
 from .geometry import polyline_arclength
+from .limits import MAX_DIAGRAM_SAMPLES, MAX_REGION_CELLS
 from .paths import RobotPath
 from .scenario import Scenario
 
@@ -88,10 +90,21 @@ class Lattice:
             raise ValueError(f"the sampling step must be a positive number of metres, got {step}")
         dt = ds / float(speeds.max())
         ell = speeds * dt
-        steps, arcs, points = [], [], []
+        counts = []
         for p, li in zip(paths, ell, strict=True):
             q = p.length / li
-            k = max(1, math.ceil(q - _STEP_TOL * max(1.0, q))) if p.length > 0 else 0
+            counts.append(max(1, math.ceil(q - _STEP_TOL * max(1.0, q))) if p.length > 0 else 0)
+        if sum(counts) + len(counts) > MAX_DIAGRAM_SAMPLES:  # before any sample is made
+            slow = int(np.argmax(counts))
+            raise BudgetError(
+                "the coordination diagram's lattice (samples of all paths)",
+                sum(counts) + len(counts),
+                MAX_DIAGRAM_SAMPLES,
+                hint=f"a sample every {ds:.3g} m of the fastest robot; robot {paths[slow].robot.id!r} drives "
+                f"{paths[slow].length:.4g} m in {counts[slow]} of them",
+            )
+        steps, arcs, points = [], [], []
+        for p, li, k in zip(paths, ell, counts, strict=True):
             s = np.minimum(np.arange(k + 1) * li, p.length)
             s[-1] = p.length
             steps.append(k)
@@ -168,6 +181,7 @@ class CollisionRegions:
         trees = [cKDTree(p) for p in lattice.points]
         boxes = [(p.min(axis=0), p.max(axis=0)) for p in lattice.points]
         self._pairs: dict[tuple[int, int], PairRegion] = {}
+        self._cells = 0  # of the regions' boxes so far (MAX_REGION_CELLS)
         for i in range(n):
             for j in range(i + 1, n):
                 self._pairs[(i, j)] = self._build(i, j, trees, boxes)
@@ -199,7 +213,17 @@ class CollisionRegions:
             return empty
         ki, kj = close["i"].astype(np.int64), close["j"].astype(np.int64)
         lo = np.array([ki.min(), kj.min()], dtype=np.int64)
-        mask = np.zeros((int(ki.max() - lo[0] + 1), int(kj.max() - lo[1] + 1)), dtype=bool)
+        shape = (int(ki.max() - lo[0] + 1), int(kj.max() - lo[1] + 1))
+        self._cells += shape[0] * shape[1]
+        if self._cells > MAX_REGION_CELLS:  # e.g. two robots along one long corridor: a box of K_i x K_j samples
+            ids = self.lattice.robot_ids
+            raise BudgetError(
+                "the coordination diagram's collision regions (sample pairs in their boxes)",
+                self._cells,
+                MAX_REGION_CELLS,
+                hint=f"robots {ids[i]!r} and {ids[j]!r} are close over {shape[0]} x {shape[1]} samples",
+            )
+        mask = np.zeros(shape, dtype=bool)
         mask[ki - lo[0], kj - lo[1]] = True
         mask.setflags(write=False)
         return PairRegion(i, j, lo, mask, thr)

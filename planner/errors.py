@@ -2,13 +2,15 @@
 
 One family, so that callers (the CLI and the REST API) map failures to exit codes and HTTP statuses in
 one place: :class:`InputError` is the caller's fault (exit 1, HTTP 422), :class:`NoPathError` and a
-non-solved :class:`~planner.result.PlanResult` are honest "cannot" answers, :class:`PlanViolation` is what
-the validator raises for an unsafe or incomplete plan.
+non-solved :class:`~planner.result.PlanResult` are honest "cannot" answers, :class:`BudgetError` is a table a
+planner would need beyond its memory budget (``planner/limits.py``; :func:`planner.solve` makes it an
+``unsolved`` result), :class:`PlanViolation` is what the validator raises for an unsafe or incomplete plan.
 """
 
 from __future__ import annotations
 
 __all__ = [
+    "BudgetError",
     "FleetplanError",
     "InputError",
     "MapFormatError",
@@ -45,6 +47,7 @@ class MapFormatError(InputError):
         super().__init__(f"{where}: {message}")
         self.path = str(path)
         self.line = line
+        self.detail = message
 
 
 class ScenarioError(InputError):
@@ -61,6 +64,18 @@ class NoPathError(FleetplanError):
     def __init__(self, message: str, *, robot: str | None = None) -> None:
         super().__init__(message)
         self.robot = robot
+
+
+class BudgetError(FleetplanError):
+    """A table the planner would need is larger than its memory budget (``planner/limits.py``): the method
+    cannot take this problem (not a proof that it has no plan). Raised before the table is allocated."""
+
+    def __init__(self, what: str, needed: int, budget: int, *, hint: str = "") -> None:
+        self.what, self.needed, self.budget = what, int(needed), int(budget)
+        super().__init__(
+            f"{what} would need {self.needed:,} entries, more than this planner's budget of {self.budget:,} "
+            f"(planner/limits.py){'; ' + hint if hint else ''}"
+        )
 
 
 class PlanViolation(FleetplanError):

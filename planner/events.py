@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from .errors import InputError
+from .limits import MAX_RADIUS, MAX_SPEED, MAX_TIME_S, MIN_SPEED
 from .scenario import Robot
 
 __all__ = [
@@ -52,6 +53,7 @@ class EventError(InputError):
 
 
 Cells = tuple[tuple[int, int], ...]
+MAX_CELL_INDEX = 1 << 31  # a row or column index past any map (the fleet's check says which map); < 2**63
 
 
 @dataclass(frozen=True)
@@ -175,9 +177,9 @@ def event_from_dict(d: Any, *, where: str = "event") -> Event:
         return SetGoal(robot, _point(d.get("goal"), f"{where}.goal", robot))
     if cls is Delay:
         v = d.get("duration")
-        if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v >= 0):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and 0 <= v <= MAX_TIME_S):
             raise EventError(
-                f"must be a finite number of seconds >= 0, got {v!r}", field=f"{where}.duration", robot=robot
+                f"must be a number of seconds in [0, {MAX_TIME_S:g}], got {v!r}", field=f"{where}.duration", robot=robot
             )
         return Delay(robot, float(v))
     return cls(robot)
@@ -190,11 +192,19 @@ def _cells(d: Mapping[str, Any], where: str) -> Cells:
     out = []
     for k, c in enumerate(items):
         ok = isinstance(c, list | tuple) and len(c) == 2
-        ok = ok and all(isinstance(v, int) and not isinstance(v, bool) for v in c)
+        ok = ok and all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < MAX_CELL_INDEX for v in c)
         if not ok:
-            raise EventError(f"must be a [row, col] pair of integers, got {c!r}", field=f"{where}.cells[{k}]")
+            raise EventError(
+                f"must be a [row, col] pair of integers in [0, {MAX_CELL_INDEX}), got {_short(c)}",
+                field=f"{where}.cells[{k}]",
+            )
         out.append((int(c[0]), int(c[1])))
     return tuple(out)
+
+
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _point(v: Any, where: str, robot: str | None = None) -> tuple[float, float]:
@@ -215,7 +225,13 @@ def _robot(v: Any, where: str) -> Robot:
         x = v.get(key)
         if x is None:
             continue
-        if isinstance(x, bool) or not isinstance(x, int | float) or not (math.isfinite(x) and x > 0):
-            raise EventError(f"must be a positive number, got {x!r}", field=f"{where}.{key}", robot=rid)
+        lo, hi = (0.0, MAX_RADIUS) if key == "radius" else (MIN_SPEED, MAX_SPEED)
+        if (
+            isinstance(x, bool)
+            or not isinstance(x, int | float)
+            or not ((math.isfinite(x) and lo < x <= hi) or x == lo > 0)
+        ):
+            what = f"({lo:g}, {hi:g}]" if lo == 0 else f"[{lo:g}, {hi:g}]"
+            raise EventError(f"must be a number in {what}, got {x!r}", field=f"{where}.{key}", robot=rid)
         nums[key] = float(x)
     return Robot(rid, start, goal, nums.get("radius", 0.0), nums.get("speed", 1.0))

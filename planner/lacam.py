@@ -46,7 +46,9 @@ from ._pibt_core import BMAX
 from ._spacetime_core import _too_close
 from .base import SolveContext
 from .costgrid import CostGrid, slope_priced
+from .errors import BudgetError
 from .grid import DC, DR, padded_index
+from .limits import MAX_TABLE_CELLS
 from .maps import obstacle_distance
 from .prioritized import PARALLEL_ROBOTS, CollisionModel, pair_margin, vertex_swap_exact
 from .result import PlanResult, Status, Trajectory
@@ -157,6 +159,14 @@ class LaCAM:
         self.swap = bool(swap)
         self._build_graph()
         self._place_robots()
+        tables = self.n * self.n_vertices * (2 if slope_priced(scenario) else 1)  # the distances, terrain's costs
+        if tables > MAX_TABLE_CELLS:
+            raise BudgetError(
+                "LaCAM's distance-to-goal tables (robots x free map cells)",
+                tables,
+                MAX_TABLE_CELLS,
+                hint=f"{self.n} robots on {self.n_vertices} free cells: fewer robots or a smaller map",
+            )
         self.dist = np.empty((self.n, self.n_vertices), dtype=np.int32)
         if self.n >= PARALLEL_ROBOTS:  # numba's threads cost ~15 ms a call: worth it for many searches only
             core.bfs_all(self.nbr, self.deg, self.emask, self.free, self.group, self.goals, self.dist)

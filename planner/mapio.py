@@ -8,8 +8,9 @@ row r; images (ROS maps and PNG heightmaps) follow ROS, so the image's bottom ro
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -299,7 +300,8 @@ def map_from_spec(
                 f"unsupported map file type {path.suffix!r} (supported: {', '.join(sorted(_FILE_LOADERS))})",
                 field="map.path",
             )
-        grid = loader(path, spec)
+        with _named_as_given(path, spec["path"], "map.path"):
+            grid = loader(path, spec)
     if "heightmap" in spec:
         grid = _with_heightmap(grid, spec["heightmap"], spec, dirs)
     if "max_slope" in spec:
@@ -310,9 +312,26 @@ def map_from_spec(
     return grid
 
 
+@contextlib.contextmanager
+def _named_as_given(path: Path, given: str, field: str) -> Iterator[None]:
+    """A file's format errors name it as the scenario did, not by where it was found: an answer of a service
+    must not tell a client the installation's folders (``/opt/.../static_maps/indoor.map``)."""
+    try:
+        yield
+    except MapFormatError as exc:
+        detail = exc.detail
+        for where in dict.fromkeys((str(path.resolve()), str(path))):
+            detail = detail.replace(where, given)
+        err = MapFormatError(given, detail, line=exc.line)
+        err.field = field
+        raise err from None
+
+
 def _with_heightmap(grid: GridMap, hm: Any, spec: Mapping[str, Any], dirs: Sequence[Path]) -> GridMap:
     if isinstance(hm, str):
-        z = load_heightmap(resolve_map_path(hm, dirs), height_scale=_num(spec, "height_scale", 1.0))
+        path = resolve_map_path(hm, dirs)
+        with _named_as_given(path, hm, "map.heightmap"):
+            z = load_heightmap(path, height_scale=_num(spec, "height_scale", 1.0))
     elif isinstance(hm, list):
         try:
             z = np.asarray(hm, dtype=np.float64)

@@ -81,26 +81,37 @@ def plan_paths(scenario: Scenario, given: Mapping[str, npt.ArrayLike] | None = N
     Raises:
         NoPathError: naming the first robot that has no collision-free path.
     """
-    out = []
-    shared: dict[float, CostGrid] = {}
+    out: list[RobotPath | None] = [None] * scenario.n_robots
     tol = 1e-6 * max(1.0, scenario.grid.resolution)
-    for robot in scenario.robots:
+    todo = []
+    for i, robot in enumerate(scenario.robots):
         hint = None if given is None else given.get(robot.id)
         if hint is not None:
             pts = np.asarray(hint, dtype=np.float64).reshape(-1, 2)
             if math.dist(pts[0], robot.start) <= tol and math.dist(pts[-1], robot.goal) <= tol:
-                out.append(RobotPath(robot, None, pts, polyline_arclength(pts)))
+                out[i] = RobotPath(robot, None, pts, polyline_arclength(pts))
                 continue
             log.warning("path hint of robot %s does not join its start and goal; planning afresh", robot.id)
+        todo.append(i)
+    # robots of one clearance share a CostGrid, one grid alive at a time (512 radii on a 1024 x 1024 map kept
+    # 512 grids); the first robot without a path is the first in scenario order, as before
+    failed: tuple[int, NoPathError] | None = None
+    grid: tuple[float, CostGrid] | None = None
+    for i in sorted(todo, key=lambda i: scenario.clearance(scenario.robots[i])):
+        robot = scenario.robots[i]
         clear = scenario.clearance(robot)
-        if clear not in shared:
-            shared[clear] = CostGrid.of_scenario(scenario, clear)
+        if grid is None or grid[0] != clear:
+            grid = None  # the last one goes before the next is made
+            grid = (clear, CostGrid.of_scenario(scenario, clear))
         try:
-            gp = make_dstar(scenario, robot, costs=shared[clear]).plan()
+            out[i] = robot_path(robot, make_dstar(scenario, robot, costs=grid[1]).plan())
         except NoPathError as exc:
-            raise NoPathError(f"robot {robot.id!r}: {exc}", robot=robot.id) from None
-        out.append(robot_path(robot, gp))
-    return out
+            if failed is None or i < failed[0]:
+                failed = (i, exc)
+    if failed is not None:
+        rid = scenario.robots[failed[0]].id
+        raise NoPathError(f"robot {rid!r}: {failed[1]}", robot=rid)
+    return [p for p in out if p is not None]
 
 
 def constant_speed_trajectory(robot: Robot, points: npt.ArrayLike, t0: float = 0.0) -> Trajectory:

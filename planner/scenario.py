@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from . import limits
 from .errors import InputError, ScenarioError
 from .geometry import segment_box_distance
 from .mapio import (
@@ -226,12 +227,15 @@ class Scenario:
         if not self.robots:
             raise ScenarioError("a scenario needs at least one robot", field="robots")
         _finite_positive(self.time_limit_s, "time_limit_s")
+        _at_most(self.time_limit_s, limits.MAX_TIME_LIMIT_S, "time_limit_s")
+        self._check_map_frame()
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ScenarioError(f"must be an integer >= 0, got {self.seed!r}", field="seed")
         if self.connectivity not in (4, 8):
             raise ScenarioError(f"must be 4 or 8, got {self.connectivity!r}", field="connectivity")
         if not (math.isfinite(self.safety_margin) and self.safety_margin >= 0):
             raise ScenarioError(f"must be finite and >= 0, got {self.safety_margin}", field="safety_margin")
+        _at_most(self.safety_margin, limits.MAX_SAFETY_MARGIN, "safety_margin")
         if not isinstance(self.method, str) or not self.method:
             raise ScenarioError("must be a method name", field="method")
         seen: dict[str, int] = {}
@@ -248,14 +252,63 @@ class Scenario:
             seen[r.id] = i
             _finite_positive(r.radius, f"{where}.radius", robot=r.id)
             _finite_positive(r.speed, f"{where}.speed", robot=r.id)
+            self._check_robot_bounds(r, where)
             for key in ("start", "goal"):
                 p = getattr(r, key)
                 if len(p) != 2 or not all(math.isfinite(v) for v in p):
                     raise ScenarioError(f"must be a finite (x, y) pair, got {p!r}", field=f"{where}.{key}", robot=r.id)
         if not (math.isfinite(self.sensor_range) and self.sensor_range > 0):
             raise ScenarioError(f"must be a positive finite distance, got {self.sensor_range}", field="sensor_range")
+        _at_most(self.sensor_range, limits.MAX_SENSOR_RANGE, "sensor_range")
+        self._check_speed_ratio()
         self._check_placements()
         self._check_hidden()
+
+    def _check_map_frame(self) -> None:
+        """The resolution and origin within the physical bounds of ``planner/limits.py``."""
+        g = self.grid
+        res = g.resolution
+        if not (math.isfinite(res) and limits.MIN_RESOLUTION <= res <= limits.MAX_RESOLUTION):
+            raise ScenarioError(
+                f"must be in [{limits.MIN_RESOLUTION:g}, {limits.MAX_RESOLUTION:g}] m per cell, got {res:g}",
+                field="map.resolution",
+            )
+        origin = [float(v) for v in g.origin]
+        if not all(math.isfinite(v) and abs(v) <= limits.MAX_COORDINATE for v in origin):
+            raise ScenarioError(
+                f"must be finite, within ±{limits.MAX_COORDINATE:g} m, got {origin}", field="map.origin"
+            )
+
+    def _check_robot_bounds(self, r: Robot, where: str) -> None:
+        """A robot's radius and speed within the physical bounds of ``planner/limits.py``."""
+        least = limits.MIN_RADIUS_FRACTION * self.grid.resolution
+        if not least <= r.radius <= limits.MAX_RADIUS:
+            raise ScenarioError(
+                f"must be in [{least:g}, {limits.MAX_RADIUS:g}] m ({limits.MIN_RADIUS_FRACTION:g} of the map's "
+                f"resolution at least), got {r.radius:g}",
+                field=f"{where}.radius",
+                robot=r.id,
+            )
+        if not limits.MIN_SPEED <= r.speed <= limits.MAX_SPEED:
+            raise ScenarioError(
+                f"must be in [{limits.MIN_SPEED:g}, {limits.MAX_SPEED:g}] m/s, got {r.speed:g}",
+                field=f"{where}.speed",
+                robot=r.id,
+            )
+
+    def _check_speed_ratio(self) -> None:
+        """The fastest robot at most ``MAX_SPEED_RATIO`` times the slowest (the time lattice is the fastest's)."""
+        speeds = [r.speed for r in self.robots]
+        slow, fast = int(np.argmin(speeds)), int(np.argmax(speeds))
+        if speeds[fast] > limits.MAX_SPEED_RATIO * speeds[slow]:
+            a, b = self.robots[slow], self.robots[fast]
+            raise ScenarioError(
+                f"robot {a.id!r} at {a.speed:g} m/s is {b.speed / a.speed:.3g} times slower than robot {b.id!r} at "
+                f"{b.speed:g} m/s; the robots of one scenario may differ in speed {limits.MAX_SPEED_RATIO:g} times "
+                "at most",
+                field=f"robots[{slow}].speed",
+                robot=a.id,
+            )
 
     def _check_hidden(self) -> None:
         if not self.hidden_obstacles:
@@ -374,6 +427,11 @@ def _segment_reach(
 def _finite_positive(v: Any, where: str, robot: str | None = None) -> None:
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
         raise ScenarioError(f"must be a positive finite number, got {v!r}", field=where, robot=robot)
+
+
+def _at_most(v: float, bound: float, where: str) -> None:
+    if v > bound:
+        raise ScenarioError(f"must be at most {bound:g}, got {v:g}", field=where)
 
 
 def _inline_spec(grid: GridMap) -> dict[str, Any]:

@@ -30,6 +30,7 @@ from scipy import ndimage
 
 from .errors import InputError, PlanViolation
 from .events import Event, Sensed, SetGoal
+from .limits import MAX_SIM_DURATION_S, MAX_SIM_TICKS
 from .maps import GridMap
 from .prioritized import choose_time_step
 from .registry import Registry
@@ -233,6 +234,10 @@ def simulate(
     plan = sim.plan()
     if not plan.solved:
         return Run(plan.status, plan.reason, 0, tuple(sim.log), None, None)
+    ticks = max(tr.arrival_time for tr in plan.trajectories) / sim.dt
+    if ticks > MAX_SIM_TICKS:
+        why = f"the plan lasts {ticks:.3g} clock ticks of {sim.dt:.3g} s, more than the {MAX_SIM_TICKS} a run may have"
+        return Run(Status.UNSOLVED, f"not simulated: {why}", 0, tuple(sim.log), None, None)
     t = 0.0
     while True:
         evs = sim.sensed(t)
@@ -280,8 +285,17 @@ def simulate_lifelong(
     """Lifelong execution (see the module docstring): the robots' scenario goals are their first tasks, then
     each arriving robot takes the next task of ``tasks`` that fits (no other robot's goal or position in its
     cell), until ``duration_s`` of simulated time."""
-    if not (isinstance(duration_s, int | float) and math.isfinite(duration_s) and duration_s > 0):
-        raise InputError(f"must be a positive number of seconds, got {duration_s!r}", field="duration")
+    if not (isinstance(duration_s, int | float) and math.isfinite(duration_s) and 0 < duration_s <= MAX_SIM_DURATION_S):
+        raise InputError(
+            f"must be a number of seconds in (0, {MAX_SIM_DURATION_S:g}], got {duration_s!r}", field="duration"
+        )
+    ticks = duration_s / tick_length(scenario)
+    if ticks > MAX_SIM_TICKS:
+        raise InputError(
+            f"{duration_s:g} s are {ticks:.3g} clock ticks of {tick_length(scenario):.3g} s (a quarter cell of the "
+            f"fastest robot), more than the {MAX_SIM_TICKS} a run may have",
+            field="duration",
+        )
     g = scenario.grid
     queue: deque[tuple[float, float]] = deque()
     for k, p in enumerate(tasks):

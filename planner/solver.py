@@ -4,8 +4,9 @@ It looks the method up in a :class:`~planner.registry.Registry` (default: the sh
 :func:`planner.methods.default_registry`), runs it under its time limit, measures planning time, and passes
 every solved plan through the independent validator: an unsafe plan is a bug and is never reported as
 solved. The two honest "cannot" signals a planner may raise are turned into results here, once for every
-method: :class:`~planner.errors.NoPathError` (a robot has no collision-free path: ``infeasible``, a proof)
-and :class:`~planner.base.Cancelled` (``timeout``).
+method: :class:`~planner.errors.NoPathError` (a robot has no collision-free path: ``infeasible``, a proof),
+:class:`~planner.base.Cancelled` (``timeout``) and :class:`~planner.errors.BudgetError` (a table beyond the
+method's memory budget, ``planner/limits.py``: ``unsolved``).
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import logging
 import time
 
 from .base import Cancelled, SolveContext
-from .errors import InputError, NoPathError, PlanViolation
+from .errors import BudgetError, InputError, NoPathError, PlanViolation
+from .limits import MAX_TIME_LIMIT_S
 from .registry import MethodInfo, Registry
 from .result import PlanResult, Status
 from .scenario import Scenario
@@ -48,8 +50,10 @@ def solve(
     info = reg.get(method or scenario.method)
     name = info.name
     limit = scenario.time_limit_s if time_limit_s is None else float(time_limit_s)
-    if not limit > 0:
-        raise InputError(f"must be positive, got {limit}", field="time_limit_s")
+    if not 0 < limit <= MAX_TIME_LIMIT_S:
+        raise InputError(
+            f"must be a positive number of seconds, at most {MAX_TIME_LIMIT_S:g}, got {limit:g}", field="time_limit_s"
+        )
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise InputError(f"must be an integer >= 0, got {seed!r}", field="seed")
     too_many = info.too_many(scenario)
@@ -76,6 +80,8 @@ def run_method(info: MethodInfo, scenario: Scenario, *, seed: int, context: Solv
         result = info.planner(scenario, time_limit_s=context.time_left(), seed=seed, context=context)
     except Cancelled as exc:
         result = PlanResult.failure(Status.TIMEOUT, name, f"cancelled: {exc}")
+    except BudgetError as exc:  # the method cannot take this problem; another one may
+        result = PlanResult.failure(Status.UNSOLVED, name, f"too large for this method: {exc}")
     elapsed = time.perf_counter() - t0
     result = result.with_planning_time(elapsed)
     if result.solved:

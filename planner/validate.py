@@ -29,6 +29,7 @@ SPEED_RTOL = 1e-6
 DIST_TOL = 1e-9  # m: discs may touch, not overlap
 _PAIR_CHUNK = 2_000_000  # pair-intervals per vectorised block
 _WINDOW = 4  # sample intervals per broad-phase window (2-8 measured alike on 1000 MAPF robots)
+_POS_BUDGET = 1 << 22  # robot positions (16 bytes each) the pair check holds at once: 64 MiB
 
 
 def validate_plan(
@@ -188,14 +189,42 @@ def _check_pairs(scenario: Scenario, trajs: list[Trajectory], mask: np.ndarray |
     if n < 2 or (mask is not None and not mask.any()):
         return []
     times = np.unique(np.concatenate([t.times for t in trajs] + [np.zeros(1)]))
-    pos = np.stack([t.position_at(times) for t in trajs])  # (N, K, 2)
     if len(times) == 1:  # one instant: a zero-length interval gives the same distances, at t = 0
-        times, pos = np.concatenate([times, times]), np.concatenate([pos, pos], axis=1)
+        times = np.concatenate([times, times])
     radii = np.array([r.radius for r in scenario.robots])
-    lo, hi = _window_boxes(pos, radii)
     active = np.ones(n, dtype=bool) if mask is None else mask
-    k = len(times)
     worst: dict[tuple[int, int], tuple[float, float, float]] = {}
+    # the positions of every robot at every sample time of any robot are N x K: 512 robots with 1000 samples
+    # each at their own times made 4 GiB. Blocks of whole windows in time order, each block's positions at most
+    # _POS_BUDGET of them: a pair's first violation is still found first, in the earliest block that has one.
+    block = max(1, _POS_BUDGET // (_WINDOW * n)) * _WINDOW
+    for a in range(0, len(times) - 1, block):
+        _pairs_between(times[a : a + block + 1], trajs, radii, active, worst)
+    out = []
+    for (a, b), (t_at, dist_ab, need_ab) in sorted(worst.items()):
+        out.append(
+            PlanViolation(
+                f"discs overlap: closest centre distance {dist_ab:.4g} m < {need_ab:g} m (sum of radii)",
+                robots=(scenario.robots[a].id, scenario.robots[b].id),
+                time=t_at,
+            )
+        )
+    return out
+
+
+def _pairs_between(
+    times: np.ndarray,
+    trajs: list[Trajectory],
+    radii: np.ndarray,
+    active: np.ndarray,
+    worst: dict[tuple[int, int], tuple[float, float, float]],
+) -> None:
+    """The pairs that first touch within ``times`` (sorted, at least two), into ``worst`` (``(i, j)`` → (time,
+    distance, sum of radii)) unless they are there already (an earlier block found them)."""
+    n = len(trajs)
+    pos = np.stack([t.position_at(times) for t in trajs])  # (N, K, 2)
+    lo, hi = _window_boxes(pos, radii)
+    k = len(times)
     per_chunk = max(1, _PAIR_CHUNK // _WINDOW)
     step = max(1, _PAIR_CHUNK // (16 * n))  # windows per broad-phase call: bounded candidate memory
     for w0 in range(0, len(lo), step):  # earlier windows first: a pair's first violation is its earliest
@@ -217,16 +246,6 @@ def _check_pairs(scenario: Scenario, trajs: list[Trajectory], mask: np.ndarray |
                 t0, t1 = times[kk[p]], times[kk[p] + 1]
                 t_first = float(t0 + _first_contact(d0[p], d1[p], r_sum) * (t1 - t0))
                 worst[key] = (t_first, float(dist[p]), r_sum)
-    out = []
-    for (a, b), (t_at, dist_ab, need_ab) in sorted(worst.items()):
-        out.append(
-            PlanViolation(
-                f"discs overlap: closest centre distance {dist_ab:.4g} m < {need_ab:g} m (sum of radii)",
-                robots=(scenario.robots[a].id, scenario.robots[b].id),
-                time=t_at,
-            )
-        )
-    return out
 
 
 _SMALL_FLEET = 48  # robots up to which the broad phase tests every pair in numpy

@@ -8,6 +8,8 @@ import numpy.typing as npt
 
 from .. import _lns_core as lcore
 from .. import _spacetime_core as core
+from ..errors import BudgetError
+from ..limits import MAX_LATTICE_STEPS
 
 
 # ---------------------------------------------------------------------------------------------- storage
@@ -38,6 +40,8 @@ class _Store:
 
     def _compact(self, extra: int) -> None:
         live = self.live
+        if live + extra > MAX_LATTICE_STEPS:
+            raise BudgetError("LNS's trajectory store (lattice steps of all robots)", live + extra, MAX_LATTICE_STEPS)
         cap = max(1024, 2 * (live + extra))
         tpos, cells = np.empty((cap, 2)), np.empty(cap, dtype=np.int64)
         off = 0

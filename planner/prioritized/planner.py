@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from .. import _spacetime_core as core
 from ..costgrid import CostGrid, slope_priced
-from ..errors import NoPathError
+from ..errors import BudgetError, NoPathError
 from ..geometry import polyline_length
 from ..grid import (
     cell_centre,
@@ -26,6 +26,7 @@ from ..grid import (
     padded_index,
     padded_shape,
 )
+from ..limits import MAX_TABLE_CELLS
 from ..maps import inflate_occupancy, obstacle_distance
 from ..objective import Objective
 from ..result import PlanResult, Trajectory
@@ -256,6 +257,7 @@ class PrioritizedPlanner:
                 r = self._lattice_robot(i)
                 groups.setdefault((id(self._kind(r.clearance)), r.msteps.tobytes()), []).append(i)
         ncp = self._ncp
+        self._room_for(sum(len(m) for m in groups.values()))
         for members in groups.values():
             rs = [self._lattice_robot(i) for i in members]
             block = np.empty((len(rs), ncp + 2), dtype=np.int64)
@@ -278,6 +280,7 @@ class PrioritizedPlanner:
     def _cost_to_go(self, i: int) -> npt.NDArray[np.float64]:
         """``(ncp + 2,)`` robot ``i``'s admissible cost-to-go (s) of the terrain-weighted search."""
         if i not in self._hc:
+            self._room_for(1)
             r, t = self._lattice_robot(i), self._terrain
             tau, scale = self.time_step, t.scale(r.speed)
             hc = core.backward_cost(
@@ -286,6 +289,19 @@ class PrioritizedPlanner:
             )  # fmt: skip
             self._hc[i] = np.concatenate([hc, [hc[r.start_cell] + r.start_steps * tau, 0.0]])
         return self._hc[i]
+
+    def _room_for(self, tables: int) -> None:
+        """BudgetError unless ``tables`` more per-robot tables of every cell fit ``MAX_TABLE_CELLS`` with those
+        already made (a 1024 x 1024 map's 512 robots asked for 4 GiB of them)."""
+        cells = (len(self._h) + len(self._hc) + tables) * (self._ncp + 2)
+        if tables and cells > MAX_TABLE_CELLS:
+            raise BudgetError(
+                "the prioritized planner's distance-to-goal tables (robots x map cells)",
+                cells,
+                MAX_TABLE_CELLS,
+                hint=f"{self.n_robots} robots on {self.scenario.grid.shape[0]} x {self.scenario.grid.shape[1]} "
+                "cells: fewer robots or a smaller map",
+            )
 
     @property
     def terrain_weighted(self) -> bool:
@@ -342,8 +358,8 @@ class PrioritizedPlanner:
             raise ValueError("keep > 0 needs a base result with the same first robots")
         base_status = dict(base.failures) if base is not None else {}
         kept = base.paths if base is not None else ()
-        expected = int(self.lower_bounds.sum()) * 2 + self.n_robots
-        resv = _Reservations(self, expected)
+        least = int(self.lower_bounds.sum()) + self.n_robots
+        resv = _Reservations(self, 2 * least, least)
         paths: list[LatticePath | None] = [None] * self.n_robots
         failures: list[tuple[int, int]] = []
         expansions = 0
@@ -412,10 +428,10 @@ class PrioritizedPlanner:
         if set(order) & set(reserved) or len(set(order)) != len(order):
             raise ValueError("the planned and the reserved robots must be distinct")
         tau = self.time_step
-        expected = int(self.lower_bounds[list(order)].sum()) * 2 + self.n_robots
+        least = int(self.lower_bounds[list(order)].sum()) + self.n_robots
         for traj in reserved.values():  # each rests at its last sample (at or after its arrival)
-            expected += math.ceil(float(traj.times[-1]) / tau) + 1
-        resv = _Reservations(self, expected)
+            least += math.ceil(float(traj.times[-1]) / tau) + 1
+        resv = _Reservations(self, 2 * least, least)
         resv.add_trajectories(reserved)
         paths: list[LatticePath | None] = [None] * self.n_robots
         failures: list[tuple[int, int]] = []

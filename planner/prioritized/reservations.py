@@ -11,6 +11,8 @@ import numpy.typing as npt
 
 from .. import _reservations_core as core
 from .. import _trajectory_core as trajectory_core
+from ..errors import BudgetError
+from ..limits import MAX_LATTICE_STEPS
 from .lattice import _STEP_EPS, CollisionModel
 
 if TYPE_CHECKING:
@@ -18,12 +20,29 @@ if TYPE_CHECKING:
     from .planner import PrioritizedPlanner
 
 
+def _check_budget(planner: PrioritizedPlanner, steps: int) -> None:
+    if steps > MAX_LATTICE_STEPS:
+        s = planner.scenario
+        slow = min(s.robots, key=lambda r: r.speed)
+        raise BudgetError(
+            "the space-time reservation table (lattice steps of all robots' trajectories)",
+            steps,
+            MAX_LATTICE_STEPS,
+            hint=f"a lattice step of {planner.time_step:.3g} s (the fastest robot's); robot {slow.id!r} at "
+            f"{slow.speed:g} m/s takes {round(s.grid.resolution / (slow.speed * planner.time_step))} of them a cell",
+        )
+
+
 class _Reservations:
     """The private obstacles of the robot being planned: the arrays the compiled core searches against."""
 
-    def __init__(self, planner: PrioritizedPlanner, expected_steps: int) -> None:
+    def __init__(self, planner: PrioritizedPlanner, expected_steps: int, least_steps: int = 0) -> None:
+        """Room for ``expected_steps`` positions; BudgetError when the trajectories to reserve need
+        ``least_steps`` (their shortest arrivals, in lattice steps) beyond ``MAX_LATTICE_STEPS``."""
         n = planner.n_robots
         self._p = planner
+        _check_budget(planner, least_steps)
+        expected_steps = min(expected_steps, MAX_LATTICE_STEPS)
         cap = 1 << max(10, int(2 * expected_steps).bit_length())
         self.hkeys = np.full(cap, core.EMPTY, dtype=np.int64)
         self.hvals = np.empty(cap, dtype=np.int64)
@@ -44,6 +63,7 @@ class _Reservations:
 
     def _grow(self, steps: int, pieces: int) -> None:
         """Room for ``steps`` more positions (hash keys) and ``pieces`` more entries."""
+        _check_budget(self._p, self.n_pos + steps)
         if 2 * (self.hcount + steps) > self.hkeys.size:
             cap = 1 << int(4 * (self.hcount + steps)).bit_length()
             self.hkeys, self.hvals = core.hrehash(self.hkeys, self.hvals, cap)

@@ -17,9 +17,10 @@ import numpy.typing as npt
 from ..base import Cancelled, SolveContext
 from ..costgrid import CostGrid
 from ..dstar import DStarLite, with_endpoints
-from ..errors import InputError, NoPathError, PlanViolation, ScenarioError
+from ..errors import BudgetError, InputError, NoPathError, PlanViolation, ScenarioError
 from ..events import AddRobot, BlockCells, Delay, Event, EventError, FreeCells, RemoveRobot, Sensed, SetGoal, Stop
 from ..geometry import polyline_arclength, segment_clearance
+from ..limits import MAX_SPEED_RATIO, MAX_TIME_LIMIT_S, MIN_RADIUS_FRACTION
 from ..maps import GridMap
 from ..paths import make_dstar
 from ..result import PlanResult, Status, Trajectory, compute_metrics
@@ -83,6 +84,24 @@ class _CutOff(Exception):
     def __init__(self, reason: str, robot: str | None, t: float, edit: _Edit) -> None:
         super().__init__(reason)
         self.reason, self.robot, self.t, self.edit = reason, robot, t, edit
+
+
+def _within_bounds(scenario: Scenario, robots: Sequence[Robot], new: Robot, where: str) -> None:
+    """A robot joining the fleet keeps the scenario's physical bounds (``planner/limits.py``): its radius on this
+    map, and the fleet's speed ratio (EventError naming the event's field)."""
+    least = MIN_RADIUS_FRACTION * scenario.grid.resolution
+    if new.radius < least:
+        raise EventError(
+            f"must be at least {least:g} m on this map, got {new.radius:g}", field=f"{where}.radius", robot=new.id
+        )
+    speeds = [r.speed for r in robots]
+    if max(speeds) > MAX_SPEED_RATIO * min(speeds):
+        raise EventError(
+            f"{new.speed:g} m/s would make the fleet's fastest robot more than {MAX_SPEED_RATIO:g} times faster than "
+            f"its slowest ({min(speeds):g} to {max(speeds):g} m/s)",
+            field=f"{where}.speed",
+            robot=new.id,
+        )
 
 
 class FleetState:
@@ -192,8 +211,10 @@ class FleetState:
         """
         _check_time(t)
         limit = self.scenario.time_limit_s if time_limit_s is None else float(time_limit_s)
-        if not limit > 0:
-            raise InputError(f"must be positive, got {limit}", field="time_limit_s")
+        if not 0 < limit <= MAX_TIME_LIMIT_S:
+            raise InputError(
+                f"must be a positive number of seconds, at most {MAX_TIME_LIMIT_S:g}, got {limit}", field="time_limit_s"
+            )
         ctx = (context or SolveContext()).start(limit)
         t0, c0 = time.perf_counter(), time.process_time()
         strategies = self._strategies or default_strategies(len(self.scenario.robots), self.plan.method)
@@ -215,7 +236,10 @@ class FleetState:
                 return self._failure(Status.TIMEOUT, f"cancelled: {exc}", t, edit, events, t0, tried)
             if ctx.expired():
                 break
-            res = strat(problem, ctx)
+            try:
+                res = strat(problem, ctx)
+            except BudgetError as exc:  # this strategy cannot take the problem; the next may
+                res = PlanResult.failure(Status.UNSOLVED, strat.name, f"too large: {exc}")
             if res.solved:
                 tv, cv = time.perf_counter(), time.process_time()
                 # robots whose trajectories from t are the old ones were validated with the old plan, and are
@@ -345,6 +369,7 @@ class FleetState:
                     raise EventError(f"robot {r.id!r} is already in the fleet", field=f"{where}.robot.id", robot=r.id)
                 radius = r.radius if r.radius > 0 else DEFAULT_RADIUS_FRACTION * g.resolution
                 r = Robot(r.id, r.start, _centre(g, r.goal, where, r.id), radius, r.speed)
+                _within_bounds(self.scenario, [*edit.robots.values(), r], r, f"{where}.robot")
                 edit.robots[r.id] = edit.added[r.id] = r
                 edit.named.add(r.id)
                 continue

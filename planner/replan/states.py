@@ -15,6 +15,7 @@ import numpy.typing as npt
 from .. import _trajectory_core as core
 from ..errors import InputError
 from ..events import EventError
+from ..limits import MAX_TIME_S
 from ..maps import GridMap
 from ..result import PlanResult, Status, Trajectory, compute_metrics
 from ..scenario import Robot, Scenario, Weights
@@ -213,8 +214,8 @@ def _segment_square_distance(
 
 
 def _check_time(t: Any) -> None:
-    if isinstance(t, bool) or not isinstance(t, int | float) or not (math.isfinite(t) and t >= 0):
-        raise InputError(f"must be a finite time >= 0 (s), got {t!r}", field="t")
+    if isinstance(t, bool) or not isinstance(t, int | float) or not (math.isfinite(t) and 0 <= t <= MAX_TIME_S):
+        raise InputError(f"must be a time in [0, {MAX_TIME_S:g}] s, got {t!r}", field="t")
 
 
 def _centre(grid: GridMap, xy: tuple[float, float], where: str, robot: str) -> tuple[float, float]:
