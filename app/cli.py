@@ -131,8 +131,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
     _check_out(args.out)
     scenario = _load_scenario(args)
-    if args.time_limit is not None and not args.time_limit > 0:
-        raise _Usage(f"--time-limit must be positive, got {args.time_limit}")
+    _check_seconds(args.time_limit, "--time-limit", _limits().MAX_TIME_LIMIT_S)
     warm_up(methods=[args.method or scenario.method])  # before the clock: the limit measures planning, not loading
     result = solve(scenario, method=args.method, time_limit_s=args.time_limit, seed=args.seed)
     doc = json.dumps(result.to_dict(diagnostics=args.diagnostics), indent=None if args.out is None else 2)
@@ -153,8 +152,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     _check_out(args.out)
     scenario = load_scenario(args.scenario)
-    if args.time_limit is not None and not args.time_limit > 0:
-        raise _Usage(f"--time-limit must be positive, got {args.time_limit}")
+    _check_seconds(args.time_limit, "--time-limit", _limits().MAX_TIME_LIMIT_S)
     if args.seed is not None and args.seed < 0:
         raise _Usage(f"--seed must be >= 0, got {args.seed}")
     if args.tasks and args.random_tasks is not None:
@@ -164,8 +162,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     opts = {"method": args.method, "time_limit_s": args.time_limit, "seed": args.seed}
     if args.tasks or args.random_tasks is not None:
         duration = 600.0 if args.duration is None else args.duration
-        if not duration > 0:
-            raise _Usage(f"--duration must be positive, got {duration}")
+        _check_seconds(duration, "--duration", _limits().MAX_SIM_DURATION_S)
         if args.tasks:
             tasks = _read_tasks(args.tasks, InputError)
         else:
@@ -185,13 +182,25 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _limits():
+    from planner import limits
+
+    return limits
+
+
+def _check_seconds(value: float | None, flag: str, most: float) -> None:
+    """A number of seconds given on the command line: positive, finite and at most ``most`` (planner/limits.py)."""
+    if value is not None and not 0 < value <= most:
+        raise _Usage(f"{flag} must be a positive number of seconds, at most {most:g}, got {value:g}")
+
+
 def _read_tasks(path: str, error: type) -> list:
     try:
         data = json.loads(Path(path).read_text())
     except OSError as exc:
         raise error(f"cannot read tasks {path}: {exc.strerror or exc}", field="tasks") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise error(f"{path} is not valid JSON: {exc}", field="tasks") from None
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
+        raise error(f"{path} is not valid JSON: {exc.__class__.__name__}", field="tasks") from None
     tasks = data.get("tasks") if isinstance(data, dict) else data
     if not isinstance(tasks, list) or not tasks:
         raise error('must be a non-empty list of [x, y] points (or {"tasks": [...]})', field="tasks")
@@ -246,8 +255,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         data = json.loads(Path(args.plan).read_text())
     except OSError as exc:
         raise InputError(f"cannot read plan {args.plan}: {exc.strerror or exc}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{args.plan} is not valid JSON: {exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
+        why = "nested too deep" if isinstance(exc, RecursionError) else exc
+        raise InputError(f"{args.plan} is not valid JSON: {why}") from None
     plan = PlanResult.from_dict(data)
     if plan.status is not Status.SOLVED:
         print(f"fleetplan: invalid: the plan's status is {plan.status.value!r}, not 'solved'", file=sys.stderr)
@@ -350,6 +360,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 
     app = create_app(settings, scene_factory=_announcing(factory) if factory is not None else None)
     server = Server(uvicorn.Config(app, log_level="info" if args.debug else "warning", lifespan="on"))
+    from .auth import install_token_redaction  # after uvicorn set up its loggers: no token in any log line
+
+    install_token_redaction(settings.token_value())
     try:
         server.run(sockets=[sock])
     except SystemExit as exc:  # uvicorn's exit when the lifespan failed (e.g. no Dask scheduler there)

@@ -1,10 +1,23 @@
-"""The errors the app layer adds to the planner's (:class:`planner.FleetplanError`)."""
+"""The errors the app layer adds to the planner's (:class:`planner.FleetplanError`), and :func:`without_paths`,
+which every message a client gets from the service goes through."""
 
 from __future__ import annotations
 
+import re
+
 from planner import FleetplanError
 
-__all__ = ["NotFound"]
+__all__ = ["NotFound", "without_paths"]
+
+# an absolute path (two or more parts) that is not part of a URL or a unit such as m/s
+_ABSOLUTE_PATH = re.compile(r"(?<![\w.:/~-])/(?:[\w.@+-]+/)+([\w.@+-]+)")
+
+
+def without_paths(text: str) -> str:
+    """``text`` with every absolute file path cut to its last part (``/opt/x/static_maps/indoor.map`` →
+    ``indoor.map``): a client must not learn the installation's folders from an error message (a compiled
+    kernel's error names its source file)."""
+    return _ABSOLUTE_PATH.sub(lambda m: m.group(1), text)
 
 
 class NotFound(FleetplanError, KeyError):

@@ -6,12 +6,15 @@ Built explicitly by the caller (``Settings()`` reads the environment at that mom
 from __future__ import annotations
 
 import ipaddress
+import socket
+from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import urlsplit
 
 from pydantic import Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-__all__ = ["Settings", "is_loopback"]
+__all__ = ["AllowedHosts", "Settings", "host_name", "is_loopback"]
 
 
 class Settings(BaseSettings):
@@ -70,6 +73,16 @@ class Settings(BaseSettings):
         "required when host is not a loopback address",
     )
     cors_origins: list[str] = Field(default_factory=list, description="origins allowed to call the API (CORS off)")
+    allowed_hosts: list[str] = Field(
+        default_factory=list,
+        description="Host headers the API and the scene answer (JSON list; `*.example.com` for subdomains, `*` for "
+        "any); loopback names are always allowed. Unset: loopback names only on a loopback host, else the machine's "
+        "own names and IP addresses (no DNS rebinding: a page of another site reaches the server under its own name)",
+    )
+    max_saved_scenarios: int = Field(1000, ge=1, description="most saved scenarios (429 beyond)")
+    max_saved_bytes: int = Field(
+        256 * 1024 * 1024, ge=1024, description="most bytes the saved scenarios' documents hold together (413 beyond)"
+    )
 
     @property
     def loopback(self) -> bool:
@@ -85,9 +98,59 @@ class Settings(BaseSettings):
             )
         return None
 
+    def host_rule(self) -> AllowedHosts:
+        """Which ``Host`` headers these settings answer (the API's middleware and the scene's handshake share it)."""
+        if self.allowed_hosts:
+            return AllowedHosts(frozenset(n.strip().lower().rstrip(".") for n in self.allowed_hosts), False)
+        if self.loopback:
+            return AllowedHosts(frozenset(), False)
+        names = {socket.gethostname().lower(), socket.getfqdn().lower()}
+        return AllowedHosts(frozenset(n for n in names if n), True)
+
     def token_value(self) -> str | None:
         token = self.token
         return token.get_secret_value() if isinstance(token, SecretStr) else token  # (model_copy does not validate)
+
+
+@dataclass(frozen=True)
+class AllowedHosts:
+    """The ``Host`` names a server answers, against DNS rebinding (a page of another site whose name the attacker
+    points at this server's address: its requests carry the attacker's name as ``Host``).
+
+    Loopback names (``localhost``, ``127.0.0.0/8``, ``[::1]``) are always allowed: a rebound name is never one.
+    ``names`` are exact names or ``*.suffix`` patterns (``*`` allows any); ``ip_literals`` allows any IP address
+    as the ``Host`` (an address names no DNS entry, so nothing can be rebound to it).
+    """
+
+    names: frozenset[str]
+    ip_literals: bool
+
+    def allows(self, host_header: str | None) -> bool:
+        host = host_name(host_header)
+        if host is None:
+            return False
+        if is_loopback(host) or "*" in self.names or host in self.names:
+            return True
+        if any(n.startswith("*.") and host.endswith(n[1:]) for n in self.names):
+            return True
+        if self.ip_literals:
+            try:
+                ipaddress.ip_address(host)
+                return True
+            except ValueError:
+                return False
+        return False
+
+
+def host_name(host_header: str | None) -> str | None:
+    """The lower-case host of a ``Host`` header (``"[::1]:8000"`` → ``"::1"``), None when it has none."""
+    if not host_header or any(c in host_header for c in "/?#@ \t"):
+        return None
+    try:
+        host = urlsplit(f"//{host_header}").hostname
+    except ValueError:
+        return None
+    return host.rstrip(".") if host else None
 
 
 def is_loopback(host: str) -> bool:

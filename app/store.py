@@ -5,6 +5,10 @@ canonical form of :func:`planner.scenario_to_dict`, checked before it is stored)
 (readers never block the writer, and a crash loses at most the last transaction); every write is one
 transaction. Ids are chosen by the store (random, URL-safe): scenario names are for people and need not be
 unique.
+
+The store has a budget: at most ``max_count`` scenarios (:class:`TooManyScenarios`, the API's 429) holding at
+most ``max_bytes`` of documents together (:class:`StoreFull`, the API's 413); 40 saves of 1 MiB each grew an
+unbounded store by 39 MB in 2.5 s. Replacing a scenario counts its new size instead of its old one.
 """
 
 from __future__ import annotations
@@ -21,9 +25,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from planner import FleetplanError
+
 from .errors import NotFound
 
-__all__ = ["SavedScenario", "ScenarioStore", "UnknownScenario"]
+__all__ = ["SavedScenario", "ScenarioStore", "StoreFull", "TooManyScenarios", "UnknownScenario"]
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +51,14 @@ class UnknownScenario(NotFound):
     what = "saved scenario"
 
 
+class TooManyScenarios(FleetplanError):
+    """The store holds its most scenarios already (``max_saved_scenarios``): delete some first."""
+
+
+class StoreFull(FleetplanError):
+    """The scenario would take the store's documents past ``max_saved_bytes``: delete or shrink some first."""
+
+
 @dataclass(frozen=True)
 class SavedScenario:
     """A stored scenario: its id, name, robot count, times (Unix seconds) and JSON document (None in listings)."""
@@ -64,8 +78,9 @@ class ScenarioStore:
     single writer is what SQLite wants anyway.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, max_count: int | None = None, max_bytes: int | None = None) -> None:
         self.path = str(path)
+        self.max_count, self.max_bytes = max_count, max_bytes
         if self.path != ":memory:":
             Path(self.path).parent.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
@@ -80,6 +95,8 @@ class ScenarioStore:
             for statement in _SCHEMA:
                 db.execute(statement)
             db.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
+            row = db.execute("SELECT COUNT(*), COALESCE(SUM(LENGTH(CAST(doc AS BLOB))), 0) FROM scenarios").fetchone()
+        self._count, self._bytes = int(row[0]), int(row[1])  # kept up to date by every write (one connection)
 
     @contextmanager
     def _transaction(self) -> Iterator[sqlite3.Connection]:
@@ -96,11 +113,20 @@ class ScenarioStore:
     def create(self, doc: Mapping[str, Any]) -> SavedScenario:
         now = time.time()
         sid = secrets.token_urlsafe(9)
+        text = json.dumps(doc)
+        size = len(text.encode("utf-8"))
         with self._transaction() as db:
+            if self.max_count is not None and self._count >= self.max_count:
+                raise TooManyScenarios(
+                    f"the server keeps at most {self.max_count} saved scenarios (max_saved_scenarios); delete some"
+                )
+            self._check_room(size)
             db.execute(
                 "INSERT INTO scenarios (id, name, robots, doc, created, updated) VALUES (?, ?, ?, ?, ?, ?)",
-                (sid, _name(doc), len(doc["robots"]), json.dumps(doc), now, now),
+                (sid, _name(doc), len(doc["robots"]), text, now, now),
             )
+            self._count += 1
+            self._bytes += size
         return SavedScenario(sid, _name(doc), len(doc["robots"]), now, now, doc)
 
     def get(self, sid: str) -> SavedScenario:
@@ -120,20 +146,42 @@ class ScenarioStore:
 
     def replace(self, sid: str, doc: Mapping[str, Any]) -> SavedScenario:
         now = time.time()
+        text = json.dumps(doc)
+        size = len(text.encode("utf-8"))
         with self._transaction() as db:
-            row = db.execute("SELECT created FROM scenarios WHERE id = ?", (sid,)).fetchone()
+            row = db.execute(
+                "SELECT created, LENGTH(CAST(doc AS BLOB)) AS size FROM scenarios WHERE id = ?", (sid,)
+            ).fetchone()
             if row is None:
                 raise UnknownScenario(sid)
+            self._check_room(size - int(row["size"]))
             db.execute(
                 "UPDATE scenarios SET name = ?, robots = ?, doc = ?, updated = ? WHERE id = ?",
-                (_name(doc), len(doc["robots"]), json.dumps(doc), now, sid),
+                (_name(doc), len(doc["robots"]), text, now, sid),
             )
+            self._bytes += size - int(row["size"])
         return SavedScenario(sid, _name(doc), len(doc["robots"]), row["created"], now, doc)
 
     def delete(self, sid: str) -> None:
         with self._transaction() as db:
-            if db.execute("DELETE FROM scenarios WHERE id = ?", (sid,)).rowcount == 0:
+            row = db.execute("SELECT LENGTH(CAST(doc AS BLOB)) FROM scenarios WHERE id = ?", (sid,)).fetchone()
+            if row is None or db.execute("DELETE FROM scenarios WHERE id = ?", (sid,)).rowcount == 0:
                 raise UnknownScenario(sid)
+            self._count -= 1
+            self._bytes -= int(row[0])
+
+    def _check_room(self, extra: int) -> None:
+        if self.max_bytes is not None and extra > 0 and self._bytes + extra > self.max_bytes:
+            raise StoreFull(
+                f"the saved scenarios would hold {self._bytes + extra} bytes, the server keeps at most "
+                f"{self.max_bytes} (max_saved_bytes); delete some"
+            )
+
+    @property
+    def usage(self) -> tuple[int, int]:
+        """(scenarios, bytes of their documents) stored now."""
+        with self._lock:
+            return self._count, self._bytes
 
     def close(self) -> None:
         with self._lock:

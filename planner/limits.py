@@ -22,6 +22,7 @@ __all__ = [
     "COORDINATION_MAX_ROBOTS",
     "MAX_COORDINATE",
     "MAX_DIAGRAM_SAMPLES",
+    "MAX_HEIGHT",
     "MAX_LATTICE_STEPS",
     "MAX_RADIUS",
     "MAX_REGION_CELLS",
@@ -59,6 +60,8 @@ MAX_SPEED_RATIO = 100.0
 MIN_RADIUS_FRACTION = 0.01
 #: m: largest radius (and, with the placement check, no disc larger than the free space around its start)
 MAX_RADIUS = 1e4
+#: m: the largest |height| of a terrain cell
+MAX_HEIGHT = 1e5
 #: m: largest safety margin and sensor range
 MAX_SAFETY_MARGIN = 1e4
 MAX_SENSOR_RANGE = 1e6

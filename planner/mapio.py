@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import InputError, MapFormatError
+from .limits import MAX_HEIGHT
 from .maps import GridMap
 
 __all__ = [
@@ -343,6 +344,8 @@ def _with_heightmap(grid: GridMap, hm: Any, spec: Mapping[str, Any], dirs: Seque
         raise InputError(f"heightmap shape {z.shape} differs from the map's {grid.shape}", field="map.heightmap")
     if not np.all(np.isfinite(z)):
         raise InputError("heightmap holds non-finite heights", field="map.heightmap")
+    if z.size and float(np.abs(z).max()) > MAX_HEIGHT:
+        raise InputError(f"heights must be within ±{MAX_HEIGHT:g} m", field="map.heightmap")
     return GridMap(grid.occupancy, grid.resolution, grid.origin, z)
 
 

@@ -536,6 +536,8 @@ def load_scenario(path: str | Path, *, map_dirs: Sequence[Path] | None = None) -
         raise InputError(f"cannot read scenario {p}: {exc.strerror or exc}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{p} is not valid JSON: {exc}") from None
+    except RecursionError:  # e.g. 100 000 nested lists
+        raise InputError(f"{p} is nested too deep to be a scenario") from None
     return scenario_from_dict(data, base_dir=p.resolve().parent, map_dirs=map_dirs)
 
 

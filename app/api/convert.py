@@ -76,6 +76,7 @@ def job_to_dict(view: JobView, *, plan: bool = True, diagnostics: bool = False) 
         "created": view.created,
         "started": view.started,
         "finished": view.finished,
+        "retries": view.retries,
     }
     if plan:
         out["best"] = to_jsonable(view.best)

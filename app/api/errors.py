@@ -7,6 +7,7 @@
 - an unknown job, saved scenario or map → ``404``;
 - a full queue → ``429`` with ``Retry-After``; a service that is stopping → ``503`` with ``Retry-After``;
 - a body over ``max_body_bytes`` → ``413`` (``app/api/limits.py``, before the body is read);
+- the saved scenarios' budget: ``max_saved_bytes`` → ``413``, ``max_saved_scenarios`` → ``429``;
 - anything else is a bug: logged with its traceback (inputs cut to a few hundred characters), and a ``500``.
 
 Every error answer is made safe before it is encoded (:func:`safe_json`): echoed strings are cut to
@@ -31,8 +32,9 @@ from starlette.exceptions import HTTPException
 
 from planner import InputError, ScenarioError
 
-from ..errors import NotFound
+from ..errors import NotFound, without_paths
 from ..service import QueueFull, ServiceUnavailable
+from ..store import StoreFull, TooManyScenarios
 
 __all__ = ["MAX_ECHO", "field_loc", "install_handlers", "safe_json", "send_detail", "short"]
 
@@ -134,7 +136,7 @@ async def _http_error(request: Request, exc: HTTPException) -> Response:
 async def _input_error(request: Request, exc: InputError) -> JSONResponse:
     item: dict[str, Any] = {
         "loc": field_loc(exc.field),
-        "msg": exc.message,
+        "msg": without_paths(exc.message),
         "type": "scenario_error" if isinstance(exc, ScenarioError) else "input_error",
     }
     robot = getattr(exc, "robot", None)
@@ -153,6 +155,10 @@ async def _busy(request: Request, exc: QueueFull | ServiceUnavailable) -> JSONRe
     return _error({"detail": str(exc)}, status, {"Retry-After": retry})
 
 
+async def _store_budget(request: Request, exc: StoreFull | TooManyScenarios) -> JSONResponse:
+    return _error({"detail": str(exc)}, 413 if isinstance(exc, StoreFull) else 429)
+
+
 async def _bug(request: Request, exc: Exception) -> JSONResponse:
     """A bug: logged with a bounded traceback (an exception's text may hold a whole input), a fixed answer."""
     text = "".join(traceback.format_exception(exc))
@@ -169,6 +175,8 @@ def install_handlers(app: FastAPI) -> None:
     app.add_exception_handler(NotFound, _not_found)
     app.add_exception_handler(QueueFull, _busy)
     app.add_exception_handler(ServiceUnavailable, _busy)
+    app.add_exception_handler(StoreFull, _store_budget)
+    app.add_exception_handler(TooManyScenarios, _store_budget)
     app.add_exception_handler(Exception, _bug)
 
 

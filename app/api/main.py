@@ -29,7 +29,7 @@ from ..store import ScenarioStore
 from .errors import install_handlers
 from .limits import BodyLimit
 from .routers import health, maps, methods, plan, plans, repairs, scenarios
-from .security import SecurityHeaders, TokenAuth, bearer_token, token_matches
+from .security import OPEN_PATHS, HostCheck, SecurityHeaders, TokenAuth, bearer_token, token_matches
 
 __all__ = ["Scene", "SceneFactory", "create_app"]
 
@@ -87,7 +87,9 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        store = ScenarioStore(settings.db_path)
+        store = ScenarioStore(
+            settings.db_path, max_count=settings.max_saved_scenarios, max_bytes=settings.max_saved_bytes
+        )
         svc = service
         scene: Scene | None = None
         try:
@@ -150,7 +152,7 @@ def create_app(
 
 
 def _install_middleware(app: FastAPI, settings: Settings) -> None:
-    """Outermost first: security headers, CORS (only if configured), the token, the body cap."""
+    """Outermost first: security headers, the Host check, CORS (only if configured), the token, the body cap."""
     app.add_middleware(
         BodyLimit,
         max_bytes=settings.max_body_bytes,
@@ -168,11 +170,13 @@ def _install_middleware(app: FastAPI, settings: Settings) -> None:
             allow_headers=["Authorization", "Content-Type"],
             expose_headers=["Location", "Retry-After"],
         )
+    app.add_middleware(HostCheck, rule=settings.host_rule())
     app.add_middleware(SecurityHeaders)
 
 
 def _document_bearer(app: FastAPI) -> None:
-    """The bearer scheme in the OpenAPI schema, so Swagger UI's "Authorize" sends the token."""
+    """The bearer scheme in the OpenAPI schema, so Swagger UI's "Authorize" sends the token; every operation that
+    needs it documents its ``401``, and the open ones (``/api/health``) need no security."""
     make = app.openapi
 
     def openapi() -> dict[str, Any]:
@@ -180,6 +184,19 @@ def _document_bearer(app: FastAPI) -> None:
             schema = make()
             schema.setdefault("components", {})["securitySchemes"] = {"bearer": {"type": "http", "scheme": "bearer"}}
             schema["security"] = [{"bearer": []}]
+            message = {"$ref": "#/components/schemas/MessageOut"}
+            for path, operations in schema.get("paths", {}).items():
+                for op in operations.values():
+                    if not isinstance(op, dict) or "responses" not in op:
+                        continue
+                    if path in OPEN_PATHS or not path.startswith("/api"):
+                        op["security"] = []
+                    else:
+                        op["responses"]["401"] = {
+                            "description": "missing or wrong API token (send Authorization: Bearer <token>)",
+                            "headers": {"WWW-Authenticate": {"schema": {"type": "string"}}},
+                            "content": {"application/json": {"schema": message}},
+                        }
             app.openapi_schema = schema
         return app.openapi_schema
 

@@ -4,7 +4,10 @@ These models describe and type-check the JSON at the edge (strict types: a numbe
 infinities are refused); they do not decide what a valid scenario is. ``app/api/convert.py`` hands the checked
 JSON to :func:`planner.scenario_from_dict`, which owns the defaults and the semantic checks (inside the map, not
 in an obstacle, unique ids, ...), so the scenario contract lives in one place. Defaults shown here document
-that function's defaults (a test keeps them equal).
+that function's defaults (a test keeps them equal). The numeric bounds here are the physical bounds of
+``planner/limits.py`` (which the scenario checks again), so that the OpenAPI schema documents them; the bounds
+that relate two fields (a radius of at least 1 % of the resolution, speeds at most 100 times apart) are in the
+descriptions and checked when the scenario is built.
 """
 
 from __future__ import annotations
@@ -12,6 +15,9 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, StringConstraints, model_validator
+
+from planner import limits
+from planner.scenario import MAX_WEIGHT
 
 __all__ = [
     "CatalogEntryOut",
@@ -70,7 +76,10 @@ MethodName = Annotated[str, StringConstraints(max_length=MAX_METHOD)]
 FileName = Annotated[str, StringConstraints(max_length=MAX_PATH)]
 Row = Annotated[str, StringConstraints(min_length=1, max_length=MAX_ROW)]  # an empty row is never a map's
 Num = Annotated[float, Strict()]  # a JSON number (an integer is fine); not a string, not a boolean
-Point = Annotated[list[Num], Field(min_length=2, max_length=2, description="world [x, y] in m")]
+Coordinate = Annotated[float, Strict(), Field(ge=-limits.MAX_COORDINATE, le=limits.MAX_COORDINATE)]
+Point = Annotated[list[Coordinate], Field(min_length=2, max_length=2, description="world [x, y] in m")]
+Height = Annotated[float, Strict(), Field(ge=-limits.MAX_HEIGHT, le=limits.MAX_HEIGHT)]
+Weight = Annotated[float, Strict(), Field(ge=0, le=MAX_WEIGHT)]
 _STRICT = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
 # pydantic reports every bad item of a list and every unknown key: a 4 MiB body of 1.3 million wrongly typed rows
 # made 1.3 million errors (520 MB for one request). Lists stop at their first bad item (`fail_fast`), and
@@ -126,13 +135,18 @@ class MapIn(_Request):
 
     path: FileName | None = Field(None, description="map file name: .map, ROS .yaml, or a .npy terrain")
     rows: Annotated[list[Row], _FIRST] | None = Field(None, description="inline rows of MovingAI characters")
-    resolution: Num = Field(1.0, gt=0, description="m per cell (ROS maps: from the .yaml)")
-    origin: Point | None = Field(None, description="world [x, y] of the corner of cell (0, 0); default [0, 0]")
-    heightmap: FileName | Annotated[list[Annotated[list[Num], Field(min_length=1, fail_fast=True)]], _FIRST] | None = (
-        Field(None, description="a .npy file, or inline rows of heights (m)")
+    resolution: Num = Field(
+        1.0,
+        ge=limits.MIN_RESOLUTION,
+        le=limits.MAX_RESOLUTION,
+        description="m per cell (ROS maps: from the .yaml)",
     )
-    height_scale: Num = Field(1.0, gt=0, description="m per unit of a PNG heightmap")
-    max_slope: Num | None = Field(None, gt=0, description="rad: steeper cells become obstacles")
+    origin: Point | None = Field(None, description="world [x, y] of the corner of cell (0, 0); default [0, 0]")
+    heightmap: (
+        FileName | Annotated[list[Annotated[list[Height], Field(min_length=1, fail_fast=True)]], _FIRST] | None
+    ) = Field(None, description="a .npy file, or inline rows of heights (m)")
+    height_scale: Num = Field(1.0, gt=0, le=limits.MAX_HEIGHT, description="m per unit of a PNG heightmap")
+    max_slope: Num | None = Field(None, gt=0, lt=1.5707963267948966, description="rad: steeper cells become obstacles")
 
 
 class RobotIn(_Request):
@@ -143,8 +157,19 @@ class RobotIn(_Request):
     id: RobotId = Field(examples=["r1"])
     start: Point
     goal: Point
-    radius: Num | None = Field(None, gt=0, description="m (default 0.35 · resolution)")
-    speed: Num = Field(1.0, gt=0, description="cruise speed, m/s")
+    radius: Num | None = Field(
+        None,
+        gt=0,
+        le=limits.MAX_RADIUS,
+        description=f"m (default 0.35 · resolution; at least {limits.MIN_RADIUS_FRACTION:g} · resolution)",
+    )
+    speed: Num = Field(
+        1.0,
+        ge=limits.MIN_SPEED,
+        le=limits.MAX_SPEED,
+        description=f"cruise speed, m/s; the fastest robot of a scenario at most {limits.MAX_SPEED_RATIO:g} times "
+        "the slowest",
+    )
 
 
 class WeightsIn(_Request):
@@ -152,10 +177,10 @@ class WeightsIn(_Request):
 
     model_config = _STRICT
 
-    rho: Num = Field(1e6, gt=0)
-    alpha: Annotated[list[Num], Field(min_length=3, max_length=3)] = [1.0, 0.0, 0.0]
-    beta: Annotated[list[Num], Field(min_length=3, max_length=3)] = [1.0, 1.0, 1.0]
-    gamma: Annotated[list[Num], Field(min_length=2, max_length=2)] = [1.0, 1.0]
+    rho: Num = Field(1e6, gt=0, le=1e6 * MAX_WEIGHT)
+    alpha: Annotated[list[Weight], Field(min_length=3, max_length=3)] = [1.0, 0.0, 0.0]
+    beta: Annotated[list[Weight], Field(min_length=3, max_length=3)] = [1.0, 1.0, 1.0]
+    gamma: Annotated[list[Weight], Field(min_length=2, max_length=2)] = [1.0, 1.0]
 
 
 class OptionsIn(_Request):
@@ -177,15 +202,17 @@ class ScenarioIn(_Request):
     map: MapIn
     robots: list[RobotIn] = Field(min_length=1, fail_fast=True)
     method: MethodName = Field("auto", description="a name from GET /api/methods")
-    time_limit_s: Num = Field(10.0, gt=0, description="s; the server caps it (max_time_limit_s)")
+    time_limit_s: Num = Field(
+        10.0, gt=0, le=limits.MAX_TIME_LIMIT_S, description="s; the server caps it further (max_time_limit_s)"
+    )
     seed: Annotated[int, Strict()] = Field(0, ge=0, le=2**63 - 1)
     weights: WeightsIn | None = None
-    safety_margin: Num = Field(0.05, ge=0, description="m kept on top of every radius")
+    safety_margin: Num = Field(0.05, ge=0, le=limits.MAX_SAFETY_MARGIN, description="m kept on top of every radius")
     connectivity: Literal[4, 8] = Field(8, description="8: the disc model; 4: MAPF mode")
     hidden_obstacles: Annotated[list[Point], _FIRST] | None = Field(
         None, description="occupied in reality, not in the robots' map"
     )
-    sensor_range: Num = Field(2.0, gt=0, description="m at which a hidden obstacle is seen")
+    sensor_range: Num = Field(2.0, gt=0, le=limits.MAX_SENSOR_RANGE, description="m at which a hidden obstacle is seen")
     options: OptionsIn | None = Field(None, description="method parameters: objective, max_cycles, max_jumps")
 
 
@@ -314,6 +341,9 @@ class JobSummaryOut(BaseModel):
     created: float = Field(description="Unix time (s)")
     started: float | None = None
     finished: float | None = None
+    retries: int = Field(
+        0, description="times the job was started again on another worker because its worker died while running it"
+    )
 
 
 class JobOut(JobSummaryOut):

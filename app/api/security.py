@@ -1,5 +1,9 @@
 """Who may call the API, and the headers every answer carries (ASGI middleware, installed by ``create_app``).
 
+- :class:`HostCheck`: a request whose ``Host`` the server was not started for is a ``400`` before anything else
+  runs (DNS rebinding: without a token, the ``make run`` default, a page of another site could otherwise drive
+  the API from the operator's browser). Which hosts: :meth:`app.settings.Settings.host_rule`, the rule the
+  scene's handshake uses too (loopback names on a loopback host; ``FLEETPLAN_ALLOWED_HOSTS`` otherwise).
 - :class:`TokenAuth`: with a token configured (``FLEETPLAN_TOKEN``, required by ``fleetplan serve`` on a
   non-loopback address), every ``/api/...`` request but ``GET /api/health`` needs ``Authorization: Bearer
   <token>``, else ``401`` with ``WWW-Authenticate: Bearer``. The docs and the OpenAPI schema stay open (they
@@ -15,9 +19,10 @@ from __future__ import annotations
 from typing import Any
 
 from ..auth import token_matches
+from ..settings import AllowedHosts, host_name
 from .errors import send_detail
 
-__all__ = ["OPEN_PATHS", "SecurityHeaders", "TokenAuth", "bearer_token", "token_matches"]
+__all__ = ["OPEN_PATHS", "HostCheck", "SecurityHeaders", "TokenAuth", "bearer_token", "token_matches"]
 
 OPEN_PATHS = frozenset({"/api/health"})
 
@@ -42,6 +47,30 @@ def bearer_token(headers: Any) -> str | None:
             if scheme.lower() == "bearer" and token.strip():
                 return token.strip()
     return None
+
+
+class HostCheck:
+    """``400`` for an HTTP request or websocket whose ``Host`` header ``rule`` does not allow (exactly one
+    ``Host`` header is needed)."""
+
+    def __init__(self, app: Any, rule: AllowedHosts) -> None:
+        self.app = app
+        self.rule = rule
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] not in ("http", "websocket"):
+            await self.app(scope, receive, send)
+            return
+        hosts = [v.decode("latin-1") for n, v in scope.get("headers", ()) if n == b"host"]
+        if len(hosts) == 1 and self.rule.allows(hosts[0]):
+            await self.app(scope, receive, send)
+            return
+        if scope["type"] == "websocket":
+            await send({"type": "websocket.close", "code": 1008})
+            return
+        shown = repr((host_name(hosts[0]) or hosts[0])[:80]) if len(hosts) == 1 else f"{len(hosts)} Host headers"
+        why = f"this server does not answer to host {shown} (its allowed hosts: FLEETPLAN_ALLOWED_HOSTS)"
+        await send_detail(send, 400, why)
 
 
 class TokenAuth:

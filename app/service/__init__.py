@@ -9,10 +9,12 @@ A job is queued (a bounded queue: :class:`QueueFull` beyond it), then runs in a 
 killing the worker), and is stopped at its time limit: planners stop themselves at the limit (returning their
 best plan), and the service kills a worker that overruns it by max(10 %, ``stop_grace_s``) and starts a fresh
 one; the best plan that worker had reported (``SolveContext.offer``; validated in the worker) is kept. A
-worker found dead before a job is sent to it is replaced, and a job whose worker died before starting it goes to
-another. Finished jobs keep a summary and their :class:`~planner.result.PlanResult` (with diagnostics) for
-``GET /api/plans/{id}``, for ``job_ttl_s`` (10 min) and at most ``job_history`` of them holding at most
-``job_history_cells`` map cells and ``job_history_bytes`` of maps and plans together.
+worker found dead before a job is sent to it is replaced, a job whose worker died before starting it goes to
+another, and a job whose worker died while running it (killed from outside, out of memory) runs once more on
+another worker before it fails (its ``retries`` says so). Finished jobs keep a summary and their
+:class:`~planner.result.PlanResult` (with diagnostics) for ``GET /api/plans/{id}``, for ``job_ttl_s`` (10 min)
+and at most ``job_history`` of them holding at most ``job_history_cells`` map cells and ``job_history_bytes`` of
+maps and plans together.
 
 The pool is pluggable (the :class:`Pool` protocol): :class:`ProcessPool` here, ``app.dask_backend.DaskPool`` on
 a Dask cluster.

@@ -57,6 +57,7 @@ class JobView:
     started: float | None
     finished: float | None
     time_limit_s: float = 0.0  # the capped limit the job runs under
+    retries: int = 0  # times it was started again after its worker died while running it
 
     @property
     def final(self) -> bool:
@@ -85,6 +86,7 @@ class Job:
     cancel_requested: float | None = None
     incumbent: PlanResult | None = None  # the best plan its planner reported so far (validated by the worker)
     launches: int = 0  # times a worker was given it (a worker that died before starting it is retried)
+    retries: int = 0  # times it was started again on another worker after its worker died while running it
     _done: threading.Event = field(default_factory=threading.Event, repr=False)
     _listeners: list[Callable[[JobView], None]] = field(default_factory=list, repr=False)
 
@@ -112,6 +114,7 @@ class Job:
             self.started,
             self.finished,
             self.time_limit_s,
+            self.retries,
         )
 
     def wait(self, timeout: float | None = None) -> bool:

@@ -20,13 +20,14 @@ from .errors import QueueFull, ServiceUnavailable, UnknownJob
 from .jobs import Job, JobState, JobView, cut
 from .pool import Pool, ProcessPool
 
-__all__ = ["CANCEL_GRACE_S", "MAX_LAUNCHES", "OVERRUN", "PlanningService", "kill_after_s"]
+__all__ = ["CANCEL_GRACE_S", "MAX_LAUNCHES", "MAX_RETRIES", "OVERRUN", "PlanningService", "kill_after_s"]
 
 log = logging.getLogger(__name__)
 
 OVERRUN = 1.10  # a job may run 10 % (at least ``stop_grace_s``) past its time limit before its worker is killed
 CANCEL_GRACE_S = 0.5  # a cancelled job that does not stop by itself within this is killed
 MAX_LAUNCHES = 3  # a job whose worker died before it started is given to another worker, this often at most
+MAX_RETRIES = 1  # a job whose worker died while running it (killed, out of memory) runs again this often at most
 EVICT_EVERY_S = 1.0  # how often the supervisor drops finished jobs past their TTL
 
 
@@ -285,8 +286,18 @@ class PlanningService:
                 log.warning("the worker of job %s died before starting it; the job goes to another", job.id)
                 job.state = JobState.QUEUED
                 self._queue.appendleft(job)
+            elif job.id in self._deadline and job.retries < MAX_RETRIES:
+                log.warning("the worker of job %s died while running it; the job runs again on another", job.id)
+                self._deadline.pop(job.id)
+                job.retries += 1
+                job.state, job.progress, job.best, job.incumbent = JobState.QUEUED, 0.0, None, None
+                self._queue.appendleft(job)
+                events.append((job, job.view()))
             else:
-                events.append(self._finish(job, JobState.FAILED, error="internal error: the worker process died"))
+                again = f" (also when retried on another worker: {job.retries}x)" if job.retries else ""
+                events.append(
+                    self._finish(job, JobState.FAILED, error=f"internal error: the worker process died{again}")
+                )
         return events
 
     @staticmethod

@@ -19,6 +19,7 @@ from typing import Any
 from planner import FleetplanError, PlanResult, PlanViolation, Registry, Scenario, validate_plan
 from planner.warmup import warm_up
 
+from ..errors import without_paths
 from .jobs import cut
 
 __all__ = ["PROGRESS_EVERY_S", "IncumbentChecker", "worker_main"]
@@ -129,12 +130,12 @@ def worker_main(
             results.put(("done", job_id, result))
         except FleetplanError as exc:
             checker.drop()
-            results.put(("failed", job_id, str(exc)))
+            results.put(("failed", job_id, without_paths(str(exc))))
         except Exception as exc:  # a planner bug must not take the worker down silently
             checker.drop()
             # the traceback, cut: an exception's text may hold a whole input (1 MB in was 2 MB of log)
             logging.getLogger(__name__).error("planning job %s crashed: %s", job_id, cut(traceback.format_exc(), 4000))
-            results.put(("failed", job_id, cut(f"internal error: {exc.__class__.__name__}: {exc}")))
+            results.put(("failed", job_id, cut(without_paths(f"internal error: {exc.__class__.__name__}: {exc}"))))
     close = getattr(executor, "close", None)
     if close:
         close()

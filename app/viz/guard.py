@@ -5,14 +5,16 @@ the handshake is checked before viser accepts it:
 
 - ``Origin`` (sent by every browser) must be the scene's own ``http(s)://<Host>``: a page of another site
   cannot drive the scene from the operator's browser. A client without ``Origin`` (a script) passes this check.
-- On a loopback-bound scene the ``Host`` must name the loopback (``127.0.0.1``, ``localhost``, ``[::1]``): a
-  DNS-rebound name pointing at 127.0.0.1 is refused.
+- The ``Host`` must be one the server was started for (:meth:`app.settings.Settings.host_rule`, the API's rule
+  too): on a loopback-bound scene a loopback name (``127.0.0.1``, ``localhost``, ``[::1]``), so a DNS-rebound
+  name pointing at 127.0.0.1 is refused; elsewhere ``FLEETPLAN_ALLOWED_HOSTS``.
 - With a token (``FLEETPLAN_TOKEN``) the handshake must carry it: ``?token=`` on the websocket URL, or the
   ``fleetplan_token`` cookie, which the scene sets (``HttpOnly; SameSite=Strict``) when its page is opened as
   ``http://host:port/?token=<token>`` (viser's client opens its websocket without the page's query).
 
 A refusal is an HTTP answer to the handshake (403 or 401), so no websocket is opened and no message is read.
-Every page the scene serves also says it may not be framed (no click-jacking of its buttons).
+Every page the scene serves also says it may not be framed (no click-jacking of its buttons), may not be
+content-sniffed (``nosniff``) and sends no referrer (a URL with ``?token=`` must not leak to another site).
 
 viser builds its ``process_request`` hook inside its server thread and passes it to
 ``websockets.asyncio.server.serve``; fleetplan wraps that call for viser's module alone (nothing else in the
@@ -34,14 +36,20 @@ import viser.infra._infra as _viser_infra
 import websockets.asyncio.server
 
 from app.auth import token_matches
-from app.settings import Settings, is_loopback
+from app.settings import AllowedHosts, Settings
 from planner import InputError
 
 __all__ = ["COOKIE", "SceneGuard", "guarded_viser_server"]
 
 VISER_VERSION = "1.1.1"  # the version whose handshake this module wraps (pinned in pyproject.toml)
 COOKIE = "fleetplan_token"
-_FRAME_HEADERS = (("X-Frame-Options", "DENY"), ("Content-Security-Policy", "frame-ancestors 'none'"))
+_PAGE_HEADERS = (
+    ("X-Frame-Options", "DENY"),
+    ("Content-Security-Policy", "frame-ancestors 'none'"),
+    ("X-Content-Type-Options", "nosniff"),
+    ("Referrer-Policy", "no-referrer"),
+)
+_LOOPBACK = AllowedHosts(frozenset(), False)
 
 
 @dataclass(frozen=True)
@@ -50,6 +58,7 @@ class SceneGuard:
 
     token: str | None = None
     loopback: bool = True
+    hosts: AllowedHosts | None = None  # default: loopback names on a loopback scene, any host elsewhere
 
     @classmethod
     def from_settings(cls, settings: Settings) -> SceneGuard:
@@ -57,7 +66,7 @@ class SceneGuard:
         exposed = settings.exposure_error()
         if exposed is not None:
             raise InputError(exposed, field="token")
-        return cls(settings.token_value(), settings.loopback)
+        return cls(settings.token_value(), settings.loopback, settings.host_rule())
 
     def refusal(self, headers: Any, path: str) -> tuple[http.HTTPStatus, str] | None:
         """Why a websocket handshake with these headers and request path is refused, or None to accept it."""
@@ -65,8 +74,9 @@ class SceneGuard:
         if len(hosts) != 1 or len(origins) > 1:
             return http.HTTPStatus.BAD_REQUEST, "one Host header and at most one Origin header, please\n"
         host = hosts[0]
-        if self.loopback and not _names_loopback(host):
-            return http.HTTPStatus.FORBIDDEN, "this scene answers to its loopback address only\n"
+        rule = self.hosts or (_LOOPBACK if self.loopback else None)
+        if rule is not None and not rule.allows(host):
+            return http.HTTPStatus.FORBIDDEN, "this scene does not answer to this host (FLEETPLAN_ALLOWED_HOSTS)\n"
         origin = origins[0] if origins else None
         if origin is not None and not _same_origin(origin, host):
             return http.HTTPStatus.FORBIDDEN, "websocket from another origin refused\n"
@@ -87,7 +97,7 @@ class SceneGuard:
                 return None
             response = inner(connection, request) if inner is not None else None
             if response is not None:
-                for name, value in _FRAME_HEADERS:
+                for name, value in _PAGE_HEADERS:
                     response.headers[name] = value
                 given = _query_token(request.path)
                 if self.token is not None and token_matches(given, self.token):
@@ -157,11 +167,6 @@ def _install() -> None:
 
 
 # ---------------------------------------------------------------------------------------------- checks
-def _names_loopback(host_header: str) -> bool:
-    host = urlsplit(f"//{host_header}").hostname or ""
-    return is_loopback(host)
-
-
 def _same_origin(origin: str, host_header: str) -> bool:
     parts = urlsplit(origin)
     return parts.scheme in ("http", "https") and parts.netloc.lower() == host_header.lower() != ""

@@ -116,7 +116,7 @@ def test_the_app_runs_on_a_dask_scheduler_given_by_address(cluster, tmp_path, sc
     from planner import scenario_to_dict
 
     settings = Settings(workers=1, dask_scheduler=cluster.scheduler_address, db_path=tmp_path / "s.sqlite3")
-    with TestClient(create_app(settings, make_registry=make_registry)) as api:
+    with TestClient(create_app(settings, make_registry=make_registry), base_url="http://127.0.0.1") as api:
         body = {**scenario_to_dict(scenarios[0]), "method": "independent"}
         plan = api.post("/api/plan", json=body).json()
     local = PlanningService(settings.model_copy(update={"dask_scheduler": None}), make_registry=make_registry)

@@ -6,6 +6,15 @@ Server-Sent Events stream of progress and new versions, so a fleet manager need 
 Version 0 is the job ``POST /api/plans`` created; version k is a repair (:class:`planner.replan.RepairJob`)
 of version k-1's plan with the events posted, its scenario the one that plan solves
 (:func:`planner.replan.scenario_after`).
+
+Concurrent posts on one plan are serialised: reading the newest version, checking that it is a solved plan,
+and creating the next version are one step under the plan's lock (:meth:`PlanVersions.writing`), so no post is
+ever applied to a version another post has already superseded (three parallel ``remove_robot`` posts made two
+versions of version 0, the second without the first's removal). While a new version is being planned the
+next post is a ``409`` naming it ("version 1 ... is queued"); a post that says which version its events are
+based on (``"version": k``) is a ``409`` naming the newest version once k is no longer the newest. A client
+that gets a ``409`` waits for the newest version (``GET /api/plans/{id}``, or the stream), re-reads the fleet,
+and posts again.
 """
 
 from __future__ import annotations
@@ -21,11 +30,12 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import JSONResponse, StreamingResponse
-from pydantic import AfterValidator, BaseModel, Field
+from pydantic import AfterValidator, BaseModel, Field, Strict
 from starlette.concurrency import run_in_threadpool
 
 from planner import InputError, Scenario
 from planner.events import Event, events_from_list
+from planner.limits import MAX_TIME_S
 from planner.replan import FleetState, RepairJob, scenario_after
 
 from ...service import FINAL, Job, JobState, JobView, PlanningService, UnknownJob
@@ -52,13 +62,21 @@ class _Version:
     events: tuple[Event, ...]
 
 
+_STRIPES = 64  # locks that serialise the posts of events, a plan id hashed to one (bounded, whatever the ids)
+
+
 class PlanVersions:
     """Plan versions per job id (thread-safe), and the listeners of new versions (the streams)."""
 
     def __init__(self) -> None:
+        self._writers = tuple(threading.Lock() for _ in range(_STRIPES))
         self._lock = threading.Lock()
         self._versions: dict[str, list[_Version]] = {}
         self._listeners: dict[str, list[Callable[[int, str], None]]] = {}
+
+    def writing(self, plan_id: str) -> threading.Lock:
+        """The lock held while a new version of ``plan_id`` is checked and created (see the module docstring)."""
+        return self._writers[hash(plan_id) % _STRIPES]
 
     def chain(self, service: PlanningService, plan_id: str) -> list[_Version]:
         with self._lock:
@@ -121,8 +139,18 @@ def versions_of(request: Request) -> PlanVersions:
 
 
 class EventsIn(BaseModel):
-    t: float = Field(
-        ge=0, allow_inf_nan=False, description="the time (s) from which the plan is repaired; it is kept up to t"
+    t: Annotated[float, Strict()] = Field(
+        ge=0,
+        le=MAX_TIME_S,
+        allow_inf_nan=False,
+        description="the time (s) from which the plan is repaired; it is kept up to t (a JSON number)",
+    )
+    version: Annotated[int, Strict()] | None = Field(
+        None,
+        ge=0,
+        le=2**31,
+        description="the version the events are based on (optional): once a newer version exists, the post is a "
+        "409 naming it",
     )
     events: Annotated[list[dict[str, Any]], AfterValidator(free_form_texts)] = Field(
         max_length=10_000,
@@ -139,16 +167,21 @@ class VersionCreatedOut(BaseModel):
 
 def _submit_repair(service: PlanningService, versions: PlanVersions, plan_id: str, body: EventsIn) -> int:
     events = events_from_list(body.events)
-    k, job_id = versions.job_id(service, plan_id, None)
-    view = service.get(job_id).view()
-    if view.state is not JobState.DONE or view.result is None or not view.result.solved:
-        state = view.result.status.value if view.state is JobState.DONE and view.result else view.state.value
-        raise VersionConflict(f"version {k} of plan {plan_id!r} is {state}: only a solved plan can be repaired")
-    scenario = versions.scenario_of(service, plan_id, k)
-    FleetState(scenario, view.result).check(float(body.t), events)  # bad events: 422 now, not a failed job
-    repair = RepairJob(scenario, view.result, float(body.t), events)
-    job = service.submit(scenario, view.method, time_limit_s=view.time_limit_s or None, repair=repair)
-    return versions.add(plan_id, _Version(job.id, scenario, events), service)
+    with versions.writing(plan_id):  # the newest version read, checked and superseded in one step
+        k, job_id = versions.job_id(service, plan_id, None)
+        if body.version is not None and body.version != k:
+            raise VersionConflict(
+                f"the events are based on version {body.version} of plan {plan_id!r}, but its newest version is {k}"
+            )
+        view = service.get(job_id).view()
+        if view.state is not JobState.DONE or view.result is None or not view.result.solved:
+            state = view.result.status.value if view.state is JobState.DONE and view.result else view.state.value
+            raise VersionConflict(f"version {k} of plan {plan_id!r} is {state}: only a solved plan can be repaired")
+        scenario = versions.scenario_of(service, plan_id, k)
+        FleetState(scenario, view.result).check(float(body.t), events)  # bad events: 422 now, not a failed job
+        repair = RepairJob(scenario, view.result, float(body.t), events)
+        job = service.submit(scenario, view.method, time_limit_s=view.time_limit_s or None, repair=repair)
+        return versions.add(plan_id, _Version(job.id, scenario, events), service)
 
 
 @router.post(
@@ -158,7 +191,11 @@ def _submit_repair(service: PlanningService, versions: PlanVersions, plan_id: st
     response_model=VersionCreatedOut,
     responses={
         404: {"model": MessageOut, "description": "no such plan"},
-        409: {"model": MessageOut, "description": "the newest version is not a solved plan (yet)"},
+        409: {
+            "model": MessageOut,
+            "description": "the newest version is not a solved plan (yet), or the events are based on an older "
+            "version (`version`); the message names the newest version",
+        },
     },
     summary="Repair the plan from time t after events: a new version",
 )

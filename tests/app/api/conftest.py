@@ -38,7 +38,7 @@ def settings(tmp_path, service) -> Settings:
 
 @pytest.fixture
 def client(settings, service) -> Iterator[TestClient]:
-    with TestClient(create_app(settings, service=service)) as c:
+    with TestClient(create_app(settings, service=service), base_url="http://127.0.0.1") as c:
         yield c
     idle(service)
 

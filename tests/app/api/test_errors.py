@@ -177,6 +177,6 @@ def test_the_handler_of_an_unexpected_error_logs_a_bounded_traceback(caplog):
         raise RuntimeError("input: " + "y" * 1_000_000)
 
     caplog.set_level(logging.ERROR)
-    r = TestClient(app, raise_server_exceptions=False).get("/boom")
+    r = TestClient(app, raise_server_exceptions=False, base_url="http://127.0.0.1").get("/boom")
     assert r.status_code == 500 and r.json() == {"detail": "internal error: RuntimeError"}
     assert caplog.records and max(len(rec.getMessage()) for rec in caplog.records) < 5000

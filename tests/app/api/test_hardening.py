@@ -130,7 +130,7 @@ def test_a_long_unknown_id_is_a_404_with_a_short_message(client):
 
 def test_a_body_over_the_cap_is_a_413_declared_or_streamed(settings, service):
     small = settings.model_copy(update={"max_body_bytes": 4096})
-    with TestClient(create_app(small, service=service)) as c:
+    with TestClient(create_app(small, service=service), base_url="http://127.0.0.1") as c:
         big = json.dumps(tiny(name="x" * 100, map={"rows": ["." * 60] * 80})).encode()
         assert len(big) > 4096
         r = c.post("/api/plans", content=big, headers={"content-type": "application/json"})
@@ -146,7 +146,9 @@ def test_a_body_over_the_cap_is_a_413_declared_or_streamed(settings, service):
 
 
 def test_with_a_token_every_api_call_but_health_needs_it(settings, service):
-    with TestClient(create_app(settings.model_copy(update={"token": TOKEN}), service=service)) as c:
+    with TestClient(
+        create_app(settings.model_copy(update={"token": TOKEN}), service=service), base_url="http://127.0.0.1"
+    ) as c:
         assert c.get("/api/health").status_code == 200
         for method, path in [
             ("GET", "/api/plans"),
@@ -174,7 +176,7 @@ def test_security_headers_and_cors_off_unless_configured(client, settings, servi
     pre = {"Origin": "http://evil.example", "Access-Control-Request-Method": "POST"}
     assert "access-control-allow-origin" not in client.options("/api/plans", headers=pre).headers
     allowed = settings.model_copy(update={"cors_origins": ["http://ui.example"]})
-    with TestClient(create_app(allowed, service=service)) as c:
+    with TestClient(create_app(allowed, service=service), base_url="http://127.0.0.1") as c:
         r = c.get("/api/health", headers={"Origin": "http://ui.example"})
         assert r.headers["access-control-allow-origin"] == "http://ui.example"
         r = c.get("/api/health", headers={"Origin": "http://evil.example"})
@@ -201,7 +203,7 @@ def test_the_root_leads_to_the_scene_with_the_token_only_for_who_has_it(settings
     app = create_app(
         settings.model_copy(update={"token": TOKEN}), service=service, scene_factory=lambda s, t: FakeScene()
     )
-    with TestClient(app, follow_redirects=False) as c:
+    with TestClient(app, follow_redirects=False, base_url="http://127.0.0.1") as c:
         assert c.get("/").headers["location"] == FakeScene.url
         assert c.get("/?token=wrong-token-xxxxxx").headers["location"] == FakeScene.url
         assert c.get(f"/?token={TOKEN}").headers["location"] == f"{FakeScene.url}/?token={TOKEN}"

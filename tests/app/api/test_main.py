@@ -40,7 +40,9 @@ def test_the_scene_factory_runs_in_the_lifespan_and_root_redirects_to_it(setting
         scenes.append(FakeScene(svc, s))
         return scenes[-1]
 
-    with TestClient(create_app(settings, service=service, scene_factory=factory)) as client:
+    with TestClient(
+        create_app(settings, service=service, scene_factory=factory), base_url="http://127.0.0.1"
+    ) as client:
         r = client.get("/", follow_redirects=False)
         assert r.status_code == 307 and r.headers["location"] == "http://127.0.0.1:8080/"
         assert scenes[0].service is service and not scenes[0].closed
@@ -49,7 +51,7 @@ def test_the_scene_factory_runs_in_the_lifespan_and_root_redirects_to_it(setting
 
 def test_an_app_without_a_service_starts_and_stops_its_own(settings):
     app = create_app(settings.model_copy(update={"workers": 1}))
-    with TestClient(app) as client:
+    with TestClient(app, base_url="http://127.0.0.1") as client:
         assert client.get("/api/health").json()["workers"] == 1
         service = app.state.service
         assert service.wait_ready(timeout=300)  # the worker loads every compiled planner first (503 until then)

@@ -81,8 +81,10 @@ def test_cannot_plan_is_an_answer_not_an_error(client):
 
 
 def test_the_server_caps_the_time_limit(client, service):
-    """patient works until its deadline: the job runs under the server's cap (5 s), not the asked 1e9 s."""
-    r = client.post("/api/plans", json=tiny("patient", time_limit_s=1e9))
+    """patient works until its deadline: the job runs under the server's cap (5 s), not the asked day (the most a
+    scenario may ask: 1e9 s is a 422)."""
+    assert client.post("/api/plans", json=tiny("patient", time_limit_s=1e9)).status_code == 422
+    r = client.post("/api/plans", json=tiny("patient", time_limit_s=86_400.0))
     job = client.get(f"/api/plans/{r.json()['id']}").json()
     assert job["time_limit_s"] == service.settings.max_time_limit_s == 5.0
     client.delete(f"/api/plans/{job['id']}")
@@ -104,7 +106,7 @@ def test_a_full_queue_is_429_with_retry_after(client):
 
 def test_a_request_that_waits_in_the_queue_too_long_is_503_and_its_job_is_cancelled(settings, service):
     app = create_app(settings.model_copy(update={"sync_wait_slack_s": 0.0}), service=service)
-    with TestClient(app) as client:
+    with TestClient(app, base_url="http://127.0.0.1") as client:
         busy = [client.post("/api/plans", json=tiny("patient")).json()["id"] for _ in range(2)]
         r = client.post("/api/plan", json=tiny(time_limit_s=0.2))
         assert r.status_code == 503 and r.headers["Retry-After"] == "3" and "in time" in r.json()["detail"]

@@ -61,8 +61,8 @@ def test_unknown_ids_are_404(client):
 
 
 def test_a_restarted_app_still_lists_saved_scenarios(settings, service):
-    with TestClient(create_app(settings, service=service)) as client:
+    with TestClient(create_app(settings, service=service), base_url="http://127.0.0.1") as client:
         saved = client.post("/api/scenarios", json=tiny(name="keep")).json()
-    with TestClient(create_app(settings, service=service)) as client:
+    with TestClient(create_app(settings, service=service), base_url="http://127.0.0.1") as client:
         assert [s["id"] for s in client.get("/api/scenarios").json()] == [saved["id"]]
         assert client.get(f"/api/scenarios/{saved['id']}").json() == saved

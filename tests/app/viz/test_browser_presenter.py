@@ -87,7 +87,9 @@ def app(service, tmp_path_factory):
             "recordings_dir": tmp / "recordings",
         }
     )
-    with TestClient(create_app(settings, service=service, scene_factory=start_scene)) as client:
+    with TestClient(
+        create_app(settings, service=service, scene_factory=start_scene), base_url="http://127.0.0.1"
+    ) as client:
         scene = client.app.state.scene
         assert scene.session.wait_idle(60)
         yield client, scene
