@@ -48,7 +48,7 @@ from .base import SolveContext
 from .costgrid import CostGrid, slope_priced
 from .errors import BudgetError
 from .grid import DC, DR, padded_index
-from .limits import MAX_TABLE_CELLS
+from .limits import MAX_GRAPH_VERTICES, MAX_TABLE_CELLS
 from .maps import obstacle_distance
 from .prioritized import PARALLEL_ROBOTS, CollisionModel, pair_margin, vertex_swap_exact
 from .result import PlanResult, Status, Trajectory
@@ -162,10 +162,10 @@ class LaCAM:
         tables = self.n * self.n_vertices * (2 if slope_priced(scenario) else 1)  # the distances, terrain's costs
         if tables > MAX_TABLE_CELLS:
             raise BudgetError(
-                "LaCAM's distance-to-goal tables (robots x free map cells)",
+                "LaCAM's distance-to-goal tables (robots x the graph's vertices)",
                 tables,
                 MAX_TABLE_CELLS,
-                hint=f"{self.n} robots on {self.n_vertices} free cells: fewer robots or a smaller map",
+                hint=f"{self.n} robots on {self.n_vertices} vertices: fewer robots or a smaller map",
             )
         self.dist = np.empty((self.n, self.n_vertices), dtype=np.int32)
         if self.n >= PARALLEL_ROBOTS:  # numba's threads cost ~15 ms a call: worth it for many searches only
@@ -209,6 +209,13 @@ class LaCAM:
         self.wp = wp = wd + 2 * pad
         self.hp = hp = h + 2 * pad
         V = hp * wp
+        if V > MAX_GRAPH_VERTICES:  # ~300 bytes a vertex while the graph is built (a 1 x 10^6 corridor: 2 GiB)
+            raise BudgetError(
+                "LaCAM's graph (the map's cells with a border of the robots' reach)",
+                V,
+                MAX_GRAPH_VERTICES,
+                hint=f"a {h} x {wd} map padded by {pad} cells",
+            )
         self.n_vertices = V
         offs = (DR[dirs] * wp + DC[dirs]).astype(np.int64)
         cells = np.arange(V)

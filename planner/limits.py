@@ -22,6 +22,7 @@ __all__ = [
     "COORDINATION_MAX_ROBOTS",
     "MAX_COORDINATE",
     "MAX_DIAGRAM_SAMPLES",
+    "MAX_GRAPH_VERTICES",
     "MAX_HEIGHT",
     "MAX_LATTICE_STEPS",
     "MAX_RADIUS",
@@ -77,6 +78,8 @@ MAX_SIM_TICKS = 2_000_000
 #: the prioritized planner's reservation table: lattice steps of all reserved trajectories together (~150 bytes
 #: a step with its hash table: 4 Mi steps are ~600 MiB)
 MAX_LATTICE_STEPS = 1 << 22
+#: LaCAM's graph: the map's cells with a border (its builder holds ~300 bytes a vertex: 2 Mi are ~600 MiB)
+MAX_GRAPH_VERTICES = 1 << 21
 #: cells × robots of the per-robot tables (the exact distance-to-goal of every cell, 8 bytes each: 512 MiB)
 MAX_TABLE_CELLS = 1 << 26
 #: the coordination diagram: samples of all robots' paths together (16 bytes each, and their k-d trees)

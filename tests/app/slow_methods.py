@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import signal
 import time
+from pathlib import Path
 
 from planner import MethodInfo, PlanResult, Registry, Status, default_registry, independent
 
@@ -41,6 +43,22 @@ def verbose_crash(scenario, *, time_limit_s, seed, context=None):
     raise ValueError("planner bug: " + "x" * 1_000_000)
 
 
+def dying(scenario, *, time_limit_s, seed, context=None):
+    """Kills its own worker (as the kernel's out-of-memory killer would) unless the file the scenario's name names
+    exists: the first run makes it and dies, a second run (the retry) plans as ``independent``."""
+    marker = Path(scenario.name)
+    if not marker.exists():
+        marker.touch()
+        time.sleep(0.5)  # the worker's "started" message is on its way first (a SIGKILL drops what is unsent)
+        os.kill(os.getpid(), signal.SIGKILL)
+    return independent.solve(scenario, time_limit_s=time_limit_s, seed=seed, context=context)
+
+
+def always_dying(scenario, *, time_limit_s, seed, context=None):
+    time.sleep(0.5)
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
 def whoami(i: int) -> int:
     return os.getpid()
 
@@ -61,4 +79,6 @@ def make_registry() -> Registry:
     reg.add(MethodInfo("overrunning", overrunning, "offers a plan, then never returns"))
     reg.add(MethodInfo("capped", independent.solve, "independent, for at most 2 robots", max_robots=2))
     reg.add(MethodInfo("fanout", fanout, "independent after candidates on the executor"))
+    reg.add(MethodInfo("dying", dying, "kills its worker the first time"))
+    reg.add(MethodInfo("always-dying", always_dying, "kills its worker every time"))
     return reg

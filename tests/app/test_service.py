@@ -302,3 +302,18 @@ def test_the_bytes_of_kept_plans_are_bounded_and_the_newest_stays():
         assert job.wait(timeout=60)
         time.sleep(1.5)  # an eviction round or more
         assert svc.get(job.id).view().result.solved  # alone over the budget, and still there to be read
+
+
+def test_a_job_whose_worker_dies_while_running_it_runs_again_on_another_and_says_so(service, arena, tmp_path):
+    """Issue 22: a worker killed mid-job (from outside, or out of memory) failed its job at once."""
+    job = service.submit(arena.replace(name=str(tmp_path / "died-once")), "dying")
+    assert job.wait(timeout=120)
+    v = job.view()
+    assert v.state is JobState.DONE and v.result.solved and v.retries == 1, (v.state, v.error)
+    validate_plan(arena, v.result)
+    assert service.wait_ready(timeout=120)
+    job = service.submit(arena.replace(name="always"), "always-dying")
+    assert job.wait(timeout=120)
+    v = job.view()
+    assert v.state is JobState.FAILED and v.retries == 1
+    assert v.error == "internal error: the worker process died (also when retried on another worker: 1x)"

@@ -77,3 +77,26 @@ def test_a_newer_schema_is_refused(tmp_path):
 def test_an_in_memory_store():
     with ScenarioStore(":memory:") as store:
         assert store.get(store.create(DOC).id).doc == DOC
+
+
+def test_the_store_keeps_a_bounded_count_and_size(tmp_path):
+    """Issue 22: 40 saves of 1 MiB grew an unbounded store by 39 MB in 2.5 s."""
+    from app.store import StoreFull, TooManyScenarios
+
+    doc = {"name": "n", "robots": [], "blob": "x" * 1000}
+    with ScenarioStore(tmp_path / "s.sqlite3", max_count=3, max_bytes=2500) as store:
+        a = store.create(doc)
+        store.create(doc)
+        with pytest.raises(StoreFull, match="max_saved_bytes"):
+            store.create(doc)  # a third of 1 kB would pass 2500 bytes
+        store.replace(a.id, {**doc, "blob": "y" * 10})  # smaller: room again
+        small = store.create({**doc, "blob": ""})
+        with pytest.raises(TooManyScenarios, match="max_saved_scenarios"):
+            store.create({**doc, "blob": ""})
+        with pytest.raises(StoreFull):
+            store.replace(small.id, {**doc, "blob": "z" * 2000})
+        store.delete(small.id)
+        count, size = store.usage
+        assert count == 2 and size < 2500
+    with ScenarioStore(tmp_path / "s.sqlite3", max_count=3, max_bytes=2500) as store:
+        assert store.usage == (count, size)  # counted again when reopened

@@ -62,6 +62,8 @@ def server(tmp_path_factory):
         "FLEETPLAN_WORKERS": "2",
         "FLEETPLAN_QUEUE_SIZE": "64",
         "FLEETPLAN_RETRY_AFTER_S": "1",
+        "FLEETPLAN_MAX_SAVED_SCENARIOS": "30",
+        "FLEETPLAN_MAX_SAVED_BYTES": str(4 * MB),
     }
     cmd = [sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port", "0"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -572,4 +574,314 @@ def test_8_reads_of_a_large_plan_at_once_cost_it_once(server):
     record(
         f"8 concurrent GETs of a {n}-sample plan ({answers[0][1] / MB:.1f} MiB): {took:.1f} s, "
         f"server RSS +{(peak - before) / MB:.0f} MiB"
+    )
+
+
+# ---------------------------------------------------------------------------------------------- issue 22
+ROOT = str(Path(__file__).resolve().parents[3])  # the installation: no answer may name it
+GIB = 1024 * MB
+
+
+def _clean_422(r: httpx.Response, field: list) -> None:
+    """A 422 naming ``field`` (its loc after "body"), with no internal path and no traceback in its body."""
+    assert r.status_code == 422, (r.status_code, r.text[:300])
+    assert ROOT not in r.text and "Traceback" not in r.text and ".py" not in r.text, r.text[:300]
+    locs = [d["loc"][1:] for d in r.json()["detail"]]
+    assert any(loc[: len(field)] == field for loc in locs), (field, locs)
+
+
+def _tiny2(**robot) -> dict:
+    return tiny(
+        robots=[
+            {"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5], **robot},
+            {"id": "b", "start": [5.5, 2.5], "goal": [0.5, 2.5]},
+        ]
+    )
+
+
+EXTREME = {
+    "speed 1e7 (250 bytes that asked 3.5 GB)": (_tiny2(speed=1e7), ["robots", 0, "speed"]),
+    "speed 1e9 (a 500 MemoryError: 273 GiB)": (_tiny2(speed=1e9), ["robots", 0, "speed"]),
+    "speed 1e-300, prioritized": ({**_tiny2(speed=1e-300), "method": "prioritized"}, ["robots", 0, "speed"]),
+    "speed 1e-300, hill-climbing": ({**_tiny2(speed=1e-300), "method": "hill-climbing"}, ["robots", 0, "speed"]),
+    "speed 1e-300, lns": ({**_tiny2(speed=1e-300), "method": "lns"}, ["robots", 0, "speed"]),
+    "speed 1e-300, gamma 1e9": (
+        {**_tiny2(speed=1e-300), "weights": {"gamma": [1e9, 1e9]}, "method": "prioritized"},
+        ["robots", 0, "speed"],
+    ),
+    "speed 0.005 beside 1 m/s (200x)": (_tiny2(speed=0.005), ["robots", 0, "speed"]),
+    "radius 5e-324": (_tiny2(radius=5e-324), ["robots", 0, "radius"]),
+    "resolution 1e-300": (tiny(map={"rows": ["......"] * 3, "resolution": 1e-300}), ["map", "resolution"]),
+    "time_limit_s 1e308": (tiny(time_limit_s=1e308), ["time_limit_s"]),
+    "heightmap indoor.map (named the installation's path)": (
+        tiny(map={"rows": ["." * 30] * 20, "heightmap": "indoor.map"}),
+        ["map", "heightmap"],
+    ),
+}
+
+
+def test_extreme_numbers_are_422s_naming_the_field_on_every_body_route(server):
+    """Issue 22 rows 1, 3, 5: numbers a client sends are refused at the edge (planning and saving), so that no
+    planner sees them; 0 answers >= 500, 0 bodies with internal paths or tracebacks."""
+    url, proc = server
+    saved = httpx.post(f"{url}/api/scenarios", json=tiny(), headers=AUTH).json()["id"]
+    before = _tree_rss(proc.pid)
+    codes = []
+    for body, field in EXTREME.values():
+        for method, path in (
+            ("POST", "/api/plan"),
+            ("POST", "/api/plans"),
+            ("POST", "/api/scenarios"),
+            ("PUT", f"/api/scenarios/{saved}"),
+        ):
+            r = httpx.request(method, f"{url}{path}", json=body, headers=AUTH, timeout=60)
+            codes.append(r.status_code)
+            _clean_422(r, field)
+    grown = _tree_rss(proc.pid) - before
+    httpx.delete(f"{url}/api/scenarios/{saved}", headers=AUTH)
+    assert grown < 256 * MB, grown / MB
+    record(
+        f"extreme numbers: {len(codes)} requests on 4 routes, all 422 naming the field; RSS +{grown / MB:.0f} MiB"
+    )
+
+
+def _events_probe_plan(url: str) -> str:
+    job = httpx.post(f"{url}/api/plans", json=tiny(), headers=AUTH).json()["id"]
+    t0 = time.monotonic()
+    while httpx.get(f"{url}/api/plans/{job}", headers=AUTH).json()["status"] != "done":
+        assert time.monotonic() - t0 < 60
+        time.sleep(0.05)
+    return job
+
+
+def test_extreme_event_numbers_are_422s_naming_the_field(server):
+    url, _ = server
+    job = _events_probe_plan(url)
+    block = {"kind": "block_cells", "cells": [[1, 2]]}
+    probes = {
+        "cells >= 2**63": ({"t": 1.0, "events": [{"kind": "block_cells", "cells": [[2**63, 0]]}]}, ["events", 0]),
+        "cells 2**64 + 5": ({"t": 1.0, "events": [{"kind": "free_cells", "cells": [[0, 2**64 + 5]]}]}, ["events"]),
+        "t 1e308": ({"t": 1e308, "events": [block]}, ["t"]),
+        "delay 1e308": ({"t": 1.0, "events": [{"kind": "delay", "robot": "a", "duration": 1e308}]}, ["events", 0]),
+        't "5"': ({"t": "5", "events": [block]}, ["t"]),
+        "t true": ({"t": True, "events": [block]}, ["t"]),
+        "add_robot speed 1e300": (
+            {
+                "t": 1.0,
+                "events": [
+                    {"kind": "add_robot", "robot": {"id": "z", "start": [0.5, 2.5], "goal": [5.5, 2.5], "speed": 1e300}}
+                ],
+            },
+            ["events", 0, "robot", "speed"],
+        ),
+    }
+    for body, field in probes.values():
+        r = httpx.post(f"{url}/api/plans/{job}/events", json=body, headers=AUTH, timeout=60)
+        _clean_422(r, field)
+    # the plan is still repairable
+    r = httpx.post(f"{url}/api/plans/{job}/events", json={"t": 1.0, "events": [block]}, headers=AUTH)
+    assert r.status_code == 202, r.text
+    record(f"extreme event numbers ({', '.join(probes)}): 422 naming the field; then a repair 202")
+
+
+def _tree_rss(pid: int) -> int:
+    """The resident memory of the service: the server and all its processes (workers, their helpers)."""
+    root = psutil.Process(pid)
+    total = 0
+    for p in [root, *root.children(recursive=True)]:
+        try:
+            total += p.memory_info().rss
+        except psutil.NoSuchProcess:
+            pass
+    return total
+
+
+def _ready(url: str, timeout: float = 180.0) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        h = httpx.get(f"{url}/api/health").json()
+        if h["ready"] == h["workers"] and h["running"] == 0 and h["queued"] == 0:
+            return
+        time.sleep(0.2)
+    raise AssertionError("the service did not become idle")
+
+
+def _spread(n: int, side: int, slow: float | None = None) -> list[dict]:
+    import numpy as np
+
+    cells = np.random.default_rng(0).choice(side * side, size=2 * n, replace=False)
+    out = []
+    for i in range(n):
+        (sr, sc), (gr, gc) = divmod(int(cells[2 * i]), side), divmod(int(cells[2 * i + 1]), side)
+        r = {"id": f"r{i}", "start": [sc + 0.5, sr + 0.5], "goal": [gc + 0.5, gr + 0.5]}
+        if slow is not None and i % 2:
+            r["speed"] = slow
+        out.append(r)
+    return out
+
+
+def _worst_bodies() -> dict[str, dict]:
+    """The bodies under the 4 MiB cap that cost a worker most (found by trying: map cells x robots x the speed
+    ratio, for every method and auto)."""
+    n = 1_000_000
+    big = {"rows": ["." * 1024] * 1024}
+    return {
+        "2 robots on 6 x 3, speed 1e7 (the issue's)": {**_tiny2(speed=1e7), "method": "auto"},
+        "512 robots on 1024 x 1024, auto": {"map": big, "robots": _spread(512, 1024), "method": "auto"},
+        "60 robots on 1024 x 1024, auto": {"map": big, "robots": _spread(60, 1024), "method": "auto"},
+        "512 robots on 1024 x 1024, half at 1 % speed, prioritized": {
+            "map": big,
+            "robots": _spread(512, 1024, 0.01),
+            "method": "prioritized",
+        },
+        "1 x 10^6 corridor, one robot at 1 % behind the other, auto": {
+            "map": {"rows": ["." * n]},
+            "robots": [
+                {"id": "a", "start": [0.5, 0.5], "goal": [n - 0.5, 0.5]},
+                {"id": "b", "start": [1.5, 0.5], "goal": [n - 1.5, 0.5], "speed": 0.01},
+            ],
+            "method": "auto",
+        },
+        "1 x 10^6 corridor, lacam": {
+            "map": {"rows": ["." * n]},
+            "robots": [{"id": "a", "start": [0.5, 0.5], "goal": [n - 0.5, 0.5]}],
+            "method": "lacam",
+        },
+    }
+
+
+def test_no_body_under_the_cap_grows_the_service_by_a_gibibyte(server):
+    """Issue 22 row 1 and the target: any request under the body cap grows the service (the server and all its
+    processes) by less than 1 GiB. Today's code: the first body alone grew a worker to 3.5 GB (4.6 GB here)."""
+    url, proc = server
+    figures = []
+    for name, body in _worst_bodies().items():
+        body = {**body, "time_limit_s": 5.0}
+        data = json.dumps(body).encode()
+        assert len(data) <= 4 * MB, (name, len(data))
+        _ready(url)
+        before = _tree_rss(proc.pid)
+
+        def post(data: bytes = data) -> httpx.Response:
+            head = {**AUTH, "content-type": "application/json"}
+            return httpx.post(f"{url}/api/plan", content=data, headers=head, timeout=120)
+
+        peak, r = _peak_tree_while(proc.pid, post)
+        grown = peak - before
+        outcome = r.json().get("status") if r.status_code == 200 else r.status_code
+        figures.append(f"{name}: {outcome}, +{grown / MB:.0f} MiB")
+        assert r.status_code in (200, 422), (name, r.status_code, r.text[:300])
+        assert ROOT not in r.text and "Traceback" not in r.text
+        assert grown < GIB, f"{name}: the service grew by {grown / MB:.0f} MiB"
+    record("worst bodies under the cap, service RSS growth (all processes): " + "; ".join(figures))
+
+
+def _peak_tree_while(pid: int, work):
+    peak = [_tree_rss(pid)]
+    done = threading.Event()
+
+    def sample() -> None:
+        while not done.is_set():
+            peak[0] = max(peak[0], _tree_rss(pid))
+            time.sleep(0.02)
+
+    sampler = threading.Thread(target=sample)
+    sampler.start()
+    try:
+        out = work()
+    finally:
+        done.set()
+        sampler.join()
+    return peak[0], out
+
+
+def test_a_host_the_server_was_not_started_for_is_refused(server):
+    """Issue 22 row 4: without this, a page of another site could drive the API by DNS rebinding."""
+    url, _ = server
+    evil = {**AUTH, "Host": "evil.example"}
+    before = len(httpx.get(f"{url}/api/plans", headers=AUTH).json())
+    got = [
+        httpx.post(f"{url}/api/plans", json=tiny(), headers=evil).status_code,
+        httpx.get(f"{url}/api/plans", headers=evil).status_code,
+        httpx.get(f"{url}/docs", headers={"Host": "evil.example:8000"}).status_code,
+        httpx.get(f"{url}/api/health", headers={"Host": "evil.example"}).status_code,
+    ]
+    assert got == [400] * 4
+    assert len(httpx.get(f"{url}/api/plans", headers=AUTH).json()) == before  # no job accepted
+    assert httpx.get(f"{url}/api/health", headers={"Host": f"localhost:{_port(url)}"}).status_code == 200
+    record(f"Host: evil.example on POST/GET /api/plans, /docs, /api/health: {got}; Host: localhost 200")
+
+
+def test_saved_scenarios_have_a_count_and_a_size_budget(server):
+    """Issue 22 row 5: 40 saves of 1 MiB grew the database by 39 MB in 2.5 s; now 413 past the bytes (4 MiB
+    here), 429 past the count (30 here)."""
+    url, _ = server
+    mib = tiny(map={"rows": ["." * 1024] * 1000}, robots=[{"id": "a", "start": [0.5, 0.5], "goal": [5.5, 0.5]}])
+    codes, ids = [], []
+    for _ in range(8):
+        r = httpx.post(f"{url}/api/scenarios", json=mib, headers=AUTH, timeout=60)
+        codes.append(r.status_code)
+        if r.status_code == 201:
+            ids.append(r.json()["id"])
+    assert codes.count(201) in (3, 4) and set(codes[codes.index(413) :]) == {413}, codes
+    for sid in ids:
+        httpx.delete(f"{url}/api/scenarios/{sid}", headers=AUTH)
+    small = []
+    have = len(httpx.get(f"{url}/api/scenarios", headers=AUTH).json())
+    for _ in range(31 - have):
+        small.append(httpx.post(f"{url}/api/scenarios", json=tiny(), headers=AUTH))
+    assert [r.status_code for r in small[:-1]] == [201] * (30 - have) and small[-1].status_code == 429
+    for r in small[:-1]:
+        httpx.delete(f"{url}/api/scenarios/{r.json()['id']}", headers=AUTH)
+    record(f"saved scenarios of 1 MiB: {codes}; small ones past 30: 429")
+
+
+def test_the_openapi_schema_documents_the_401_and_the_bounds(server):
+    url, _ = server
+    schema = httpx.get(f"{url}/openapi.json").json()
+    for path, ops in schema["paths"].items():
+        for op in ops.values():
+            if path.startswith("/api") and path != "/api/health":
+                assert "401" in op["responses"], (path, op.get("operationId"))
+    assert "401" not in schema["paths"]["/api/health"]["get"]["responses"]
+    speed = schema["components"]["schemas"]["RobotIn"]["properties"]["speed"]
+    assert speed["minimum"] == 1e-3 and speed["maximum"] == 1e3 and "100 times" in speed["description"]
+
+
+def test_the_scenes_pages_say_nosniff_and_no_referrer(server):
+    port = SCENE["port"]
+    r = httpx.get(f"http://127.0.0.1:{port}/")
+    assert r.status_code == 200
+    assert r.headers["x-content-type-options"] == "nosniff" and r.headers["referrer-policy"] == "no-referrer"
+
+
+def test_a_job_whose_worker_is_killed_runs_again_on_another(server):
+    """Issue 22 row 7: a job whose worker was killed (SIGKILL, as the out-of-memory killer does) failed."""
+    from planner import load_movingai_scenario, scenario_to_dict
+
+    url, proc = server
+    _ready(url)
+    root = Path(__file__).resolve().parents[3] / "static_maps" / "movingai"
+    s = load_movingai_scenario(root / "random-32-32-10.map", root / "random-32-32-10-random-1.scen", 128)
+    doc = {**scenario_to_dict(s), "map": {"path": "movingai/random-32-32-10.map"}, "connectivity": s.connectivity}
+    job = httpx.post(f"{url}/api/plans", json={**doc, "method": "hill-climbing", "time_limit_s": 6.0}, headers=AUTH)
+    job = job.json()["id"]
+    t0 = time.monotonic()
+    while httpx.get(f"{url}/api/plans/{job}", headers=AUTH).json()["status"] != "running":
+        assert time.monotonic() - t0 < 30
+        time.sleep(0.05)
+    time.sleep(1.0)
+    workers = _workers(proc.pid)
+    for w in workers:
+        w.cpu_percent()
+    time.sleep(0.5)
+    busy = max(workers, key=lambda w: w.cpu_percent())
+    busy.send_signal(signal.SIGKILL)
+    t0 = time.monotonic()
+    while (view := httpx.get(f"{url}/api/plans/{job}", headers=AUTH).json())["status"] not in ("done", "failed"):
+        assert time.monotonic() - t0 < 120
+        time.sleep(0.1)
+    assert view["status"] == "done" and view["retries"] == 1 and view["plan"]["status"] in ("solved", "timeout")
+    record(
+        f"SIGKILL of the worker running a job: the job ran again ({view['retries']} retry): {view['plan']['status']}"
     )
