@@ -640,9 +640,7 @@ def test_extreme_numbers_are_422s_naming_the_field_on_every_body_route(server):
     grown = _tree_rss(proc.pid) - before
     httpx.delete(f"{url}/api/scenarios/{saved}", headers=AUTH)
     assert grown < 256 * MB, grown / MB
-    record(
-        f"extreme numbers: {len(codes)} requests on 4 routes, all 422 naming the field; RSS +{grown / MB:.0f} MiB"
-    )
+    record(f"extreme numbers: {len(codes)} requests on 4 routes, all 422 naming the field; RSS +{grown / MB:.0f} MiB")
 
 
 def _events_probe_plan(url: str) -> str:
